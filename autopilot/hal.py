@@ -136,3 +136,4 @@ class Event:
     severity: int
     text: str
     kind: str = field(default="info")
+    data: dict = field(default_factory=dict)   # e.g. {"seq": 3} for a mission item reached

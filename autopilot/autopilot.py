@@ -1,0 +1,385 @@
+"""The vehicle code: composes estimator, modes, missions, controller, allocation and failsafes.
+
+Like ArduSub's Sub class, this file only wires the libraries together and owns the vehicle-level state
+(armed, mode, targets, events). Inputs are HAL messages (autopilot/hal.py), outputs a ThrusterCommand
+per control tick; it never sees the true state of the world.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot import hal
+from autopilot.control.allocation import Allocator
+from autopilot.control.controller import Controller
+from autopilot.control.setpoint import Setpoint
+from autopilot.estimator import Estimator
+from autopilot.failsafe import Action, Failsafes, Inputs
+from autopilot.geo import GeoOrigin
+from autopilot.mission import Mission, MissionRunner
+from autopilot.modes import MODE_CLASSES, GuidedTargets, ModeContext, mode_class
+from autopilot.modes.base import wrap_pi
+from autopilot.estimator.quaternion import euler_from_quat
+
+# MAV_STATE numbers (common.xml)
+MAV_STATE_BOOT, MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 1, 3, 4, 5
+MAX_GUIDED_SPEED = 5.0      # m/s: faster velocity targets are refused, not clamped
+MAX_TARGET_DISTANCE = 1e6   # m from the origin
+EVENT_BACKLOG = 512
+
+
+@dataclass(frozen=True, slots=True)
+class Result:
+    """Outcome of a command: ok, and why not (the text for COMMAND_ACK's STATUSTEXT)."""
+    ok: bool
+    reason: str = ""
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+class Autopilot:
+    """ArduSub-like autopilot on HAL messages.
+
+    params: an autopilot.params.Params. home: (lat deg, lon deg, alt m) of the local NED origin.
+    """
+
+    def __init__(self, params, home: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.params = params
+        self.origin = GeoOrigin(*home)
+        self.estimator = Estimator(params)
+        self.allocator = Allocator(params)
+        self.controller = Controller(params, self.allocator)
+        self.mission = Mission()
+        self.runner = MissionRunner(self.mission, params, self.origin)
+        self.failsafes = Failsafes(params)
+        self.guided = GuidedTargets()
+        self._modes = {cls.number: cls() for cls in MODE_CLASSES}
+        self.mode = self._modes[19]          # ArduSub boots in MANUAL
+        self.armed = False
+        self.booted = False
+        self.t = 0.0
+        self._last_update_t = math.nan
+        self.pilot = hal.PilotInput(t=-math.inf)
+        self.last_gcs_t = -math.inf
+        self.last_sample_t: dict[str, float] = {}
+        self.battery = hal.BatterySample(t=-math.inf, voltage_v=math.nan, current_a=0.0, consumed_ah=0.0)
+        self.leak = False
+        self.yaw_override: tuple[float, float] | None = None
+        n = self.allocator.n_thrusters
+        self.last_command = hal.ThrusterCommand(t=0.0, u=np.zeros(n), armed=False)
+        self.last_setpoint = Setpoint()
+        self.tau = np.zeros(6)
+        self._events: deque[tuple[int, hal.Event]] = deque(maxlen=EVENT_BACKLOG)
+        self._event_count = 0
+        self._drain_cursor = 0
+        for message in getattr(params, "startup_messages", ()):
+            self.event(message, severity=4, kind="params")
+
+    # ----- inputs -------------------------------------------------------------------------------
+    def handle_sample(self, sample: hal.SensorSample) -> None:
+        """Take one sensor sample (any HAL sample type) as it arrives."""
+        self.last_sample_t[type(sample).__name__] = sample.t
+        if isinstance(sample, hal.BatterySample):
+            self.battery = sample
+        elif isinstance(sample, hal.LeakSample):
+            self.leak = sample.leak
+        else:
+            self.estimator.handle(sample)
+
+    def set_pilot_input(self, pilot: hal.PilotInput) -> Result:
+        """Joystick axes in [-1, 1] (MANUAL_CONTROL); refused if any axis is not finite or out of range."""
+        axes = (pilot.x, pilot.y, pilot.z, pilot.r)
+        if not all(math.isfinite(a) and -1.0 <= a <= 1.0 for a in axes):
+            return Result(False, "pilot input out of range")
+        self.pilot = pilot
+        return Result(True)
+
+    def gcs_heartbeat(self, t: float) -> None:
+        """A heartbeat from the GCS (sysid MAV_GCS_SYSID): resets the GCS-loss failsafe timer."""
+        self.last_gcs_t = t
+
+    # ----- the control tick ---------------------------------------------------------------------
+    def update(self, t: float) -> hal.ThrusterCommand:
+        """Run one control tick at time t [s] and return the thruster commands."""
+        dt = 1.0 / self.params["SCHED_LOOP_RATE"] if math.isnan(self._last_update_t) else t - self._last_update_t
+        self._last_update_t = t
+        self.t = t
+        self.estimator.predict_to(t)
+        if not self.booted and self.estimator.estimate.attitude_ok:
+            self.booted = True
+        ctx = self._context(t, dt)
+        self._apply(self.failsafes.check(self._failsafe_inputs(t)), ctx)
+        setpoint = self.mode.update(ctx)
+        if self.mode.number == 3 and getattr(self.runner, "surface_requested", False):
+            self._set_mode_now("SURFACE", ctx)
+            setpoint = self.mode.update(ctx)
+        self._mission_events()
+        self.last_setpoint = setpoint
+        if self.armed:
+            self.tau = self.controller.update(dt, ctx.estimate, setpoint)
+            u = self.allocator.allocate(self.tau)
+        else:
+            self.tau = np.zeros(6)
+            u = np.zeros(self.allocator.n_thrusters)
+        self.last_command = hal.ThrusterCommand(t=t, u=u, armed=self.armed)
+        return self.last_command
+
+    def _context(self, t: float, dt: float) -> ModeContext:
+        pilot = self.pilot
+        if t - pilot.t > self.params["FS_PILOT_TIMEOUT"]:
+            pilot = hal.PilotInput(t=pilot.t)         # stale sticks are centred sticks
+        return ModeContext(t=t, dt=dt, estimate=self.estimator.estimate, pilot=pilot, params=self.params,
+                           guided=self.guided, mission=self.runner, yaw_override=self.yaw_override)
+
+    def _failsafe_inputs(self, t: float) -> Inputs:
+        est = self.estimator.estimate
+        ratios = (est.velocity_test_ratio, est.position_test_ratio, est.mag_test_ratio)
+        ekf_healthy = est.attitude_ok and max(ratios) <= self.params["FS_EKF_THRESH"]
+        return Inputs(t=t, armed=self.armed, mode_needs_depth=self.mode.requires_depth,
+                      mode_needs_position=self.mode.requires_position, last_gcs_t=self.last_gcs_t,
+                      last_pilot_t=self.pilot.t, last_pressure_t=self.last_sample_t.get("PressureSample", -math.inf),
+                      ekf_healthy=ekf_healthy, horiz_pos_ok=est.horiz_pos_ok, depth_ok=est.depth_ok,
+                      leak=self.leak, battery_v=self.battery.voltage_v,
+                      battery_used_mah=self.battery.consumed_ah * 1000.0)
+
+    def _apply(self, actions: list[Action], ctx: ModeContext) -> None:
+        for action in actions:
+            if action.kind == "mode":
+                if self.mode.name != action.mode:
+                    self.event(action.text, severity=action.severity, kind="failsafe")
+                    self._set_mode_now(action.mode, ctx)
+                continue
+            self.event(action.text, severity=action.severity, kind="failsafe")
+            if action.kind == "disarm" and self.armed:
+                self._disarm_now()
+
+    def _mission_events(self) -> None:
+        for item in self.runner.drain_events():
+            if item[0] == "reached":
+                self.event(f"Reached command #{item[1]}", severity=6, kind="mission_reached", seq=item[1])
+            elif item[0] == "complete":
+                self.event("Mission complete", severity=6, kind="mission_complete")
+            else:
+                self.event(str(item[-1]), severity=6, kind="mission")
+
+    # ----- commands -----------------------------------------------------------------------------
+    def arm(self, force: bool = False) -> Result:
+        """Arm the thrusters; pre-arm checks (ARMING_CHECK) unless forced, as ArduSub's AP_Arming_Sub."""
+        if self.armed:
+            return Result(True, "already armed")
+        if not force and self.params["ARMING_CHECK"] != 0:
+            reason = self._prearm_failure()
+            if reason:
+                self.event(f"PreArm: {reason}", severity=2, kind="arming")
+                return Result(False, f"PreArm: {reason}")
+        self.controller.reset(self.estimator.estimate)
+        self._reset_mode_targets()
+        self.armed = True
+        self.event("Arming motors", severity=6, kind="arming")
+        return Result(True)
+
+    def _prearm_failure(self) -> str:
+        est = self.estimator.estimate
+        if not est.attitude_ok:
+            return "EKF attitude is not ready"
+        if self.t - self.last_sample_t.get("PressureSample", -math.inf) > 1.0 or not est.depth_ok:
+            return "depth sensor unhealthy"
+        if self.leak:
+            return "leak detected"
+        if self.failsafes.active["battery"]:
+            return "battery failsafe"
+        low = self.params["BATT_LOW_VOLT"]
+        if low > 0 and self.battery.voltage_v < low:
+            return f"battery {self.battery.voltage_v:.1f} V below BATT_LOW_VOLT"
+        reason = self.mode.entry_check(self._context(self.t, 0.0))
+        return reason or ""
+
+    def disarm(self, force: bool = False) -> Result:
+        """Disarm (always allowed for a submarine: there is nothing to land)."""
+        if self.armed:
+            self._disarm_now()
+        return Result(True)
+
+    def _disarm_now(self) -> None:
+        self.armed = False
+        self.event("Disarming motors", severity=6, kind="arming")
+
+    def set_mode(self, mode: str | int) -> Result:
+        """Change flight mode by ArduSub name or custom_mode number; refused with a reason if its needs are unmet."""
+        try:
+            cls = mode_class(mode)
+        except (KeyError, ValueError, TypeError):
+            return Result(False, f"Unknown mode {mode!r}")
+        target = self._modes[cls.number]
+        ctx = self._context(self.t, 0.0)
+        reason = target.entry_check(ctx)
+        if reason:
+            self.event(f"Mode change to {cls.name} failed: {reason}", severity=4, kind="mode")
+            return Result(False, reason)
+        self._set_mode_now(cls.name, ctx)
+        return Result(True)
+
+    def _set_mode_now(self, name: str, ctx: ModeContext) -> None:
+        mode = self._modes[mode_class(name).number]
+        if mode is not self.mode:
+            self.yaw_override = None
+            self.guided.kind = ""
+        self.mode = mode
+        mode.enter(ctx)
+        self.controller.reset(ctx.estimate)      # bumpless transfer
+
+    def _reset_mode_targets(self) -> None:
+        self.mode.enter(self._context(self.t, 0.0))
+
+    def set_guided_position(self, position_ned, yaw: float | None = None, velocity_ned=None,
+                            yaw_rate: float | None = None) -> Result:
+        """GUIDED position target [m NED], optional yaw [rad] and velocity feed-forward [m/s NED]."""
+        p = np.asarray(position_ned, dtype=float)
+        v = np.zeros(3) if velocity_ned is None else np.asarray(velocity_ned, dtype=float)
+        reason = self._guided_check() or _vector_check(p, "position", MAX_TARGET_DISTANCE) \
+            or _vector_check(v, "velocity", MAX_GUIDED_SPEED) or _angle_check(yaw, yaw_rate)
+        if not reason and p[2] < -self.params["SURFACE_DEPTH"] / 100.0 - 1e-6:
+            reason = "target depth is above the surface"
+        if reason:
+            return Result(False, reason)
+        self._set_guided("position", position_ned=p, velocity_ned=v, yaw=yaw, yaw_rate=yaw_rate)
+        return Result(True)
+
+    def set_guided_velocity(self, velocity_ned, yaw: float | None = None, yaw_rate: float | None = None) -> Result:
+        """GUIDED velocity target [m/s NED]; stops after 3 s without a new one (ArduSub)."""
+        v = np.asarray(velocity_ned, dtype=float)
+        reason = self._guided_check() or _vector_check(v, "velocity", MAX_GUIDED_SPEED) or _angle_check(yaw, yaw_rate)
+        if reason:
+            return Result(False, reason)
+        if self.guided.kind != "velocity":
+            self._modes[4].hold = self.estimator.estimate.position_ned.copy()
+        self._set_guided("velocity", velocity_ned=v, yaw=yaw, yaw_rate=yaw_rate)
+        return Result(True)
+
+    def set_guided_attitude(self, quaternion, thrust: float, body_rates=None) -> Result:
+        """GUIDED attitude target: unit quaternion [w, x, y, z] body->NED and thrust in [0, 1] (0.5 holds depth)."""
+        q = np.asarray(quaternion, dtype=float)
+        rates = np.full(3, np.nan) if body_rates is None else np.asarray(body_rates, dtype=float)
+        reason = self._guided_check()
+        if not reason and (q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 0.1):
+            reason = "attitude quaternion is not a unit quaternion"
+        if not reason and not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
+            reason = "thrust must be in [0, 1]"
+        if not reason and rates.shape != (3,):
+            reason = "body rates must be three numbers"
+        if reason:
+            return Result(False, reason)
+        if self.guided.kind != "attitude":
+            self._modes[4].hold = self.estimator.estimate.position_ned.copy()
+        attitude = np.array(euler_from_quat(q / np.linalg.norm(q)))
+        self._set_guided("attitude", attitude=attitude, thrust=float(thrust), body_rates=rates)
+        return Result(True)
+
+    def _guided_check(self) -> str:
+        return "" if self.mode.number == 4 else "not in GUIDED mode"
+
+    def _set_guided(self, kind: str, yaw=None, yaw_rate=None, **fields) -> None:
+        g = self.guided
+        g.kind, g.t = kind, self.t
+        g.yaw = math.nan if yaw is None else float(yaw)
+        g.yaw_rate = math.nan if yaw_rate is None else float(yaw_rate)
+        for name, value in fields.items():
+            setattr(g, name, value)
+
+    def condition_yaw(self, angle_deg: float, rate_deg_s: float, direction: int, relative: bool) -> Result:
+        """MAV_CMD_CONDITION_YAW in GUIDED or AUTO: turn to a heading at a rate (0 = default 30 deg/s)."""
+        if self.mode.number not in (3, 4):
+            return Result(False, "CONDITION_YAW needs GUIDED or AUTO")
+        if not (math.isfinite(angle_deg) and math.isfinite(rate_deg_s)) or abs(angle_deg) > 360 or rate_deg_s < 0:
+            return Result(False, "yaw angle or rate out of range")
+        yaw_now = self.estimator.estimate.euler[2]
+        angle = math.radians(angle_deg)
+        if relative:
+            sign = -1.0 if direction == -1 else 1.0
+            target = wrap_pi(yaw_now + sign * angle)
+        else:
+            target = wrap_pi(angle)
+        rate = math.radians(rate_deg_s if rate_deg_s > 0 else 30.0)
+        self.yaw_override = (target, rate)
+        return Result(True)
+
+    def change_speed(self, speed: float) -> Result:
+        """MAV_CMD_DO_CHANGE_SPEED: the mission and guided leg speed [m/s] until the next change."""
+        if not (math.isfinite(speed) and 0.05 <= speed <= MAX_GUIDED_SPEED):
+            return Result(False, f"speed must be between 0.05 and {MAX_GUIDED_SPEED} m/s")
+        self.runner.set_speed(speed)
+        return Result(True)
+
+    def mission_start(self) -> Result:
+        """MAV_CMD_MISSION_START: armed only; switches to AUTO from the first item."""
+        if not self.armed:
+            return Result(False, "Arm before starting the mission")
+        if len(self.mission) <= 1:
+            return Result(False, "No mission loaded")
+        self.mission.set_current(1)
+        return self.set_mode("AUTO")
+
+    # ----- state for ground stations -------------------------------------------------------------
+    @property
+    def estimate(self):
+        return self.estimator.estimate
+
+    @property
+    def system_status(self) -> int:
+        """MAV_STATE: BOOT until the attitude is known, CRITICAL in a failsafe, ACTIVE armed, STANDBY disarmed."""
+        if not self.booted:
+            return MAV_STATE_BOOT
+        if self.failsafes.any_active:
+            return MAV_STATE_CRITICAL
+        return MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
+
+    @property
+    def position_target(self) -> Setpoint:
+        """The last set-point the mode gave the controller (for POSITION_TARGET_LOCAL_NED / ATTITUDE_TARGET)."""
+        return self.last_setpoint
+
+    @property
+    def attitude_target(self) -> np.ndarray:
+        return self.last_setpoint.attitude
+
+    def sensor_age(self, kind: str) -> float:
+        """Seconds since the last sample of a HAL sample class name ("ImuSample", ...); inf if never."""
+        return self.t - self.last_sample_t.get(kind, -math.inf)
+
+    # ----- events (STATUSTEXT) -------------------------------------------------------------------
+    def event(self, text: str, severity: int = 6, kind: str = "info", **data) -> None:
+        """Record an event for every listener (MAVLink STATUSTEXT, Zenoh events, logs)."""
+        self._event_count += 1
+        ev = hal.Event(t=self.t, severity=severity, text=text[:200], kind=kind, data=data)
+        self._events.append((self._event_count, ev))
+
+    def events_since(self, cursor: int) -> tuple[list[hal.Event], int]:
+        """Events newer than cursor and the new cursor; each listener keeps its own cursor (0 to start)."""
+        fresh = [ev for n, ev in self._events if n > cursor]
+        return fresh, self._event_count
+
+    def drain_events(self) -> list[hal.Event]:
+        """Events since the last drain_events() call (for a single in-process listener)."""
+        events, self._drain_cursor = self.events_since(self._drain_cursor)
+        return events
+
+
+def _vector_check(v: np.ndarray, what: str, limit: float) -> str:
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        return f"{what} must be three finite numbers"
+    if float(np.linalg.norm(v)) > limit:
+        return f"{what} {np.linalg.norm(v):.1f} exceeds {limit:g}"
+    return ""
+
+
+def _angle_check(yaw, yaw_rate) -> str:
+    for name, value in (("yaw", yaw), ("yaw rate", yaw_rate)):
+        if value is not None and not math.isfinite(value):
+            return f"{name} must be finite"
+    if yaw_rate is not None and abs(yaw_rate) > math.pi:
+        return "yaw rate exceeds 180 deg/s"
+    return ""

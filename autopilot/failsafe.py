@@ -1,0 +1,168 @@
+"""Failsafes with ArduSub's semantics (ArduSub/failsafe.cpp): each watches one thing and asks for one action.
+
+The checks only decide; the autopilot carries the action out (warn, disarm, or change mode), so the
+rules stay readable and testable on their own. Every trigger and every recovery produces a message
+that the MAVLink side sends as STATUSTEXT.
+
+| failsafe | trigger | parameters | actions |
+|---|---|---|---|
+| GCS | no GCS heartbeat for FS_GCS_TIMEOUT, once a GCS has been seen, while armed | FS_GCS_ENABLE | 1 warn, 2 disarm, 3 depth hold, 4 surface |
+| pilot input | no MANUAL_CONTROL for FS_PILOT_TIMEOUT, once seen, while armed | FS_PILOT_INPUT | 1 warn, 2 disarm |
+| EKF | estimate unhealthy (attitude lost, or test ratios above FS_EKF_THRESH) for 2 s | FS_EKF_ACTION | 1 warn, 2 disarm |
+| depth sensor | no pressure sample for 1 s | always on | depth/position modes fall back to MANUAL |
+| position | horizontal position lost in a mode that needs it | always on | ALT_HOLD (MANUAL without depth) |
+| leak | the leak detector reports water | FS_LEAK_ENABLE | 1 warn, 2 surface |
+| battery | voltage below BATT_LOW_VOLT for 10 s, or less than BATT_LOW_MAH left | FS_BATT_ENABLE | 1 warn, 2 disarm, 3 surface |
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+EKF_BAD_FOR_S = 2.0          # ArduSub's failsafe_ekf_check: sustained for 2 s
+BATT_LOW_FOR_S = 10.0        # ArduPilot BATT_LOW_TIMER default
+DEPTH_SENSOR_TIMEOUT_S = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class Action:
+    """What a failsafe asks for: kind "warn", "disarm", "mode" (with mode name) or "clear"; text for STATUSTEXT."""
+    failsafe: str
+    kind: str
+    text: str
+    mode: str = ""
+    severity: int = 2   # MAV_SEVERITY_CRITICAL
+
+
+@dataclass(slots=True)
+class Inputs:
+    """What the failsafes look at this tick (the autopilot gathers it; nothing here reads sensors directly)."""
+    t: float
+    armed: bool
+    mode_needs_depth: bool
+    mode_needs_position: bool
+    last_gcs_t: float            # -inf when no GCS was ever seen
+    last_pilot_t: float          # -inf when no pilot input was ever seen
+    last_pressure_t: float
+    ekf_healthy: bool
+    horiz_pos_ok: bool
+    depth_ok: bool
+    leak: bool
+    battery_v: float             # nan when no power monitor
+    battery_used_mah: float
+
+
+class Failsafes:
+    """The set of failsafe checks. `check(inputs) -> list[Action]`; `active` names the ones triggered now."""
+
+    NAMES = ("gcs", "pilot", "ekf", "depth", "position", "leak", "battery")
+
+    def __init__(self, params) -> None:
+        self.params = params
+        self.active: dict[str, bool] = {name: False for name in self.NAMES}
+        self._ekf_bad_since = math.inf
+        self._batt_low_since = math.inf
+
+    @property
+    def any_active(self) -> bool:
+        return any(self.active.values())
+
+    def check(self, x: Inputs) -> list[Action]:
+        p = self.params
+        actions: list[Action] = []
+        self._gcs(x, p, actions)
+        self._pilot(x, p, actions)
+        self._ekf(x, p, actions)
+        self._depth(x, actions)
+        self._position(x, actions)
+        self._leak(x, p, actions)
+        self._battery(x, p, actions)
+        return actions
+
+    # Each check: rising edge -> its action; falling edge -> "clear" (text only, no action undone, as ArduSub).
+    def _edge(self, name: str, bad: bool, on: Action | None, clear_text: str, actions: list[Action]) -> None:
+        if bad and not self.active[name]:
+            self.active[name] = True
+            if on is not None:
+                actions.append(on)
+        elif not bad and self.active[name]:
+            self.active[name] = False
+            actions.append(Action(name, "clear", clear_text, severity=6))
+
+    def _gcs(self, x: Inputs, p, actions: list[Action]) -> None:
+        enable = p["FS_GCS_ENABLE"]
+        seen = x.last_gcs_t > -math.inf
+        lost = enable > 0 and seen and x.armed and (x.t - x.last_gcs_t) > p["FS_GCS_TIMEOUT"]
+        if lost and not self.active["gcs"]:
+            action = {1: Action("gcs", "warn", "GCS Failsafe"),
+                      2: Action("gcs", "disarm", "GCS Failsafe: disarming"),
+                      3: Action("gcs", "mode", "GCS Failsafe: holding depth", mode="ALT_HOLD"),
+                      4: Action("gcs", "mode", "GCS Failsafe: surfacing", mode="SURFACE")}.get(int(enable))
+            self._edge("gcs", True, action, "", actions)
+        elif not lost:
+            self._edge("gcs", False, None, "GCS Failsafe Cleared", actions)
+
+    def _pilot(self, x: Inputs, p, actions: list[Action]) -> None:
+        enable = p["FS_PILOT_INPUT"]
+        seen = x.last_pilot_t > -math.inf
+        lost = enable > 0 and seen and x.armed and (x.t - x.last_pilot_t) > p["FS_PILOT_TIMEOUT"]
+        action = {1: Action("pilot", "warn", "Lost manual control"),
+                  2: Action("pilot", "disarm", "Lost manual control: disarming")}.get(int(enable))
+        self._edge("pilot", lost, action, "Manual control regained", actions)
+
+    def _ekf(self, x: Inputs, p, actions: list[Action]) -> None:
+        if x.ekf_healthy:
+            self._ekf_bad_since = math.inf
+        elif self._ekf_bad_since == math.inf:
+            self._ekf_bad_since = x.t
+        bad = p["FS_EKF_ACTION"] > 0 and x.t - self._ekf_bad_since >= EKF_BAD_FOR_S
+        action = {1: Action("ekf", "warn", "EKF Failsafe"),
+                  2: Action("ekf", "disarm", "EKF Failsafe: disarming")}.get(int(p["FS_EKF_ACTION"]))
+        self._edge("ekf", bad, action, "EKF Failsafe Cleared", actions)
+
+    def _depth(self, x: Inputs, actions: list[Action]) -> None:
+        lost = (x.t - x.last_pressure_t) > DEPTH_SENSOR_TIMEOUT_S or not x.depth_ok
+        if lost and x.mode_needs_depth:
+            # Every tick while a depth mode runs without depth (ArduSub failsafe_sensors_check): MANUAL.
+            actions.append(Action("depth", "mode", "Depth sensor error: switching to MANUAL", mode="MANUAL"))
+            self.active["depth"] = True
+        else:
+            self._edge("depth", lost, Action("depth", "warn", "Depth sensor error", severity=4),
+                       "Depth sensor recovered", actions)
+
+    def _position(self, x: Inputs, actions: list[Action]) -> None:
+        lost = x.mode_needs_position and not x.horiz_pos_ok
+        fallback = "ALT_HOLD" if x.depth_ok else "MANUAL"
+        if lost:
+            # Every tick while in a position mode without position: the mode must not keep flying blind.
+            actions.append(Action("position", "mode", f"Position estimate lost: switching to {fallback}",
+                                  mode=fallback))
+            self.active["position"] = True
+        elif self.active["position"] and x.horiz_pos_ok:
+            self._edge("position", False, None, "Position estimate recovered", actions)
+
+    def _leak(self, x: Inputs, p, actions: list[Action]) -> None:
+        enable = int(p["FS_LEAK_ENABLE"])
+        action = {1: Action("leak", "warn", "Leak Detected", severity=1),
+                  2: Action("leak", "mode", "Leak Detected: surfacing", mode="SURFACE", severity=1)}.get(enable)
+        self._edge("leak", x.leak and enable > 0, action, "Leak cleared", actions)
+
+    def _battery(self, x: Inputs, p, actions: list[Action]) -> None:
+        low_v = p["BATT_LOW_VOLT"] > 0 and not math.isnan(x.battery_v) and x.battery_v < p["BATT_LOW_VOLT"]
+        if low_v and self._batt_low_since == math.inf:
+            self._batt_low_since = x.t
+        elif not low_v:
+            self._batt_low_since = math.inf
+        capacity, reserve = p["BATT_CAPACITY"], p["BATT_LOW_MAH"]
+        low_mah = reserve > 0 and capacity > 0 and (capacity - x.battery_used_mah) < reserve
+        low = (x.t - self._batt_low_since >= BATT_LOW_FOR_S) or low_mah
+        enable = int(p["FS_BATT_ENABLE"])
+        text = f"Battery failsafe: {x.battery_v:.1f} V, {x.battery_used_mah:.0f} mAh used"
+        action = {1: Action("battery", "warn", text),
+                  2: Action("battery", "disarm", text + ": disarming"),
+                  3: Action("battery", "mode", text + ": surfacing", mode="SURFACE")}.get(enable)
+        # A battery failsafe never clears by itself (ArduPilot latches it).
+        if low and enable > 0 and not self.active["battery"]:
+            self.active["battery"] = True
+            if action is not None:
+                actions.append(action)

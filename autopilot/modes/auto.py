@@ -1,0 +1,36 @@
+"""AUTO (ArduSub 3): fly the uploaded mission (autopilot/mission/runner.py supplies the reference)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.control.setpoint import Setpoint
+from autopilot.modes.base import Mode, ModeContext
+
+
+class Auto(Mode):
+    number = 3
+    name = "AUTO"
+    requires_depth = True
+    requires_position = True
+
+    def entry_check(self, ctx: ModeContext) -> str | None:
+        reason = super().entry_check(ctx)
+        if reason is None and len(ctx.mission.mission) <= 1:
+            return "AUTO requires a mission"
+        return reason
+
+    def enter(self, ctx: ModeContext) -> None:
+        ctx.mission.start(ctx.t, ctx.estimate)
+        self.yaw = ctx.estimate.euler[2]
+
+    def update(self, ctx: ModeContext) -> Setpoint:
+        ref = ctx.mission.update(ctx.t, ctx.estimate)
+        if not math.isnan(ref.yaw):
+            self.yaw = ref.yaw
+        yaw_rate = 0.0 if math.isnan(ref.yaw_rate) else ref.yaw_rate
+        return Setpoint(position_ned=np.asarray(ref.position_ned, float).copy(),
+                        velocity_ned=np.asarray(ref.velocity_ned, float).copy(),
+                        accel_ned=np.asarray(ref.accel_ned, float).copy(),
+                        attitude=np.array([0.0, 0.0, self.yaw]), rates=np.array([0.0, 0.0, yaw_rate]))

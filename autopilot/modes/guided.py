@@ -1,0 +1,78 @@
+"""GUIDED (ArduSub 4): follow the ground station's position, velocity or attitude targets.
+
+Timeouts as ArduSub (ArduSub/mode_guided.cpp): a velocity-only target stops (holds where it is) after
+3 s without a new one; an attitude target reverts to level with the depth held after 1 s. Without any
+target the vehicle holds the position and heading it had when GUIDED started.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.control.setpoint import Setpoint
+from autopilot.modes.base import HeadingHold, Mode, ModeContext, wrap_pi
+
+VELOCITY_TIMEOUT_S = 3.0
+ATTITUDE_TIMEOUT_S = 1.0
+
+
+class Guided(Mode):
+    number = 4
+    name = "GUIDED"
+    requires_depth = True
+    requires_position = True
+
+    def __init__(self) -> None:
+        self.heading = HeadingHold()
+        self.hold = np.zeros(3)
+
+    def enter(self, ctx: ModeContext) -> None:
+        self.hold = ctx.estimate.position_ned.copy()
+        self.heading.reset(ctx.estimate.euler[2])
+
+    def update(self, ctx: ModeContext) -> Setpoint:
+        g = ctx.guided
+        age = ctx.t - g.t
+        if g.kind == "position":
+            return self._position(ctx, g.position_ned, g.velocity_ned, g.yaw, g.yaw_rate)
+        if g.kind == "velocity" and age <= VELOCITY_TIMEOUT_S:
+            v = np.nan_to_num(g.velocity_ned)
+            self.hold = self.hold + v * ctx.dt
+            return self._position(ctx, self.hold, v, g.yaw, g.yaw_rate)
+        if g.kind == "attitude" and age <= ATTITUDE_TIMEOUT_S:
+            return self._attitude(ctx)
+        if g.kind in ("velocity", "attitude"):
+            # Timed out: stop where we are and keep the last heading (ArduSub's behaviour).
+            g.kind = "hold"
+            self.hold = ctx.estimate.position_ned.copy()
+            self.heading.reset(ctx.estimate.euler[2])
+        return self._position(ctx, self.hold, np.zeros(3), math.nan, math.nan)
+
+    def _position(self, ctx, position, velocity, yaw, yaw_rate) -> Setpoint:
+        if not math.isnan(yaw):
+            self.heading.reset(yaw)
+            psi, r = yaw, 0.0
+        elif not math.isnan(yaw_rate):
+            psi, r = wrap_pi(self.heading.yaw + yaw_rate * ctx.dt), yaw_rate
+            self.heading.reset(psi)
+        else:
+            psi, r = self.heading.update(ctx, 0.0)
+        return Setpoint(position_ned=np.asarray(position, float).copy(),
+                        velocity_ned=np.nan_to_num(np.asarray(velocity, float)),
+                        attitude=np.array([0.0, 0.0, psi]), rates=np.array([0.0, 0.0, r]))
+
+    def _attitude(self, ctx) -> Setpoint:
+        g = ctx.guided
+        # thrust 0.5 holds depth; above climbs, below descends, at up to PILOT_SPEED_UP/DN (ArduSub convention).
+        climb = (g.thrust - 0.5) * 2.0
+        speed = ctx.params["PILOT_SPEED_UP"] if climb > 0 else ctx.params["PILOT_SPEED_DN"]
+        w = -climb * speed / 100.0
+        surface_z = -ctx.params["SURFACE_DEPTH"] / 100.0
+        self.hold[2] = max(surface_z, self.hold[2] + w * ctx.dt)
+        self.hold[:2] = ctx.estimate.position_ned[:2]
+        self.heading.reset(g.attitude[2])
+        rates = np.nan_to_num(g.body_rates)
+        return Setpoint(position_ned=np.array([np.nan, np.nan, self.hold[2]]),
+                        velocity_ned=np.array([np.nan, np.nan, w]),
+                        attitude=g.attitude.copy(), rates=rates)
