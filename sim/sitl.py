@@ -1,0 +1,201 @@
+"""SITL: the simulated plant and the real autopilot on one simulated clock (the only bridge sim <-> autopilot).
+
+Like ArduPilot's SITL, the autopilot runs unchanged: it receives HAL sensor samples converted from the
+plant's simulated sensors and returns thruster commands that drive the plant. The autopilot's clock is
+simulated time since its (re)boot, so a reboot restarts its clock as a real one would.
+
+    from sim.sitl import SimulatedVehicle
+    v = SimulatedVehicle(vehicle="bluerov2_heavy", seed=0, store="runs/v1", current=(0.3, 0.0, 0.0))
+    v.run(5.0)                      # let the EKF align
+    v.arm(); v.set_mode("GUIDED")
+    v.set_target(position=(10.0, 5.0, 5.0), yaw=0.5)
+    v.run(30.0)
+    v.truth.eta, v.estimate.eta, v.mode, v.armed
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from autopilot import hal
+from autopilot.autopilot import Autopilot, Result
+from autopilot.params import Params
+from sim import Plant, load_vehicle
+from sim.sensors import samples as sim_samples
+
+# FRAME_CONFIG the autopilot should use for each shipped vehicle (ArduPilot SITL keeps such defaults per model).
+FRAME_FOR_VEHICLE = {"bluerov2_heavy": 2, "bluerov2": 1, "seed_5thruster": 7}
+
+_HAL_TYPES = {name: getattr(hal, name) for name in (
+    "ImuSample", "MagSample", "PressureSample", "DvlSample", "PositionFix", "BatterySample", "LeakSample")}
+_FIELDS = {name: cls.__slots__ for name, cls in _HAL_TYPES.items()}
+
+
+def to_hal(sample, t_offset: float = 0.0) -> hal.SensorSample:
+    """Convert a sim-side sample to its HAL message (same class name and fields), shifting its time by -t_offset."""
+    name = type(sample).__name__
+    cls = _HAL_TYPES[name]
+    values = {f: getattr(sample, f) for f in _FIELDS[name]}
+    values["t"] = sample.t - t_offset
+    return cls(**values)
+
+
+class SimulatedVehicle:
+    """Plant + sensors + autopilot in lockstep.
+
+    vehicle: a name in sim/vehicles/ or a TOML path. store: the autopilot's parameter directory (None: in memory).
+    params: a .parm/.params file loaded at boot (all or nothing). current: NED water current [m/s].
+    eta: initial pose [x, y, z, phi, theta, psi] (NED m, rad). home: (lat deg, lon deg, alt m) of the NED origin.
+    """
+
+    def __init__(self, vehicle: str | Path = "bluerov2_heavy", seed: int = 0, store: str | Path | None = None,
+                 current: Sequence[float] = (0.0, 0.0, 0.0), params: str | Path | None = None,
+                 eta: Sequence[float] | None = None, home: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 seafloor_depth: float | None = 50.0, current_variation=None, dt: float = 0.005,
+                 param_values: dict | None = None) -> None:
+        self.model = load_vehicle(vehicle)
+        self.plant = Plant(self.model, seed=seed, current=current, current_variation=current_variation,
+                           seafloor_depth=seafloor_depth)
+        self.plant.reset(eta=list(eta) if eta is not None else [0.0] * 6, nu=[0.0] * 6)
+        self.dt = float(dt)
+        self.home = home
+        self.store = None if store is None else Path(store)
+        self.param_file = None if params is None else Path(params)
+        self.param_values = dict(param_values or {})
+        self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []
+        self._u = np.zeros(len(self.model.thrusters))
+        self.boot()
+
+    # ----- boot / reboot ------------------------------------------------------------------------
+    def boot(self) -> None:
+        """(Re)start the autopilot with its stored parameters, as a power cycle of the flight controller."""
+        self.params = Params(store=self.store)
+        frame = FRAME_FOR_VEHICLE.get(self.model.name)
+        if frame is not None and not self.params.is_set("FRAME_CONFIG"):
+            self.params.set_default("FRAME_CONFIG", frame)
+        if self.param_file is not None:
+            self.params.load_file(self.param_file)
+        for name, value in self.param_values.items():
+            self.params[name] = value
+        self.autopilot = Autopilot(self.params, home=self.home)
+        n_frame, n_plant = self.autopilot.allocator.n_thrusters, len(self.model.thrusters)
+        if n_frame != n_plant:
+            raise ValueError(f"FRAME_CONFIG {self.params['FRAME_CONFIG']} has {n_frame} thrusters but vehicle "
+                             f"{self.model.name!r} has {n_plant}")
+        self.boot_t = self.plant.t
+        self._next_tick = self.plant.t
+        self._u[:] = 0.0
+        self.plant.sensor_samples()      # samples from before the boot are lost, as on real hardware
+
+    def reboot(self) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the autopilot restarts; the plant keeps moving (thrusters stop)."""
+        self.boot()
+
+    # ----- the clock ----------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Simulated seconds since the autopilot booted (MAVLink time_boot_ms)."""
+        return self.plant.t - self.boot_t
+
+    @property
+    def t(self) -> float:
+        """Simulated time since the simulation started [s]."""
+        return self.plant.t
+
+    def step(self) -> bool:
+        """Advance one plant step; returns True when a control tick ran at its start."""
+        ticked = False
+        if self.plant.t + 1e-9 >= self._next_tick:
+            cmd = self.autopilot.update(self.time_s)
+            self._u = cmd.u if cmd.armed else np.zeros_like(self._u)
+            self._next_tick += 1.0 / self.params["SCHED_LOOP_RATE"]
+            ticked = True
+        self.plant.step(self.dt, self._u)
+        offset = self.boot_t
+        for sample in self.plant.sensor_samples():
+            self.autopilot.handle_sample(to_hal(sample, offset))
+        if ticked:
+            for hook in self.tick_hooks:
+                hook(self)
+        return ticked
+
+    def run(self, seconds: float, until: Callable[[SimulatedVehicle], bool] | None = None) -> bool:
+        """Advance `seconds` of simulated time as fast as the CPU allows; stop early when until(self) is true.
+
+        Returns True if `until` was met (always False without it).
+        """
+        if not math.isfinite(seconds) or seconds < 0:
+            raise ValueError(f"seconds must be finite and >= 0, got {seconds!r}")
+        end = self.plant.t + seconds - 1e-9
+        while self.plant.t < end:
+            if self.step() and until is not None and until(self):
+                return True
+        return False
+
+    # ----- the in-process API (same meaning as the MAVLink commands) ----------------------------
+    def arm(self, force: bool = False) -> Result:
+        return self.autopilot.arm(force=force)
+
+    def disarm(self, force: bool = False) -> Result:
+        return self.autopilot.disarm(force=force)
+
+    def set_mode(self, mode: str | int) -> Result:
+        return self.autopilot.set_mode(mode)
+
+    def set_target(self, position=None, yaw: float | None = None, velocity=None, attitude=None,
+                   thrust: float = 0.5) -> Result:
+        """GUIDED targets: position [m NED] (+ velocity feed-forward), or velocity only [m/s NED], or attitude
+        (roll, pitch, yaw) [rad] with thrust in [0, 1] (0.5 holds depth)."""
+        if attitude is not None:
+            q = _quat_from_euler(*attitude)
+            return self.autopilot.set_guided_attitude(q, thrust)
+        if position is not None:
+            return self.autopilot.set_guided_position(position, yaw=yaw, velocity_ned=velocity)
+        if velocity is not None:
+            return self.autopilot.set_guided_velocity(velocity, yaw=yaw)
+        return Result(False, "no target given")
+
+    def set_pilot(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, r: float = 0.0) -> Result:
+        """Joystick input, MANUAL_CONTROL style, each axis in [-1, 1] (z positive descends)."""
+        return self.autopilot.set_pilot_input(hal.PilotInput(t=self.time_s, x=x, y=y, z=z, r=r))
+
+    def gcs_heartbeat(self) -> None:
+        self.autopilot.gcs_heartbeat(self.time_s)
+
+    @property
+    def truth(self):
+        """The plant's true state (sim.truth.TrueState): for tests and telemetry, never for the autopilot."""
+        return self.plant.truth()
+
+    @property
+    def estimate(self):
+        return self.autopilot.estimate
+
+    @property
+    def mode(self) -> str:
+        return self.autopilot.mode.name
+
+    @property
+    def armed(self) -> bool:
+        return self.autopilot.armed
+
+    @property
+    def mission(self):
+        return self.autopilot.mission
+
+
+def _quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """zyx Euler angles [rad] to a unit quaternion [w, x, y, z] body->NED (Fossen 2021 eq. 2.xx)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+# Every sim sample class must have its HAL twin: fail at import rather than mid-flight.
+for _name in _HAL_TYPES:
+    assert getattr(sim_samples, _name).__slots__ == _FIELDS[_name], f"sim/HAL field mismatch in {_name}"

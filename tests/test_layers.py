@@ -1,0 +1,60 @@
+"""The layering rules of docs/architecture.md, checked on every import statement in the tree."""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+OURS = {"sim", "autopilot", "gcs_tools"}
+BRIDGES = {"sim/sitl.py", "sim/sitl_main.py", "sim/sitl_telemetry.py"}
+
+
+def imported_packages(path: Path) -> set[str]:
+    """Top-level names of every module the file imports (absolute imports only; we use no relative ones)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def files(package: str) -> list[Path]:
+    return sorted((ROOT / package).rglob("*.py"))
+
+
+def allowed(rel: str) -> set[str]:
+    if rel in BRIDGES:
+        return {"sim", "autopilot"}
+    top = rel.split("/")[0]
+    if top == "sim":
+        return {"sim"}
+    if top == "autopilot":
+        return {"autopilot"}
+    if top == "gcs_tools":
+        return {"gcs_tools", "sim"}     # sim only through sim.sitl, for the lab: checked below
+    raise AssertionError(rel)
+
+
+@pytest.mark.parametrize("path", [p for pkg in sorted(OURS) for p in files(pkg)],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_imports_point_one_way(path: Path) -> None:
+    rel = str(path.relative_to(ROOT))
+    ours = imported_packages(path) & OURS
+    assert ours <= allowed(rel), f"{rel} imports {sorted(ours - allowed(rel))}, which its layer may not"
+
+
+def test_gcs_tools_use_sim_only_through_sitl() -> None:
+    for path in files("gcs_tools"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "sim":
+                assert node.module == "sim.sitl", f"{path.relative_to(ROOT)} imports {node.module}"
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name.split(".")[0] == "sim":
+                        assert alias.name == "sim.sitl", f"{path.relative_to(ROOT)} imports {alias.name}"
