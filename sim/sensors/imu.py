@@ -1,0 +1,74 @@
+"""The IMU: gyro and accelerometer in body FRD, white noise plus bias random walk plus turn-on bias.
+
+gyro  = omega + b_g + n_g                                   [rad/s]
+accel = f + b_a + n_a,  f = v_dot + omega x v - R^T [0, 0, g]   [m/s^2]
+f is the specific force: the body's acceleration relative to the (non-rotating, flat) earth
+expressed in body axes, v_dot + omega x v (the derivative of a vector seen from the rotating body
+frame, Fossen 2021 ch. 3; here nu_dot[0:3] + nu[3:6] x nu[0:3]) minus gravity in body axes, so a level
+vehicle at rest reads (0, 0, -g). R is the body-to-NED rotation of the truth quaternion.
+Noise: sigma_d = density * sqrt(rate) per sample; bias walks by density * sqrt(dt) (see noise.py).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import ImuConfig
+from .noise import NormalBlock, Sensor, discrete_std, random_walk_step_std
+from .samples import ImuSample
+
+
+def ned_to_body(qw: float, qx: float, qy: float, qz: float, a: float, b: float, c: float) -> tuple[float, float, float]:
+    """R^T (a, b, c): an NED vector in body axes, R the body-to-NED rotation of unit quaternion
+    [w, x, y, z] (Fossen 2021 ch. 2, unit quaternions). Scalar maths: cheaper than numpy on 3-vectors."""
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz); r01 = 2.0 * (qx * qy - qw * qz); r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz); r11 = 1.0 - 2.0 * (qx * qx + qz * qz); r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy); r21 = 2.0 * (qy * qz + qw * qx); r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    return (r00 * a + r10 * b + r20 * c, r01 * a + r11 * b + r21 * c, r02 * a + r12 * b + r22 * c)
+
+
+class Imu(Sensor):
+    """IMU at rate_hz (default 200 Hz), figures in ImuConfig. `gyro_bias` and `accel_bias` give the
+    current true biases (turn-on plus random walk) for tests and truth logs."""
+    name = "imu"
+    BIAS_FIELDS = {"gyro": 3, "accel": 3}
+
+    def __init__(self, config: ImuConfig, g: float, rng: np.random.Generator):
+        super().__init__(config.rate_hz)
+        self.config, self.g = config, float(g)
+        self._dt = 1.0 / config.rate_hz
+        self._sigma_g = discrete_std(config.gyro_noise_density, config.rate_hz)
+        self._sigma_a = discrete_std(config.accel_noise_density, config.rate_hz)
+        self._walk_g = random_walk_step_std(config.gyro_bias_random_walk, config.rate_hz)
+        self._walk_a = random_walk_step_std(config.accel_bias_random_walk, config.rate_hz)
+        turn_on = rng.standard_normal(6)
+        self._b = ([config.gyro_turn_on_bias_std * x for x in turn_on[:3]]
+                   + [config.accel_turn_on_bias_std * x for x in turn_on[3:]])
+        self._n = NormalBlock(rng, 12)
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        return np.array(self._b[:3])
+
+    @property
+    def accel_bias(self) -> np.ndarray:
+        return np.array(self._b[3:])
+
+    def _measure(self, truth, battery, leaking) -> ImuSample:
+        u, v, w, p, q, r = truth.nu.tolist()
+        ud, vd, wd, _, _, _ = truth.nu_dot.tolist()
+        qw, qx, qy, qz = truth.quaternion.tolist()
+        g = self.g  # R^T [0, 0, g] = g times the third row of R (ned_to_body, written out)
+        gx, gy, gz = 2.0 * g * (qx * qz - qw * qy), 2.0 * g * (qy * qz + qw * qx), g * (1.0 - 2.0 * (qx * qx + qy * qy))
+        n, b = self._n.next(), self._b
+        wg, wa = self._walk_g, self._walk_a
+        b[0] += wg * n[6]; b[1] += wg * n[7]; b[2] += wg * n[8]
+        b[3] += wa * n[9]; b[4] += wa * n[10]; b[5] += wa * n[11]
+        sg, sa = self._sigma_g, self._sigma_a
+        gyro = np.array((p + b[0] + sg * n[0], q + b[1] + sg * n[1], r + b[2] + sg * n[2]))
+        # specific force f = v_dot + omega x v - R^T g_ned
+        accel = np.array((ud + q * w - r * v - gx + b[3] + sa * n[3],
+                          vd + r * u - p * w - gy + b[4] + sa * n[4],
+                          wd + p * v - q * u - gz + b[5] + sa * n[5]))
+        return ImuSample(truth.t, gyro, accel, self._dt)
