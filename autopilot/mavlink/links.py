@@ -1,0 +1,471 @@
+"""MAVLink links: udpout, udpin and tcpin sockets, one parser per ground station, signing.
+
+A *link* is one socket the vehicle was told to use (`udpout:127.0.0.1:14550`, `udpin:0.0.0.0:14551`,
+`tcpin:127.0.0.1:5760`). A *peer* is one ground station heard on a link (one UDP source address or one
+TCP connection). Each peer has its own parser, its own sequence numbers and speaks its own protocol
+version: MAVLink 2 by default, MAVLink 1 to a peer whose last frame was MAVLink 1 (like ArduPilot, which
+answers a channel in the version it hears). Every frame is packed and parsed by pymavlink.
+
+Everything here is non-blocking and bounded: `receive(budget)` handles at most `budget` frames per call;
+what a flooding peer sends beyond that waits in (or overflows) the kernel's socket buffer, so a flood
+cannot stall the control loop. Malformed frames, bad CRCs, unknown message ids and bad signatures are
+counted in `LinkStats` and dropped.
+
+Signing (MAVLink 2 message signing): with a key, every frame we send is signed; incoming signed frames are
+checked here (hash first, then the timestamp, so a forged frame cannot poison the replay state, which
+pymavlink's own check would let it do). Frames whose signature is wrong, or whose timestamp is not newer
+than the last one of its stream (link id, system, component), are dropped and counted. Unsigned frames
+are delivered marked `trusted=False`; the endpoint decides what an untrusted frame may do.
+"""
+from __future__ import annotations
+
+import errno
+import hashlib
+import os
+import socket
+import struct
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+SCHEMES = ("udpout", "udpin", "tcpin")
+MAX_PEERS_PER_LINK = 16          # a spoofing flood of source addresses evicts the stalest peer
+UDP_PEER_TIMEOUT_S = 60.0        # an udpin peer silent this long (wall time) is forgotten
+TCP_SEND_BUFFER_MAX = 256 * 1024  # bytes queued for a slow TCP peer before frames are dropped
+TCP_READ_CHUNK = 16 * 1024
+
+# MAVLink 2 signing: timestamps count 10 us units since 2015-01-01 00:00 UTC (MAVLink signing spec).
+SIGNING_EPOCH_S = 1420070400
+SIGNING_TICKS_PER_S = 100_000
+SIGNING_NEW_STREAM_WINDOW = 60 * SIGNING_TICKS_PER_S   # a new stream may lag our clock by one minute
+
+
+@dataclass
+class LinkStats:
+    """What a link has seen since it opened (counts)."""
+    datagrams: int = 0
+    bytes_in: int = 0
+    messages: int = 0
+    bad_frames: int = 0
+    unknown_ids: int = 0
+    bad_signatures: int = 0
+    replays: int = 0
+    sent: int = 0
+    send_errors: int = 0
+    dropped_frames: int = 0
+
+
+def parse_url(url: str) -> tuple[str, str, int]:
+    """`scheme:host:port` to (scheme, host, port); ValueError names the problem."""
+    if not isinstance(url, str):
+        raise ValueError(f"MAVLink link {url!r}: expected a string like udpout:127.0.0.1:14550")
+    parts = url.strip().split(":")
+    if len(parts) != 3:
+        raise ValueError(f"MAVLink link {url!r}: expected scheme:host:port, e.g. udpout:127.0.0.1:14550")
+    scheme, host, port_text = parts
+    scheme = scheme.lower()
+    if scheme not in SCHEMES:
+        raise ValueError(f"MAVLink link {url!r}: scheme must be one of {', '.join(SCHEMES)}")
+    if not host:
+        raise ValueError(f"MAVLink link {url!r}: empty host")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ValueError(f"MAVLink link {url!r}: port {port_text!r} is not a number") from None
+    if not 0 <= port <= 65535 or (port == 0 and scheme == "udpout"):
+        raise ValueError(f"MAVLink link {url!r}: port {port} out of range")
+    return scheme, host, port
+
+
+def load_signing_key(path: str | os.PathLike) -> bytes:
+    """Read a 32-byte signing key from a file.
+
+    Accepted forms: 32 raw bytes; 64 hexadecimal characters; otherwise a passphrase (one line), hashed
+    with SHA-256 as MAVProxy's `signing setup PASSPHRASE` does, so the same passphrase works on both ends.
+    """
+    data = Path(path).read_bytes()
+    if len(data) == 32 and any(b < 0x20 or b > 0x7E for b in data):
+        return data
+    text = data.decode("utf-8", errors="strict").strip()
+    if not text:
+        raise ValueError(f"signing key file {path}: empty")
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def signing_now() -> int:
+    """The current MAVLink signing timestamp (wall clock, 10 us ticks since 2015)."""
+    return int((max(time.time(), SIGNING_EPOCH_S) - SIGNING_EPOCH_S) * SIGNING_TICKS_PER_S)
+
+
+class Signing:
+    """MAVLink 2 signing state shared by every link and peer (like ArduPilot's one signing_streams table).
+
+    outgoing: pymavlink's signing state used to sign every frame we pack.
+    verify(frame) checks an incoming signed frame: "good", "bad" (hash mismatch) or "replay".
+    """
+
+    def __init__(self, key: bytes, link_id: int = 0):
+        if not isinstance(key, (bytes, bytearray)) or len(key) != 32:
+            raise ValueError("signing key must be 32 bytes")
+        self.key = bytes(key)
+        self.outgoing = mavlink.MAVLinkSigning()
+        self.outgoing.secret_key = self.key
+        self.outgoing.sign_outgoing = True
+        self.outgoing.link_id = link_id
+        self.outgoing.timestamp = signing_now()
+        self._streams: dict[tuple[int, int, int], int] = {}
+
+    def verify(self, frame: bytes | bytearray) -> str:
+        """Check a complete signed MAVLink 2 frame (header .. signature)."""
+        if len(frame) < 10 + 2 + 13:
+            return "bad"
+        digest = hashlib.sha256(self.key + bytes(frame[:-6])).digest()[:6]
+        if digest != bytes(frame[-6:]):
+            return "bad"
+        link_id = frame[-13]
+        timestamp = int.from_bytes(frame[-12:-6], "little")
+        stream = (link_id, frame[5], frame[6])
+        last = self._streams.get(stream)
+        now = max(self.outgoing.timestamp, signing_now())
+        if last is not None and timestamp <= last:
+            return "replay"
+        if last is None and timestamp + SIGNING_NEW_STREAM_WINDOW < now:
+            return "replay"
+        self._streams[stream] = timestamp
+        # Our next timestamp is never behind a good one we heard (MAVLink signing spec).
+        self.outgoing.timestamp = max(now, timestamp)
+        return "good"
+
+
+class Peer:
+    """One ground station on one link: its parser, the sender that packs our frames for it, what it speaks."""
+
+    def __init__(self, link: "Link", address, system: int, component: int, signing: Signing | None):
+        self.link = link
+        self.address = address
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True   # bad bytes come back as MAVLink_bad_data, not exceptions
+        self.sender = mavlink.MAVLink(self, system, component)
+        if signing is not None:
+            self.sender.signing = signing.outgoing
+        self.mavlink1 = False     # True while the peer's last frame was MAVLink 1
+        self.gcs_system: int | None = None   # the source system id the peer uses
+        self.last_heard = time.monotonic()
+        self.closed = False
+
+    def write(self, buf: bytes) -> None:
+        """pymavlink's MAVLink.send calls this with one packed frame."""
+        self.link._transmit(self, buf)
+
+    def send(self, msg) -> bool:
+        """Pack and send one message in the peer's protocol version; False if it was not sent."""
+        if self.closed:
+            return False
+        if self.mavlink1 and msg.id > 255:
+            return False          # cannot be expressed in MAVLink 1
+        try:
+            self.sender.send(msg, force_mavlink1=self.mavlink1)
+        except (struct.error, ValueError, TypeError):
+            self.link.stats.send_errors += 1
+            return False
+        return True
+
+    def __repr__(self) -> str:
+        return f"Peer({self.link.url}, {self.address})"
+
+
+def _reset_parser(parser: mavlink.MAVLink) -> None:
+    # A UDP datagram holds whole frames: leftover bytes of a truncated frame must not
+    # prefix the next datagram (pymavlink keeps them otherwise).
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+    parser.have_prefix_error = False
+
+
+class Link:
+    """Base of the three link kinds. `receive(budget)` -> [(peer, message, trusted)]."""
+
+    def __init__(self, url: str, system: int, component: int, signing: Signing | None):
+        self.url = url
+        self.system = system
+        self.component = component
+        self.signing = signing
+        self.stats = LinkStats()
+        self.peers: list[Peer] = []
+
+    # -- shared frame handling ------------------------------------------------------------------
+    def _accept(self, peer: Peer, msg, out: list) -> None:
+        """Classify one parsed frame: count and drop the bad, deliver the rest."""
+        if isinstance(msg, mavlink.MAVLink_bad_data):
+            self.stats.bad_frames += 1
+            return
+        if isinstance(msg, mavlink.MAVLink_unknown):
+            self.stats.unknown_ids += 1
+            return
+        frame = msg.get_msgbuf()
+        v2 = frame[0] == mavlink.PROTOCOL_MARKER_V2
+        signed = v2 and len(frame) > 2 and bool(frame[2] & mavlink.MAVLINK_IFLAG_SIGNED)
+        trusted = self.signing is None
+        if self.signing is not None and signed:
+            verdict = self.signing.verify(frame)
+            if verdict == "bad":
+                self.stats.bad_signatures += 1
+                return
+            if verdict == "replay":
+                self.stats.replays += 1
+                return
+            trusted = True
+        self.stats.messages += 1
+        peer.mavlink1 = not v2
+        peer.gcs_system = msg.get_srcSystem()
+        peer.last_heard = time.monotonic()
+        out.append((peer, msg, trusted))
+
+    def _parse(self, peer: Peer, data: bytes, budget: int, out: list) -> int:
+        """Parse bytes into frames, at most `budget` of them; returns how many were taken."""
+        taken = 0
+        try:
+            msg = peer.parser.parse_char(data)
+            while msg is not None:
+                taken += 1
+                self._accept(peer, msg, out)
+                if taken >= budget:
+                    break
+                msg = peer.parser.parse_char(b"")
+        except Exception:  # noqa: BLE001 - hostile bytes must never escape into the control loop
+            self.stats.bad_frames += 1
+            _reset_parser(peer.parser)
+        return taken
+
+    def broadcast(self, msg) -> None:
+        """Send one message to every peer on this link."""
+        for peer in self.peers:
+            peer.send(msg)
+
+    def _transmit(self, peer: Peer, buf: bytes) -> None:
+        raise NotImplementedError
+
+    def receive(self, budget: int) -> list:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+
+class _UdpLink(Link):
+    """udpin and udpout: one socket, peers keyed by source address."""
+
+    def __init__(self, url, system, component, signing, sock: socket.socket):
+        super().__init__(url, system, component, signing)
+        self.sock = sock
+        self._by_address: dict = {}
+
+    @property
+    def local_address(self):
+        return self.sock.getsockname()
+
+    def _peer(self, address) -> Peer:
+        peer = self._by_address.get(address)
+        if peer is None:
+            if len(self.peers) >= MAX_PEERS_PER_LINK:
+                self._forget(min(self.peers, key=lambda p: p.last_heard))
+            peer = Peer(self, address, self.system, self.component, self.signing)
+            self.peers.append(peer)
+            self._by_address[address] = peer
+        return peer
+
+    def _forget(self, peer: Peer) -> None:
+        peer.closed = True
+        self.peers.remove(peer)
+        self._by_address.pop(peer.address, None)
+
+    def _transmit(self, peer: Peer, buf: bytes) -> None:
+        try:
+            self.sock.sendto(buf, peer.address)
+            self.stats.sent += 1
+        except (BlockingIOError, InterruptedError):
+            self.stats.dropped_frames += 1
+        except OSError:
+            # e.g. ECONNREFUSED from an earlier datagram's ICMP: nobody listening yet, keep going.
+            self.stats.send_errors += 1
+
+    def receive(self, budget: int) -> list:
+        out: list = []
+        taken = 0
+        while taken < budget:
+            try:
+                data, address = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                # ICMP port-unreachable from an earlier sendto surfaces here on Linux: not data, go on.
+                self.stats.send_errors += 1
+                taken += 1
+                continue
+            self.stats.datagrams += 1
+            self.stats.bytes_in += len(data)
+            peer = self._peer(address)
+            taken += max(1, self._parse(peer, data, budget - taken, out))
+            _reset_parser(peer.parser)
+        self._expire()
+        return out
+
+    def _expire(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class UdpOutLink(_UdpLink):
+    """`udpout:HOST:PORT`: we send to a fixed address (where QGC/MAVProxy listen) and answer who replies."""
+
+    def __init__(self, host: str, port: int, url: str, system: int, component: int, signing=None):
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        super().__init__(url, system, component, signing, sock)
+        self.destination = (host, port)
+        self._peer(self.destination)
+
+
+class UdpInLink(_UdpLink):
+    """`udpin:HOST:PORT`: we listen; a ground station becomes a peer when it first sends to us."""
+
+    def __init__(self, host: str, port: int, url: str, system: int, component: int, signing=None):
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        try:
+            sock.bind((host, port))
+        except OSError:
+            sock.close()
+            raise
+        super().__init__(url, system, component, signing, sock)
+
+    def _expire(self) -> None:
+        now = time.monotonic()
+        for peer in [p for p in self.peers if now - p.last_heard > UDP_PEER_TIMEOUT_S]:
+            self._forget(peer)
+
+
+class TcpInLink(Link):
+    """`tcpin:HOST:PORT`: we listen; each accepted connection is a peer with a byte-stream parser."""
+
+    def __init__(self, host: str, port: int, url: str, system: int, component: int, signing=None):
+        super().__init__(url, system, component, signing)
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        self.sock = socket.socket(family, socket.SOCK_STREAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            self.sock.bind((host, port))
+            self.sock.listen(8)
+        except OSError:
+            self.sock.close()
+            raise
+        self.sock.setblocking(False)
+        self._conn: dict[Peer, socket.socket] = {}
+        self._pending: dict[Peer, bytearray] = {}
+
+    @property
+    def local_address(self):
+        return self.sock.getsockname()
+
+    def _accept_connections(self) -> None:
+        for _ in range(4):
+            try:
+                conn, address = self.sock.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            if len(self.peers) >= MAX_PEERS_PER_LINK:
+                conn.close()
+                continue
+            conn.setblocking(False)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            peer = Peer(self, address, self.system, self.component, self.signing)
+            self.peers.append(peer)
+            self._conn[peer] = conn
+            self._pending[peer] = bytearray()
+
+    def _drop(self, peer: Peer) -> None:
+        peer.closed = True
+        if peer in self.peers:
+            self.peers.remove(peer)
+        conn = self._conn.pop(peer, None)
+        self._pending.pop(peer, None)
+        if conn is not None:
+            conn.close()
+
+    def _transmit(self, peer: Peer, buf: bytes) -> None:
+        pending = self._pending.get(peer)
+        if pending is None:
+            return
+        if len(pending) + len(buf) > TCP_SEND_BUFFER_MAX:
+            self.stats.dropped_frames += 1
+            return
+        pending += buf
+        self.stats.sent += 1
+        self._flush(peer)
+
+    def _flush(self, peer: Peer) -> None:
+        pending = self._pending.get(peer)
+        if not pending:
+            return
+        try:
+            n = self._conn[peer].send(pending)
+            del pending[:n]
+        except (BlockingIOError, InterruptedError):
+            pass
+        except OSError:
+            self._drop(peer)
+
+    def receive(self, budget: int) -> list:
+        self._accept_connections()
+        out: list = []
+        taken = 0
+        for peer in list(self.peers):
+            if taken >= budget:
+                break
+            self._flush(peer)
+            try:
+                data = self._conn[peer].recv(TCP_READ_CHUNK)
+            except (BlockingIOError, InterruptedError):
+                continue
+            except OSError as exc:
+                if exc.errno not in (errno.EAGAIN, errno.EWOULDBLOCK):
+                    self._drop(peer)
+                continue
+            if not data:
+                self._drop(peer)
+                continue
+            self.stats.bytes_in += len(data)
+            taken += self._parse(peer, data, budget - taken, out)
+            # Frames past the budget stay in the parser; drain them next call without new bytes.
+        for peer in list(self.peers):
+            if taken >= budget:
+                break
+            if peer.parser.buf_len() > 0:
+                taken += self._parse(peer, b"", budget - taken, out)
+        return out
+
+    def close(self) -> None:
+        for peer in list(self.peers):
+            self._drop(peer)
+        self.sock.close()
+
+
+def open_link(url: str, system: int, component: int = 1, signing: Signing | None = None) -> Link:
+    """Open one link from its URL; OSError if the socket cannot be bound, ValueError for a bad URL."""
+    scheme, host, port = parse_url(url)
+    cls = {"udpout": UdpOutLink, "udpin": UdpInLink, "tcpin": TcpInLink}[scheme]
+    return cls(host, port, url, system, component, signing)

@@ -1,0 +1,144 @@
+"""Telemetry message intervals on simulated time: ArduSub's default rates, SET/GET_MESSAGE_INTERVAL and
+the older REQUEST_DATA_STREAM groups.
+
+One `StreamScheduler` per link (ArduPilot keeps stream rates per channel, its SRx_ parameters). Times are
+simulated seconds since boot, so a `--speedup` run streams the same number of messages per simulated
+second. Each message keeps its own due time and advances by whole intervals, so the achieved mean rate is
+the requested one whatever the poll period; a scheduler that fell behind (a paused loop) skips rather than
+bursting.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+M = mavlink
+
+# ArduSub's stream groups (ArduSub/GCS_Mavlink.cpp, STREAM_*_msgs), restricted to what we build.
+# Deviations: ATTITUDE_QUATERNION rides with ATTITUDE in EXTRA1, and POSITION_TARGET_LOCAL_NED,
+# ATTITUDE_TARGET and EXTENDED_SYS_STATE ride in EXTENDED_STATUS, because the issue asks for them by
+# default (ArduPilot sends them only on request).
+GROUPS: dict[int, tuple[int, ...]] = {
+    M.MAV_DATA_STREAM_RAW_SENSORS: (M.MAVLINK_MSG_ID_RAW_IMU, M.MAVLINK_MSG_ID_SCALED_IMU,
+                                    M.MAVLINK_MSG_ID_SCALED_PRESSURE, M.MAVLINK_MSG_ID_SCALED_PRESSURE2),
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_MISSION_CURRENT,
+                                        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+                                        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+                                        M.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+                                        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
+    M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    M.MAV_DATA_STREAM_RC_CHANNELS: (M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
+    M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION),
+    M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
+    M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_BATTERY_STATUS,
+                               M.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
+}
+
+# ArduSub's default rates [Hz] (its SRx_ defaults; ../shared/reference/ardusub_conventions.md).
+DEFAULT_GROUP_RATES_HZ: dict[int, float] = {
+    M.MAV_DATA_STREAM_RAW_SENSORS: 2.0,
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: 2.0,
+    M.MAV_DATA_STREAM_RC_CHANNELS: 2.0,
+    M.MAV_DATA_STREAM_POSITION: 3.0,
+    M.MAV_DATA_STREAM_EXTRA1: 10.0,
+    M.MAV_DATA_STREAM_EXTRA2: 10.0,
+    M.MAV_DATA_STREAM_EXTRA3: 3.0,
+}
+
+# Outside every group. HOME_POSITION streams at 1 Hz because QGC re-requests its streams when it has been
+# silent for 10 s (ArduPilot sends it on change and on request).
+UNGROUPED_RATES_HZ: dict[int, float] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_HOME_POSITION: 1.0,
+}
+
+MAX_RATE_HZ = 400.0   # no message faster than this (ArduPilot caps at its loop rate)
+
+
+def default_intervals() -> dict[int, float]:
+    """Message id -> default interval [s]."""
+    out = {mid: 1.0 / hz for mid, hz in UNGROUPED_RATES_HZ.items()}
+    for group, ids in GROUPS.items():
+        for mid in ids:
+            out[mid] = 1.0 / DEFAULT_GROUP_RATES_HZ[group]
+    return out
+
+
+class StreamScheduler:
+    """Which telemetry messages fall due at simulated time t, per message id.
+
+    supported: the ids the telemetry builder can make (others are refused by set_interval_us).
+    """
+
+    def __init__(self, supported: Iterable[int]):
+        self.supported = frozenset(supported)
+        self._defaults = {k: v for k, v in default_intervals().items() if k in self.supported}
+        self._interval: dict[int, float] = dict(self._defaults)
+        self._next: dict[int, float] = {mid: 0.0 for mid in self._interval}
+        self._last_t = 0.0
+
+    def interval_us(self, msg_id: int) -> int:
+        """The current interval [us], -1 when the message is not streamed (MESSAGE_INTERVAL's convention)."""
+        interval = self._interval.get(msg_id)
+        return -1 if interval is None else int(round(interval * 1e6))
+
+    def set_interval_us(self, msg_id: int, interval_us: float, t: float) -> bool:
+        """SET_MESSAGE_INTERVAL: interval [us]; 0 restores the default, -1 stops. False (and no change)
+        for an unsupported id or a meaningless interval."""
+        if msg_id not in self.supported or not math.isfinite(interval_us):
+            return False
+        if interval_us == -1:
+            self._interval.pop(msg_id, None)
+            self._next.pop(msg_id, None)
+            return True
+        if interval_us == 0:
+            default = self._defaults.get(msg_id)
+            if default is None:
+                self._interval.pop(msg_id, None)
+                self._next.pop(msg_id, None)
+                return True
+            interval = default
+        elif interval_us > 0:
+            interval = max(interval_us * 1e-6, 1.0 / MAX_RATE_HZ)
+        else:
+            return False
+        self._interval[msg_id] = interval
+        self._next[msg_id] = t
+        return True
+
+    def set_group_rate(self, stream_id: int, rate_hz: float, start: bool, t: float) -> bool:
+        """REQUEST_DATA_STREAM: every message of the group (all groups for MAV_DATA_STREAM_ALL) at rate_hz;
+        rate 0 or start False stops them. False for an unknown group or a non-finite or negative rate."""
+        if not math.isfinite(rate_hz) or rate_hz < 0:
+            return False
+        if stream_id == M.MAV_DATA_STREAM_ALL:
+            groups = list(GROUPS)
+        elif stream_id in GROUPS:
+            groups = [stream_id]
+        else:
+            return False
+        interval_us = -1 if (not start or rate_hz == 0) else 1e6 / min(rate_hz, MAX_RATE_HZ)
+        for group in groups:
+            for mid in GROUPS[group]:
+                if mid in self.supported:
+                    self.set_interval_us(mid, interval_us, t)
+        return True
+
+    def due(self, t: float) -> list[int]:
+        """The ids due at t (and advance their schedule). A clock that went back (a reboot) rebases."""
+        if t < self._last_t:
+            for mid in self._next:
+                self._next[mid] = t
+        self._last_t = t
+        out = []
+        for mid, next_t in self._next.items():
+            if t >= next_t:
+                out.append(mid)
+                interval = self._interval[mid]
+                next_t += interval
+                if next_t <= t:        # fell behind by more than one interval: skip, do not burst
+                    next_t = t + interval
+                self._next[mid] = next_t
+        return out
