@@ -12,7 +12,7 @@ that the MAVLink side sends as STATUSTEXT.
 | depth sensor | no pressure sample for 1 s | always on | depth/position modes fall back to MANUAL |
 | position | horizontal position lost in a mode that needs it | always on | ALT_HOLD (MANUAL without depth) |
 | leak | the leak detector reports water | FS_LEAK_ENABLE | 1 warn, 2 surface |
-| battery | voltage below BATT_LOW_VOLT for 10 s, or less than BATT_LOW_MAH left | FS_BATT_ENABLE | 1 warn, 2 disarm, 3 surface |
+| battery | voltage below BATT_LOW_VOLT for 10 s, or less than BATT_LOW_MAH left | BATT_FS_LOW_ACT | 0 warn, 2 disarm, 3 surface |
 """
 from __future__ import annotations
 
@@ -156,13 +156,12 @@ class Failsafes:
         capacity, reserve = p["BATT_CAPACITY"], p["BATT_LOW_MAH"]
         low_mah = reserve > 0 and capacity > 0 and (capacity - x.battery_used_mah) < reserve
         low = (x.t - self._batt_low_since >= BATT_LOW_FOR_S) or low_mah
-        enable = int(p["FS_BATT_ENABLE"])
+        act = int(p["BATT_FS_LOW_ACT"])     # ArduSub's FS_BATT_ENABLE under its current name
         text = f"Battery failsafe: {x.battery_v:.1f} V, {x.battery_used_mah:.0f} mAh used"
-        action = {1: Action("battery", "warn", text),
-                  2: Action("battery", "disarm", text + ": disarming"),
-                  3: Action("battery", "mode", text + ": surfacing", mode="SURFACE")}.get(enable)
+        action = {2: Action("battery", "disarm", text + ": disarming"),
+                  3: Action("battery", "mode", text + ": surfacing", mode="SURFACE")}.get(
+            act, Action("battery", "warn", text))
         # A battery failsafe never clears by itself (ArduPilot latches it).
-        if low and enable > 0 and not self.active["battery"]:
+        if low and not self.active["battery"]:
             self.active["battery"] = True
-            if action is not None:
-                actions.append(action)
+            actions.append(action)

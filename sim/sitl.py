@@ -15,6 +15,7 @@ simulated time since its (re)boot, so a reboot restarts its clock as a real one 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from autopilot import hal
 from autopilot.autopilot import Autopilot, Result
-from autopilot.params import Params
+from autopilot.params import Params, registry
 from sim import Plant, load_vehicle
 from sim.sensors import samples as sim_samples
 
@@ -41,6 +42,16 @@ def to_hal(sample, t_offset: float = 0.0) -> hal.SensorSample:
     values = {f: getattr(sample, f) for f in _FIELDS[name]}
     values["t"] = sample.t - t_offset
     return cls(**values)
+
+
+def sitl_definitions(vehicle_name: str):
+    """The registry with SITL's per-vehicle defaults (FRAME_CONFIG matching the plant's thrusters).
+
+    Changing the default, not the value, keeps a FRAME_CONFIG the user stored or loaded in charge.
+    """
+    frame = FRAME_FOR_VEHICLE.get(vehicle_name)
+    return tuple(replace(d, default=frame) if d.name == "FRAME_CONFIG" and frame is not None else d
+                 for d in registry.collect())
 
 
 class SimulatedVehicle:
@@ -72,10 +83,7 @@ class SimulatedVehicle:
     # ----- boot / reboot ------------------------------------------------------------------------
     def boot(self) -> None:
         """(Re)start the autopilot with its stored parameters, as a power cycle of the flight controller."""
-        self.params = Params(store=self.store)
-        frame = FRAME_FOR_VEHICLE.get(self.model.name)
-        if frame is not None and not self.params.is_set("FRAME_CONFIG"):
-            self.params.set_default("FRAME_CONFIG", frame)
+        self.params = Params(definitions=sitl_definitions(self.model.name), store=self.store)
         if self.param_file is not None:
             self.params.load_file(self.param_file)
         for name, value in self.param_values.items():

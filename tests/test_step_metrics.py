@@ -1,0 +1,36 @@
+"""stepinfo-style figures on responses whose figures are known in closed form."""
+import math
+
+import numpy as np
+import pytest
+
+from gcs_tools.lab.metrics import step_info
+
+
+def test_first_order_lag_figures():
+    tau = 0.5
+    t = np.linspace(0, 10, 10001)
+    y = 2.0 + 3.0 * (1 - np.exp(-t / tau))
+    info = step_info(t, y, initial=2.0, target=5.0)
+    assert info.rise_time_s == pytest.approx(tau * math.log(9), abs=2e-3)     # 10-90 % of a first-order lag
+    assert info.settling_time_s == pytest.approx(-tau * math.log(0.05), abs=2e-3)
+    assert info.overshoot_pct == 0.0
+    assert info.steady_error_pct < 0.01
+
+
+def test_second_order_overshoot():
+    zeta, wn = 0.4, 2.0
+    t = np.linspace(0, 20, 20001)
+    wd = wn * math.sqrt(1 - zeta ** 2)
+    y = 1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / math.sqrt(1 - zeta ** 2) * np.sin(wd * t))
+    info = step_info(t, -y, initial=0.0, target=-1.0)            # works for negative steps too
+    assert info.overshoot_pct == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2)), abs=0.05)
+    assert info.peak_time_s == pytest.approx(math.pi / wd, abs=2e-3)
+    assert info.meets() is True
+
+
+def test_never_settling_response_is_infinite():
+    t = np.linspace(0, 5, 501)
+    info = step_info(t, 0.5 * np.ones_like(t), 0.0, 1.0)
+    assert math.isinf(info.rise_time_s) and math.isinf(info.settling_time_s)
+    assert not info.meets()
