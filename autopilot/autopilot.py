@@ -53,7 +53,7 @@ class Autopilot:
         self.estimator = Estimator(params)
         self.allocator = Allocator(params)
         self.controller = Controller(params, self.allocator)
-        self.mission = Mission()
+        self.mission = Mission(self.origin)
         self.runner = MissionRunner(self.mission, params, self.origin)
         self.failsafes = Failsafes(params)
         self.guided = GuidedTargets()
