@@ -13,6 +13,7 @@ import json
 import logging
 import math
 import struct
+import threading
 import weakref
 from typing import Callable, NamedTuple
 
@@ -24,6 +25,8 @@ log = logging.getLogger(__name__)
 VERSION = 1
 MAGIC = b"ROVT"
 HEADER = struct.Struct("<4sBBHdII")  # magic, version, flags, schema id, time, sequence, n_values
+_QUEUE = 10_000  # frames buffered between zenoh and the callback
+_JOIN_S = 2.0
 
 # The topic tables of docs/telemetry.md: key suffix -> (schema id, fields). A field is "name" (one float),
 # "name*k" (k floats), "name*N" (N = number of thrusters), "name:int" or "name:bool" (one value, so typed).
@@ -135,7 +138,7 @@ class Subscription:
     """A zenoh session subscribed to one vehicle's telemetry; close() it (or use `with`).
 
     Decoded messages go to callback(message); frames that fail to decode go to on_error(key, error)
-    (default: a log warning) and are counted in `errors`. Both run on zenoh's thread.
+    (default: a log warning) and are counted in `errors`. Both run on the subscription's own thread.
     """
 
     def __init__(self, sysid: int, endpoint: str, callback: Callable[[Message], None], topics: str = "**",
@@ -159,10 +162,18 @@ class Subscription:
             self._session = zenoh.open(config)
         except Exception as e:
             raise ConnectionError(f"cannot open a zenoh {mode} session to {endpoint}: {e}") from None
-        self._subscriber = self._session.declare_subscriber(self.key_expr, self._handle)
+        # A FIFO channel drained by our own daemon thread, not a zenoh callback: zenoh runs callbacks on a
+        # non-daemon thread that the interpreter waits for before atexit, so a forgotten close() would hang.
+        self._subscriber = self._session.declare_subscriber(self.key_expr, zenoh.handlers.FifoChannel(_QUEUE))
+        self._thread = threading.Thread(target=self._drain, name=f"telemetry {self.key_expr}", daemon=True)
+        self._thread.start()
         ref = weakref.ref(self)
         self._atexit = lambda: (s := ref()) is not None and s.close()
         atexit.register(self._atexit)
+
+    def _drain(self) -> None:
+        for sample in self._subscriber:  # ends when the subscriber is undeclared
+            self._handle(sample)
 
     def _handle(self, sample) -> None:
         key = str(sample.key_expr)
@@ -186,6 +197,8 @@ class Subscription:
         atexit.unregister(self._atexit)
         try:
             self._subscriber.undeclare()
+            if threading.current_thread() is not self._thread:
+                self._thread.join(_JOIN_S)
         finally:
             session.close()
 

@@ -65,6 +65,11 @@ def _endpoints(name: str, value) -> list[str]:
     return items
 
 
+def _get(config: zenoh.Config, path: str):
+    """A config value as a Python object (zenoh returns JSON text; None when unset)."""
+    return json.loads(config.get_json(path))
+
+
 def build_config(listen=DEFAULT_LISTEN, connect=(), config_file: str | Path | None = None) -> zenoh.Config:
     """The session's zenoh.Config: the file (if any) as the base, the embedded defaults where it is silent.
 
@@ -82,12 +87,12 @@ def build_config(listen=DEFAULT_LISTEN, connect=(), config_file: str | Path | No
         except Exception as e:  # zenoh raises its own ZError with the parser's message
             raise TelemetryError(f"zenoh config {config_file}: {e}") from None
         pristine = False
-    default_listen = zenoh.Config().get_json("listen/endpoints")
-    if pristine or config.get_json("mode") is None:
+    default_listen = _get(zenoh.Config(), "listen/endpoints")
+    if pristine or _get(config, "mode") is None:
         config.insert_json5("mode", '"peer"')
-    if pristine or config.get_json("scouting/multicast/enabled") is None:
+    if pristine or _get(config, "scouting/multicast/enabled") is None:
         config.insert_json5("scouting/multicast/enabled", "false")
-    if pristine or tuple(listen) != DEFAULT_LISTEN or config.get_json("listen/endpoints") == default_listen:
+    if pristine or tuple(listen) != DEFAULT_LISTEN or _get(config, "listen/endpoints") == default_listen:
         config.insert_json5("listen/endpoints", json.dumps(listen))
     if pristine or connect:
         config.insert_json5("connect/endpoints", json.dumps(connect))

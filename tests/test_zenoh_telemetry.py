@@ -1,0 +1,360 @@
+"""Zenoh telemetry (issue 5): the wire format, the topic table and its document, the publisher on real sessions.
+
+Every session is a real zenoh peer on 127.0.0.1 with multicast scouting off, on a free ephemeral port,
+and is always closed. The stream is checked in a separate process (tests/zenoh_listener.py) that decodes
+from the documented layout alone.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from autopilot.telemetry import (TOPICS, TelemetryError, TelemetryPublisher, VersionMismatchError, build_config,
+                                 decode, topic)
+from autopilot.telemetry.encoding import HEADER, FrameWriter, TelemetryFormatError
+from autopilot.telemetry.topics import VARIABLE, markdown
+from gcs_tools import telemetry as gcs
+
+ROOT = Path(__file__).resolve().parents[1]
+LISTENER = ROOT / "tests" / "zenoh_listener.py"
+N_THRUSTERS = 8
+
+
+def _get(config, path):
+    return json.loads(config.get_json(path))
+
+
+def free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def sample_values(t, rng: np.random.Generator) -> list:
+    """A frame's values for topic t: random floats, exact integers/booleans where the table says so."""
+    values = []
+    for f in t.fields:
+        size = N_THRUSTERS if f.size == VARIABLE else f.size
+        if f.kind == "float":
+            values += rng.normal(0.0, 10.0, size).tolist()
+        else:
+            values += rng.integers(0, 2 if f.kind == "bool" else 8, size).astype(float).tolist()
+    return values + (["Leak detected in main tube ü"] if t.text else [])
+
+
+def wait_for(condition, timeout=10.0, what="condition"):
+    """Poll a real condition (a subscriber matched) with a generous timeout; not a timing assertion."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.01)
+
+
+def start_listener(endpoint: str, key: str, count: int) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, str(LISTENER), "--connect", endpoint, "--key", key, "--count",
+                             str(count)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    line = proc.stdout.readline()
+    if line.strip() != "READY":
+        proc.kill()
+        raise AssertionError(f"listener did not start: {line!r} {proc.stderr.read()}")
+    return proc
+
+
+def finish_listener(proc: subprocess.Popen) -> list[dict]:
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, f"listener exit {proc.returncode}: {err}\n{out}"
+    return [json.loads(line) for line in out.splitlines() if line.strip()]
+
+
+# -- the table, the document and the two decoders agree ---------------------------------------------
+
+def test_document_embeds_the_topic_table():
+    doc = (ROOT / "docs" / "telemetry.md").read_text()
+    block = re.search(r"<!-- topics:begin[^\n]*-->\n(.*)<!-- topics:end -->", doc, re.S)
+    assert block, "docs/telemetry.md lost its topics block"
+    assert block.group(1) == markdown(), "docs/telemetry.md is out of date: paste topics.markdown() in"
+
+
+def test_ground_decoder_table_matches_the_vehicle_table():
+    assert set(gcs.SCHEMAS) == {t.name for t in TOPICS}
+    for t in TOPICS:
+        schema_id, layout = gcs.SCHEMAS[t.name]
+        assert schema_id == t.schema_id, t.name
+        expected = [(f.name, "N" if f.size == VARIABLE else str(f.size) if f.size > 1 else f.kind) for f in t.fields]
+        assert list(layout) == expected, t.name
+    assert gcs.TEXT_TOPICS == {t.name for t in TOPICS if t.text}
+    assert gcs.HEADER.format == HEADER.format
+
+
+def test_every_topic_round_trips_through_both_decoders():
+    rng = np.random.default_rng(5)
+    for t in TOPICS:
+        values = sample_values(t, rng)
+        numbers, text = (values[:-1], values[-1]) if t.text else (values, None)
+        numbers[0] = math.nan if t.fields[0].kind == "float" else numbers[0]
+        payload = FrameWriter(t).encode(12.5, 7, numbers, text)
+        assert len(payload) == 24 + 8 * len(numbers) + (len(text.encode()) if text else 0)
+        frame = decode(payload)
+        assert (frame.topic.name, frame.time_s, frame.seq) == (t.name, 12.5, 7)
+        np.testing.assert_array_equal(frame.values, numbers)
+        message = gcs.decode(f"rov/3/{t.name}", payload)
+        assert (message.topic, message.time_s, message.seq) == (t.name, 12.5, 7)
+        ours = frame.fields()
+        assert ours.keys() == message.fields.keys()
+        for name, value in ours.items():
+            np.testing.assert_array_equal(message.fields[name], value, err_msg=f"{t.name}.{name}")
+            assert type(message.fields[name]) is type(value)
+    assert gcs.decode("rov/1/events", FrameWriter(topic("events")).encode(1.0, 0, [4], "ü")).fields["text"] == "ü"
+
+
+def test_variable_length_thrusters_follow_the_frame():
+    t = topic("thrusters")
+    for n in (6, 8):
+        values = np.arange(3.0 * n)
+        fields = gcs.decode("rov/1/thrusters", FrameWriter(t).encode(0.0, 0, values)).fields
+        np.testing.assert_array_equal(fields["thrust_n"], values[n:2 * n])
+
+
+def test_version_mismatch_is_refused_by_both_decoders():
+    payload = bytearray(FrameWriter(topic("estimate")).encode(1.0, 0, np.zeros(32)))
+    payload[4] = 2
+    with pytest.raises(VersionMismatchError, match="version 2.*version 1"):
+        decode(bytes(payload))
+    with pytest.raises(gcs.TelemetryDecodeError, match="version 2.*version 1"):
+        gcs.decode("rov/1/estimate", bytes(payload))
+
+
+@pytest.mark.parametrize("mangle, message", [
+    (lambda p: p[:10], "short"),
+    (lambda p: b"XXXX" + p[4:], "magic"),
+    (lambda p: p[:-8], "do not hold"),
+    (lambda p: p + b"\0" * 8, "do not hold"),
+])
+def test_malformed_frames_are_refused(mangle, message):
+    payload = mangle(FrameWriter(topic("sensors/pressure")).encode(1.0, 0, [101325.0, 10.0]))
+    with pytest.raises(TelemetryFormatError):
+        decode(payload)
+    with pytest.raises(gcs.TelemetryDecodeError, match=message):
+        gcs.decode("rov/1/sensors/pressure", payload)
+
+
+def test_ground_decoder_checks_key_and_schema():
+    payload = FrameWriter(topic("sensors/pressure")).encode(1.0, 0, [101325.0, 10.0])
+    with pytest.raises(gcs.TelemetryDecodeError, match="schema id 4"):
+        gcs.decode("rov/1/sensors/battery", payload)
+    for bad in ("rov/x/sensors/pressure", "rov/1/nonsense", "other/1/sensors/pressure"):
+        with pytest.raises(gcs.TelemetryDecodeError, match="not a telemetry key"):
+            gcs.decode(bad, payload)
+
+
+# -- the publisher on a real session -----------------------------------------------------------------
+
+@pytest.fixture
+def publisher():
+    with TelemetryPublisher(1, listen=(free_endpoint(),)) as pub:
+        yield pub
+    assert pub.closed
+
+
+def test_default_config_is_a_loopback_peer_without_multicast():
+    config = build_config()
+    assert _get(config, "mode") == "peer"
+    assert _get(config, "scouting/multicast/enabled") is False
+    assert _get(config, "listen/endpoints") == ["tcp/127.0.0.1:7447"]
+    assert _get(config, "connect/endpoints") == []
+
+
+def test_config_file_is_the_base_and_arguments_override_it(tmp_path):
+    endpoint = free_endpoint()
+    path = tmp_path / "zenoh.json5"
+    path.write_text('{ // standard zenoh JSON5\n  listen: { endpoints: ["%s"] },\n}\n' % endpoint)
+    config = build_config(config_file=path)
+    assert _get(config, "listen/endpoints") == [endpoint]
+    assert _get(config, "mode") == "peer" and _get(config, "scouting/multicast/enabled") is False
+    other = free_endpoint()
+    assert _get(build_config(listen=(other,), config_file=path), "listen/endpoints") == [other]
+    path.write_text("{ listen: ")
+    with pytest.raises(TelemetryError, match="zenoh.json5"):
+        build_config(config_file=path)
+    with pytest.raises(ValueError, match="endpoints"):
+        build_config(listen=("127.0.0.1:7447",))
+
+
+def test_bad_input_raises_clearly_and_changes_nothing(publisher):
+    with pytest.raises(ValueError, match="unknown telemetry topic 'sensors/sonar'"):
+        publisher.publish("sensors/sonar", 0.0, [1.0])
+    with pytest.raises(ValueError, match="takes 2 values, got 3"):
+        publisher.publish("sensors/pressure", 0.0, [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="time must be finite"):
+        publisher.publish("sensors/pressure", math.nan, [1.0, 2.0])
+    with pytest.raises(ValueError, match="2 numbers"):
+        publisher.publish("sensors/pressure", 0.0, [1.0, "deep"])
+    with pytest.raises(ValueError, match="severity"):
+        publisher.publish_event(0.0, 9, "no such severity")
+    for bad in (0, 256, 1.0, True):
+        with pytest.raises(ValueError, match="sysid"):
+            TelemetryPublisher(bad, enabled=False)
+    stats = publisher.stats["sensors/pressure"]
+    assert (stats.sent, stats.skipped, stats.errors) == (0, 0, 0)
+    assert publisher.publish("sensors/pressure", 0.0, [1.0, 2.0])  # the rate limiter was not advanced
+
+
+def test_rate_limit_runs_on_simulated_time(publisher):
+    # 200 Hz samples on a 50 Hz topic for 2 s of simulated time: every fourth goes out.
+    sent = [publisher.publish("truth", k * 0.005, np.zeros(21)) for k in range(400)]
+    assert sum(sent) == 100 and sent[0] and sent[4] and not any(sent[1:4])
+    # 26 Hz DVL samples under the 30 Hz limit are all sent.
+    assert all(publisher.publish("sensors/dvl", k / 26.0, [0, 0, 0, 1.0, 1]) for k in range(52))
+    # Time going backwards (a simulation reset) restarts the schedule instead of muting the topic.
+    assert publisher.publish("truth", 0.0, np.zeros(21))
+    # Events are never rate-limited.
+    assert all(publisher.publish_event(1.0, 6, f"event {k}") for k in range(20))
+    assert publisher.stats["truth"].skipped == 300
+
+
+def test_a_failed_put_is_logged_and_the_loop_goes_on(publisher, caplog):
+    channel = publisher._channels["status"]
+    channel.publisher.undeclare()  # a real failure: the declared publisher is gone under the channel
+    assert publisher.publish("status", 1.0, [2, 1, 4, 0, 15.8, 3.0, 90.0]) is False
+    assert publisher.stats["status"].errors == 1
+    assert "rov/1/status" in caplog.text and "t=1.000" in caplog.text
+    assert publisher.publish("estimate", 1.0, np.zeros(32))  # other topics carry on
+
+
+def test_disabled_publisher_opens_nothing():
+    pub = TelemetryPublisher(1, enabled=False)
+    assert pub.closed and pub.publish("truth", 0.0, np.zeros(21)) is False
+    with pytest.raises(ValueError, match="unknown telemetry topic"):
+        pub.publish("truht", 0.0, [])
+    pub.close()
+
+
+def test_endpoint_in_use_is_a_clear_error():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        taken = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+        with pytest.raises(TelemetryError, match=f"cannot open the zenoh session.*{taken}"):
+            TelemetryPublisher(2, listen=(taken,))
+
+
+# -- across processes ----------------------------------------------------------------------------------
+
+def test_stream_received_by_another_process_matches_what_was_published():
+    endpoint = free_endpoint()
+    rng = np.random.default_rng(42)
+    published: dict[tuple[str, int], tuple[float, list]] = {}
+    frames_per_topic = 3
+    with TelemetryPublisher(1, listen=(endpoint,)) as pub:
+        listener = start_listener(endpoint, "rov/1/**", frames_per_topic * len(TOPICS))
+        try:
+            wait_for(lambda: all(pub.has_subscribers(t.name) for t in TOPICS), what="the listener's subscription")
+            for k in range(frames_per_topic):
+                for t in TOPICS:
+                    time_s = 10.0 + k  # one second apart: no topic's rate limit drops any
+                    values = sample_values(t, rng)
+                    assert pub.publish(t.name, time_s, values)
+                    published[(pub.key(t.name), k)] = (time_s, values)
+        finally:
+            received = finish_listener(listener)
+    assert len(received) == len(published)
+    for record in received:
+        assert "error" not in record, record
+        time_s, values = published[(record["key"], record["seq"])]
+        t = topic(record["key"].split("/", 2)[2])
+        assert record["version"] == 1 and record["schema_id"] == t.schema_id
+        assert record["time_s"] == time_s
+        numbers = values[:-1] if t.text else values
+        assert record["values"] == numbers  # bit-exact float64, through JSON's repr
+        assert record["text"] == (values[-1] if t.text else "")
+        i = 0
+        for f in t.fields:  # the ground decoder's names land on the right values
+            size = N_THRUSTERS if f.size == VARIABLE else f.size
+            got = record["fields"][f.name]
+            assert (got if size > 1 else [got]) == numbers[i:i + size], f"{t.name}.{f.name}"
+            i += size
+
+
+def test_two_vehicles_on_one_network_do_not_mix():
+    endpoint = free_endpoint()
+    n = 5
+    with TelemetryPublisher(1, listen=(endpoint,)) as one, \
+            TelemetryPublisher(2, listen=(), connect=(endpoint,)) as two:
+        listeners = {sysid: start_listener(endpoint, f"rov/{sysid}/**", n) for sysid in (1, 2)}
+        try:
+            for pub in (one, two):
+                wait_for(lambda: pub.has_subscribers("sensors/pressure"), what=f"subscriber of sysid {pub.sysid}")
+            for k in range(n):
+                one.publish("sensors/pressure", k, [100_000.0 + k, 1.0])
+                two.publish("sensors/pressure", k, [200_000.0 + k, 2.0])
+        finally:
+            received = {sysid: finish_listener(proc) for sysid, proc in listeners.items()}
+    for sysid, records in received.items():
+        assert [r["key"] for r in records] == [f"rov/{sysid}/sensors/pressure"] * n
+        assert [r["values"] for r in records] == [[sysid * 100_000.0 + k, float(sysid)] for k in range(n)]
+        assert [r["seq"] for r in records] == list(range(n))
+
+
+def test_listener_process_refuses_another_version():
+    import zenoh
+    endpoint = free_endpoint()
+    with TelemetryPublisher(1, listen=(endpoint,)) as pub:
+        listener = start_listener(endpoint, "rov/1/**", 1)
+        try:
+            wait_for(lambda: pub.has_subscribers("estimate"), what="the listener's subscription")
+            payload = bytearray(FrameWriter(topic("estimate")).encode(1.0, 0, np.zeros(32)))
+            payload[4] = 2  # a frame from a future vehicle, put on the vehicle's own session
+            pub._session.put(pub.key("estimate"), bytes(payload))
+        finally:
+            received = finish_listener(listener)
+    assert zenoh and received == [{"key": "rov/1/estimate",
+                                  "error": "telemetry version 2, this decoder reads version 1"}]
+
+
+def test_ground_subscribe_helper_delivers_named_fields():
+    endpoint = free_endpoint()
+    got: list[gcs.Message] = []
+    with TelemetryPublisher(7, listen=(endpoint,)) as pub:
+        with gcs.subscribe(7, endpoint, got.append, topics="status") as sub:
+            wait_for(lambda: pub.has_subscribers("status"), what="the helper's subscription")
+            assert pub.publish("status", 3.0, [4, 1, 4, 0b10001, 15.2, 6.5, 80.0])
+            assert not pub.has_subscribers("estimate")  # the helper only asked for status
+            wait_for(lambda: got, what="the status frame")
+        assert sub.received == 1 and sub.errors == 0
+    message = got[0]
+    assert message.topic == "status" and message.time_s == 3.0 and message.seq == 0
+    assert message.fields == {"mode": 4, "armed": True, "system_status": 4, "failsafe": 17,
+                              "battery_voltage_v": 15.2, "battery_current_a": 6.5, "battery_remaining": 80.0}
+
+
+_EXIT_SCRIPT = """
+import sys
+from autopilot.telemetry import TelemetryPublisher
+from gcs_tools.telemetry import subscribe
+pub = TelemetryPublisher(1, listen=({endpoint!r},))
+sub = subscribe(1, {endpoint!r}, lambda m: None)
+pub.publish("sensors/leak", 0.0, [0])
+if {close}:
+    sub.close()
+    pub.close()
+print("done", flush=True)
+"""
+
+
+@pytest.mark.parametrize("close", [True, False], ids=["closed", "forgotten"])
+def test_sessions_let_the_interpreter_exit(close):
+    # A zenoh subscriber left open keeps the interpreter alive at exit; close() (or the atexit hook
+    # when the caller forgot) must release it.
+    script = _EXIT_SCRIPT.format(endpoint=free_endpoint(), close=close)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30, cwd=ROOT)
+    assert proc.returncode == 0 and proc.stdout.strip() == "done", proc.stderr
