@@ -1,0 +1,175 @@
+"""The plant: one vehicle's 6-DOF dynamics, thrusters and water, stepped by fixed-step RK4.
+
+Composes the vehicle model (sim/vehicle.py), the fast kernel (sim/_rk4.py, the model of
+sim/kinetics.py), the water (sim/environment.py), the battery fed by the thrusters' current and the
+sensor suite. Frames: NED earth, body FRD; SI units, radians; attitude kept as a unit quaternion.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim import _rk4
+from sim.environment import CurrentVariation, WaterCurrent, seafloor_limit
+from sim.kinematics import euler_from_quat, quat_from_euler
+from sim.thrusters import ThrusterArrays, current_draw
+from sim.truth import TrueState
+from sim.vehicle import VehicleModel, load_vehicle
+
+DEFAULT_DT = 0.005      # s; the issue's upper bound on the step
+
+
+def _as_variation(value) -> CurrentVariation | None:
+    if value is None or isinstance(value, CurrentVariation):
+        return value
+    try:
+        std, tau = value
+    except (TypeError, ValueError):
+        raise ValueError(f"current_variation must be None, a CurrentVariation or (std_ms, time_constant_s), "
+                         f"got {value!r}") from None
+    return CurrentVariation(float(std), float(tau))
+
+
+class Plant:
+    """One simulated vehicle.
+
+    vehicle: a VehicleModel, or a name in sim/vehicles/ or a TOML path. seed: the plant's randomness
+    (current variation) and, through an independent SeedSequence child, the default sensors' noise.
+    current: NED water current [m/s]; current_variation: CurrentVariation (or (std m/s, tau s)) for a
+    seeded Gauss-Markov variation; seafloor_depth: depth of the sea floor [m] (None: bottomless).
+    sensors: None builds the default SensorSuite, False runs without sensors (and without the
+    per-step truth snapshot, for speed), or a SensorSuite. battery: None builds the default Battery.
+    """
+
+    def __init__(self, vehicle, seed: int = 0, current=(0.0, 0.0, 0.0), current_variation=None,
+                 seafloor_depth: float | None = None, sensors=None, battery=None):
+        if not isinstance(vehicle, VehicleModel):
+            vehicle = load_vehicle(vehicle)
+        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+            raise ValueError(f"Plant: seed must be a non-negative integer, got {seed!r}")
+        self.vehicle = vehicle
+        self.seed = int(seed)
+        plant_seq, sensor_seq = np.random.SeedSequence(self.seed).spawn(2)
+        self._current = WaterCurrent(current, _as_variation(current_variation), np.random.default_rng(plant_seq))
+        self.seafloor_depth = None if seafloor_depth is None else float(seafloor_depth)
+        self._z_max = seafloor_limit(self.seafloor_depth, vehicle.hull_height)
+        self._n = len(vehicle.thrusters)
+        self._p = _rk4.pack_params(vehicle, self._z_max)
+        self._work = np.zeros(_rk4.work_size(self._n))
+        self._x = np.zeros(_rk4.NX_BASE + self._n)
+        self._xdot = np.zeros_like(self._x)
+        self._u = np.zeros(self._n)
+        self._arrays = ThrusterArrays.of(vehicle.thrusters)
+        self._t = 0.0
+        self._pending: list = []
+        self.leaking = False
+        if battery is None:
+            from sim.battery import Battery      # lazy: the plant runs without the battery model imported
+            battery = Battery()
+        self.battery = battery
+        if sensors is None:
+            from sim.sensors import SensorSuite
+            sensors = SensorSuite(seed=int(sensor_seq.generate_state(1)[0]))
+        self.sensors = sensors or None
+        self.reset()
+
+    # ----- state ------------------------------------------------------------------------------
+    def reset(self, eta=None, nu=None) -> None:
+        """Restart at t = 0 with pose eta = [x, y, z, phi, theta, psi] (NED m, rad) and body velocity nu;
+        thrusters at rest, current at its mean, sensor schedules restarted. Bad input changes nothing."""
+        eta = np.zeros(6) if eta is None else np.asarray(eta, dtype=float)
+        nu = np.zeros(6) if nu is None else np.asarray(nu, dtype=float)
+        for name, val in (("eta", eta), ("nu", nu)):
+            if val.shape != (6,) or not np.all(np.isfinite(val)):
+                raise ValueError(f"Plant.reset: {name} must be 6 finite numbers, got {val.tolist()}")
+        if eta[2] > self._z_max:
+            raise ValueError(f"Plant.reset: depth {eta[2]} m is below the sea floor limit {self._z_max} m")
+        self._x[:] = 0.0
+        self._x[0:3] = eta[:3]
+        self._x[3:7] = quat_from_euler(*eta[3:])
+        self._x[7:13] = nu
+        self._u[:] = 0.0
+        self._t = 0.0
+        self._current.reset()
+        self._pending.clear()
+        if self.sensors is not None:
+            self.sensors.reset()
+
+    def step(self, dt: float, u) -> None:
+        """Advance dt [s] with thruster commands u (n values in [-1, 1], saturated; held over the step)."""
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (self._n,):
+            raise ValueError(f"Plant.step: u must have {self._n} commands, got shape {u.shape}")
+        total_a = _rk4.rk4_step(self._x, u, self._current.velocity_ned, self._p, float(dt), self._work)
+        if total_a < 0.0:
+            raise ValueError(f"Plant.step: dt must be finite and > 0 and u finite, got dt={dt!r}, u={u.tolist()}")
+        self._u[:] = u
+        self._t += dt
+        self._current.step(dt)
+        if self.sensors is not None:
+            self.battery.step(dt, total_a)
+            self._pending.extend(self.sensors.update(self.truth(), self.battery, self.leaking))
+
+    def sensor_samples(self) -> list:
+        """The sensor samples that fell due since the last call, in time order (and forget them)."""
+        out, self._pending = self._pending, []
+        return out
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s] since reset."""
+        return self._t
+
+    @property
+    def eta(self) -> np.ndarray:
+        """[x, y, z, phi, theta, psi]: NED position [m] and zyx Euler angles [rad] (from the quaternion)."""
+        return np.concatenate([self._x[0:3], euler_from_quat(self._x[3:7])])
+
+    @property
+    def nu(self) -> np.ndarray:
+        """[u, v, w, p, q, r]: body FRD velocity [m/s] and rates [rad/s]."""
+        return self._x[7:13].copy()
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """Unit quaternion [w, x, y, z], body FRD to NED."""
+        return self._x[3:7].copy()
+
+    @property
+    def thrust_n(self) -> np.ndarray:
+        """Each thruster's actual thrust after its lag [N], along its direction."""
+        return self._x[13:].copy()
+
+    @property
+    def current_ned(self) -> np.ndarray:
+        """Water current at the vehicle [m/s, NED]."""
+        return self._current.velocity_ned.copy()
+
+    @property
+    def state_vector(self) -> np.ndarray:
+        """The integrated state [p (3), q (4), nu (6), thrust (n)] (a copy), as in sim/kinetics.py."""
+        return self._x.copy()
+
+    def nu_dot(self) -> np.ndarray:
+        """Body acceleration [m/s^2, rad/s^2] at the present state and commands; on the sea floor the
+        push into it is removed (the floor's reaction), so a resting vehicle reads no acceleration."""
+        _rk4.derivative(self._x, self._u, self._current.velocity_ned, self._p, self._xdot, self._work)
+        nd = self._xdot[7:13].copy()
+        if self._x[2] >= self._z_max:
+            qw, qx, qy, qz = self._x[3:7]
+            k = np.array([2.0 * (qx * qz - qy * qw), 2.0 * (qy * qz + qx * qw), 1.0 - 2.0 * (qx * qx + qy * qy)])
+            a_down = float(k @ (nd[:3] + np.cross(self._x[10:13], self._x[7:10])))   # NED-down acceleration
+            if a_down > 0.0:
+                nd[:3] -= a_down * k
+        return nd
+
+    def truth(self) -> TrueState:
+        """An immutable snapshot of the true state (what sensors sample and tests compare to)."""
+        thrust = self._x[13:].copy()
+        return TrueState(
+            t=self._t, eta=self.eta, nu=self.nu, quaternion=self.quaternion, nu_dot=self.nu_dot(),
+            current_ned=self.current_ned,
+            seafloor_depth=math.nan if self.seafloor_depth is None else self.seafloor_depth,
+            thrust_n=thrust, current_a=current_draw(self._arrays, thrust),
+        )
