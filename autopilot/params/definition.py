@@ -149,7 +149,7 @@ class ParamDef:
                 raise ValueError(f"{self.name}: {value!r} is not an integer ({self.type.name})")
             v = int(value) if isinstance(value, int) else int(v)
         if not self.min <= v <= self.max:
-            raise ValueError(f"{self.name}: {value!r} is outside its range {self.min:g}..{self.max:g}"
+            raise ValueError(f"{self.name}: {value!r} is outside its range {self.min!r}..{self.max!r}"
                              + (f" {self.units}" if self.units else ""))
         if self.type.is_integer and self.values is not None and v not in self.values:
             allowed = ", ".join(f"{k} {label}" for k, label in self.values.items())
