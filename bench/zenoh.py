@@ -72,6 +72,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=20000, help="frames per topic and measurement")
     ap.add_argument("--loop-hz", type=float, default=200.0, help="control-loop rate that calls publish()")
+    ap.add_argument("--rtf-seconds", type=float, default=20.0, help="simulated seconds per real-time-factor run")
     args = ap.parse_args()
 
     encode_us = {}
@@ -127,6 +128,36 @@ def main() -> None:
           f"at --speedup S multiply by S")
     print(f"subscriber process received {received} of {sent} frames ({received_bytes / 1e6:.2f} MB) "
           f"sent back to back (congestion control: drop)")
+    real_time_factor(args.rtf_seconds)
+
+
+def real_time_factor(seconds: float) -> None:
+    """The whole vehicle (sim.sitl) run flat out, without and with its telemetry attached (sim/sitl_telemetry.py)."""
+    try:
+        from sim.sitl import SimulatedVehicle
+        from sim.sitl_telemetry import attach_telemetry
+    except ImportError as e:
+        print(f"real-time factor: not measured, the vehicle does not import yet ({e})")
+        return
+    figures = {}
+    for label in ("without telemetry", "with telemetry"):
+        vehicle = SimulatedVehicle(seed=0)
+        close = None
+        if label == "with telemetry":
+            with socket.socket() as s:
+                s.bind(("127.0.0.1", 0))
+                close = attach_telemetry(vehicle, listen=[f"tcp/127.0.0.1:{s.getsockname()[1]}"], connect=[],
+                                         config_file=None)
+        try:
+            vehicle.run(1.0)  # warm up (numba, first samples)
+            start = time.perf_counter()
+            vehicle.run(seconds)
+            figures[label] = seconds / (time.perf_counter() - start)
+        finally:
+            if close is not None:
+                close()
+    print("real-time factor over %g s: " % seconds + ", ".join(f"{k} {v:.1f}" for k, v in figures.items()) +
+          f" ({100 * (1 - figures['with telemetry'] / figures['without telemetry']):.1f} % slower)")
 
 
 if __name__ == "__main__":

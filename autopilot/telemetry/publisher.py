@@ -31,8 +31,9 @@ _LOGGED_ERRORS = 5  # per topic; later failures are only counted
 _RATE_SLACK = 1e-3  # fraction of a period: samples due "at" the period boundary are not lost to rounding
 
 
-class TelemetryError(RuntimeError):
-    """The telemetry session could not be set up (bad config file, endpoint in use)."""
+class TelemetryError(OSError):
+    """The telemetry session could not be set up (bad config file, endpoint in use): an OSError, like
+    the socket error underneath, so a launcher's start-up error handling covers it."""
 
 
 @dataclass(slots=True)
