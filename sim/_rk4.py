@@ -179,15 +179,16 @@ def derivative(x, u, vc, p, out, work) -> bool:
 
 
 @njit(cache=True)
-def total_current(x, p) -> float:
-    """Sum of the thrusters' current draw [A] (sim/thrusters.py current_draw)."""
+def thruster_currents(x, p, out) -> float:
+    """Each thruster's current draw [A] into out, and their sum (sim/thrusters.py current_draw)."""
     n = int(p[P_N])
     total = 0.0
     for k in range(n):
         o = P_TH + TH_STRIDE * k
         f = x[13 + k]
         limit = p[o + 6] if f >= 0.0 else p[o + 7]
-        total += p[o + 10] * min(abs(f) / limit, 1.0) ** 1.5
+        out[k] = p[o + 10] * min(abs(f) / limit, 1.0) ** 1.5
+        total += out[k]
     return total
 
 
@@ -240,7 +241,7 @@ def rk4_step(x, u, vc, p, dt, work) -> float:
             x[7] -= down * k0
             x[8] -= down * k1_
             x[9] -= down * k2_
-    return total_current(x, p)
+    return thruster_currents(x, p, work[0:n])
 
 
 @njit(cache=True)

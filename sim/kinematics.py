@@ -6,6 +6,8 @@ Angles in radians. These are the readable reference functions; the plant's fast 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -65,13 +67,18 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
 def euler_from_quat(q) -> np.ndarray:
     """zyx Euler angles [phi, theta, psi] of a unit quaternion; theta in [-pi/2, pi/2].
 
-    At theta = +-90 deg only phi -+ psi is defined; the split returned there is one valid choice.
+    Read off R(q) (Fossen 2021 eq. 2.72): theta = atan2(-R20, sqrt(R00^2 + R10^2)) keeps full precision
+    near +-90 deg. At the singularity itself (cos theta < 1e-7) only phi -+ psi is defined: phi = 0 and
+    psi = atan2(-R01, R11) is returned, which reproduces R for both signs of theta.
     """
-    w, x, y, z = np.asarray(q, dtype=float)
-    phi = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    theta = np.arcsin(np.clip(2.0 * (w * y - x * z), -1.0, 1.0))
-    psi = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.array([phi, theta, psi])
+    w, x, y, z = (float(c) for c in q)       # scalar maths: called for every truth snapshot
+    r00, r10, r20 = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)
+    r21, r22 = 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+    c_theta = math.hypot(r00, r10)
+    theta = math.atan2(-r20, c_theta)
+    if c_theta < 1e-7:
+        return np.array([0.0, theta, math.atan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z))])
+    return np.array([math.atan2(r21, r22), theta, math.atan2(r10, r00)])
 
 
 def rotation_from_quat(q) -> np.ndarray:

@@ -13,7 +13,6 @@ import numpy as np
 from sim import _rk4
 from sim.environment import CurrentVariation, WaterCurrent, seafloor_limit
 from sim.kinematics import euler_from_quat, quat_from_euler
-from sim.thrusters import ThrusterArrays, current_draw
 from sim.truth import TrueState
 from sim.vehicle import VehicleModel, load_vehicle
 
@@ -60,7 +59,6 @@ class Plant:
         self._x = np.zeros(_rk4.NX_BASE + self._n)
         self._xdot = np.zeros_like(self._x)
         self._u = np.zeros(self._n)
-        self._arrays = ThrusterArrays.of(vehicle.thrusters)
         self._t = 0.0
         self._pending: list = []
         self.leaking = False
@@ -157,7 +155,7 @@ class Plant:
         _rk4.derivative(self._x, self._u, self._current.velocity_ned, self._p, self._xdot, self._work)
         nd = self._xdot[7:13].copy()
         if self._x[2] >= self._z_max:
-            qw, qx, qy, qz = self._x[3:7]
+            qw, qx, qy, qz = self._x[3:7].tolist()
             k = np.array([2.0 * (qx * qz - qy * qw), 2.0 * (qy * qz + qx * qw), 1.0 - 2.0 * (qx * qx + qy * qy)])
             a_down = float(k @ (nd[:3] + np.cross(self._x[10:13], self._x[7:10])))   # NED-down acceleration
             if a_down > 0.0:
@@ -167,9 +165,11 @@ class Plant:
     def truth(self) -> TrueState:
         """An immutable snapshot of the true state (what sensors sample and tests compare to)."""
         thrust = self._x[13:].copy()
+        amps = np.empty(self._n)
+        _rk4.thruster_currents(self._x, self._p, amps)
         return TrueState(
             t=self._t, eta=self.eta, nu=self.nu, quaternion=self.quaternion, nu_dot=self.nu_dot(),
             current_ned=self.current_ned,
             seafloor_depth=math.nan if self.seafloor_depth is None else self.seafloor_depth,
-            thrust_n=thrust, current_a=current_draw(self._arrays, thrust),
+            thrust_n=thrust, current_a=amps,
         )

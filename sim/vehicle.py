@@ -69,7 +69,7 @@ def _symmetric(a: np.ndarray, key: str) -> None:
         raise VehicleFileError(f"{key}: must be symmetric")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)   # arrays inside: compare fields explicitly
 class ThrusterModel:
     """One thruster. position [m] of its centre in body FRD; direction: unit thrust vector in body FRD.
 
@@ -105,7 +105,7 @@ class ThrusterModel:
         object.__setattr__(self, "deadband", db)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class VehicleModel:
     """A rigid ROV hull with its thrusters. Body FRD, origin CO; SI units.
 
