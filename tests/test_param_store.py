@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from autopilot.params import ParamDef, Params, ParamStore, ParamType, StoreLockedError, core
+from autopilot.params import ParamDef, Params, ParamStore, ParamType, core
 from autopilot.params.storage import STORE_FILE, atomic_write_text
 
 
@@ -110,12 +110,22 @@ def test_a_failed_store_write_changes_nothing(tmp_path, monkeypatch):
     assert p["FS_GCS_TIMEOUT"] == 5.0 and heard == []
 
 
-def test_two_vehicles_cannot_share_a_store(tmp_path):
+def test_a_second_process_cannot_open_a_store_in_use(tmp_path):
+    opener = [sys.executable, "-c", "import sys; from autopilot.params import ParamStore; ParamStore(sys.argv[1])",
+              str(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     p = boot(tmp_path)
-    with pytest.raises(StoreLockedError, match="in use"):
-        boot(tmp_path)
+    refused = subprocess.run(opener, capture_output=True, text=True, env=env, timeout=30)
+    assert refused.returncode != 0 and "StoreLockedError" in refused.stderr and "in use" in refused.stderr
     p.close()
-    boot(tmp_path).close()                                    # free again once closed
+    assert subprocess.run(opener, env=env, timeout=30).returncode == 0      # free again once closed
+
+
+def test_a_reboot_in_the_same_process_opens_the_store_before_the_old_params_is_dropped(tmp_path):
+    p = boot(tmp_path)
+    p["WPNAV_SPEED"] = 20.0
+    p = boot(tmp_path)                                        # the old Params is still alive here
+    assert p["WPNAV_SPEED"] == 20.0 and p["STAT_BOOTCNT"] == 2
 
 
 def test_the_same_store_object_serves_a_reboot(tmp_path):

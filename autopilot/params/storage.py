@@ -3,8 +3,8 @@ differ from their defaults (ArduPilot's AP_Param keeps only non-default values i
 
 Every write is atomic (temp file in the same directory, flush, fsync, os.replace, fsync the directory),
 so a crash or SIGKILL at any moment leaves either the old file or the new one, never a torn one.
-The directory is locked (flock) while a ParamStore is open: two vehicles on one store would overwrite
-each other's values.
+The directory is locked (flock) while a ParamStore is open, so a second process (another vehicle
+with the same --store) is refused instead of overwriting this one's values.
 
 On load, a store that cannot be read or parsed is moved aside (params.parm.corrupt-<time>), reported
 (a logging warning with the details, and a short message in `messages` for the vehicle to send as
@@ -33,7 +33,7 @@ _HEADER = "rov-sitl parameter store: values that differ from their defaults.\nWr
 
 
 class StoreLockedError(RuntimeError):
-    """Another ParamStore (this process or another) has the directory open."""
+    """Another process has the store directory open."""
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -63,39 +63,53 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         os.close(dir_fd)
 
 
-def default_directory(instance: str = "default") -> Path:
-    """Where a vehicle keeps its store when no --store is given: $ROV_SITL_STORE/<instance>, else
-    $XDG_STATE_HOME/rov-sitl/<instance> (~/.local/state/rov-sitl/<instance>)."""
-    base = os.environ.get("ROV_SITL_STORE")
-    if base:
-        return Path(base) / instance
-    state = os.environ.get("XDG_STATE_HOME") or Path.home() / ".local" / "state"
-    return Path(state) / "rov-sitl" / instance
+# Directory locks held by this process: real path -> [descriptor, number of open ParamStores].
+# flock keeps other processes out; inside one process the stores on one directory share the lock,
+# because a reboot opens the new Params on the store before the old one has been dropped.
+_LOCKS: dict[str, list[int]] = {}
+
+
+def _acquire(directory: Path) -> str:
+    key = os.path.realpath(directory)
+    held = _LOCKS.get(key)
+    if held is not None:
+        held[1] += 1
+        return key
+    fd = os.open(os.path.join(key, LOCK_FILE), os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as e:
+        os.close(fd)
+        if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+            raise StoreLockedError(f"parameter store {directory} is in use by another process "
+                                   "(another vehicle with the same --store?)") from None
+        raise
+    _LOCKS[key] = [fd, 1]
+    return key
+
+
+def _release(key: str) -> None:
+    held = _LOCKS[key]
+    held[1] -= 1
+    if held[1] == 0:
+        del _LOCKS[key]
+        os.close(held[0])  # closing the descriptor releases the flock
 
 
 class ParamStore:
-    """A vehicle's parameter directory. Use one per vehicle; close() (or `with`) releases it."""
+    """A vehicle's parameter directory, locked against other processes; close() (or `with`) releases it."""
 
     def __init__(self, directory: str | Path):
         self.directory = Path(directory)
         self.path = self.directory / STORE_FILE
         self.messages: list[str] = []  # short reports for STATUSTEXT, oldest first
         self.directory.mkdir(parents=True, exist_ok=True)
-        self._lock_fd: int | None = os.open(self.directory / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(self._lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            os.close(self._lock_fd)
-            self._lock_fd = None
-            if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
-                raise StoreLockedError(f"parameter store {self.directory} is in use by another vehicle "
-                                       "(close that ParamStore first)") from None
-            raise
+        self._key: str | None = _acquire(self.directory)
 
     def close(self) -> None:
-        if self._lock_fd is not None:
-            os.close(self._lock_fd)  # closing the descriptor releases the flock
-            self._lock_fd = None
+        if self._key is not None:
+            _release(self._key)
+            self._key = None
 
     def __enter__(self) -> "ParamStore":
         return self
