@@ -306,7 +306,6 @@ def test_two_vehicles_on_one_network_do_not_mix():
 
 
 def test_listener_process_refuses_another_version():
-    import zenoh
     endpoint = free_endpoint()
     with TelemetryPublisher(1, listen=(endpoint,)) as pub:
         listener = start_listener(endpoint, "rov/1/**", 1)
@@ -317,8 +316,7 @@ def test_listener_process_refuses_another_version():
             pub._session.put(pub.key("estimate"), bytes(payload))
         finally:
             received = finish_listener(listener)
-    assert zenoh and received == [{"key": "rov/1/estimate",
-                                  "error": "telemetry version 2, this decoder reads version 1"}]
+    assert received == [{"key": "rov/1/estimate", "error": "telemetry version 2, this decoder reads version 1"}]
 
 
 def test_ground_subscribe_helper_delivers_named_fields():
