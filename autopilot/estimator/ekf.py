@@ -1,0 +1,566 @@
+"""The navigation filter: a 15-state error-state EKF on filterpy, in the manner of ArduPilot's EKF3.
+
+Nominal state (kept outside the filter): position p and velocity v (NED) [m, m/s], attitude
+quaternion q (body FRD -> NED), gyro bias b_g [rad/s] and accelerometer bias b_a [m/s^2] (body).
+Error state (filterpy's x and P, 15 elements):
+    0:3 dp, 3:6 dv, 6:9 dtheta (attitude error about the NED axes: R_true = (I + S(dtheta)) R),
+    9:12 db_g, 12:15 db_a.
+Why an error state: the attitude error is a minimal 3-vector, so P has no singular quaternion-norm
+direction and the update is a multiplicative correction q <- Exp(dtheta) (x) q (Sola (2017) sec. 7,
+"global angular error"). After every update the error is injected into the nominal state and x is
+reset to zero (the reset Jacobian I - S(dtheta/2) is taken as I: dtheta is small).
+
+Prediction: IMU delta angles and velocities are accumulated between predictions with first-order
+coning/sculling terms (as EKF3 does when it down-samples the IMU), and the filter predicts at
+EK_PREDICT_HZ. Updates, each gated (EKF3 test ratio = innovation^2 / (gate^2 * innovation variance)):
+depth from pressure, DVL body velocity, delayed acoustic position fixes (north, east), and a
+magnetometer heading (EKF3's yaw fusion). A measurement waits for the next prediction and is fused
+against the state at that time (EKF3 likewise fuses the buffered sample nearest its fusion horizon),
+so at most one update per sensor per prediction.
+
+Delayed fixes: the filter keeps a short history of the nominal position at each prediction. The
+innovation is formed against the stored position at the fix's time of validity t_fix, and mapped to
+the present through the linearised error propagation dp(t_fix) = dp(now) - tau dv(now), tau = now - t_fix,
+i.e. H = [I, -tau I, 0, 0, 0] (the "propagate the innovation" method; exact for the velocity error,
+which dominates, and it ignores the attitude and bias error growth over tau, below a second).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from autopilot.estimator.estimate import Estimate
+from autopilot.estimator.quaternion import (euler_from_quat, quat_from_euler, quat_from_rotvec,
+                                            quat_multiply, quat_normalize, rotation_from_quat, wrap_pi)
+from autopilot.hal import (BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix,
+                           PressureSample)
+
+GRAVITY = 9.80665            # [m/s^2], ArduPilot GRAVITY_MSS
+WATER_PA_PER_M = 9800.0      # Pa per metre of fresh water, ArduSub's AP_Baro conversion
+EKF3_TARGET_DT = 0.01        # [s]: the step over which EKF3's *_P_NSE figures are defined (see params.py)
+
+N_STATES = 15
+_P, _V, _TH, _BG, _BA = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
+
+# Initial one-sigma uncertainties at alignment (EKF3's InitialGyroBiasUncertainty is 2.5 deg/s).
+_INIT_VEL_STD = 0.5                   # [m/s]: the vehicle may be drifting at boot
+_INIT_TILT_STD = math.radians(2.0)    # [rad]: from a few accelerometer samples
+_INIT_YAW_STD = math.radians(10.0)    # [rad]: from the first magnetometer reading
+_NO_MAG_YAW_STD = math.radians(90.0)  # [rad]: aligned without a compass, heading unknown
+_INIT_GBIAS_STD = math.radians(2.5)   # [rad/s]
+_INIT_ABIAS_STD = 0.2                 # [m/s^2]
+_INIT_DEPTH_STD = 1.0                 # [m]: before any pressure reading
+_ALIGN_MIN_IMU_S = 0.1                # [s] of accelerometer data averaged for roll and pitch
+_ALIGN_MAG_WAIT_S = 2.0               # [s] of IMU data to wait for a magnetometer before aligning without
+_HISTORY_S = 3.0                      # [s] of position history kept for delayed fixes
+_SENSOR_INTERVAL_MIN = 0.05 - 1e-6   # [s] EKF3 sensorIntervalMin_ms, less a rounding margin
+_RESET_MIN_REJECTS = 3                # consecutive rejections (over a timeout) before a reset to the sensor
+# Health thresholds on one sigma.
+_TILT_STD_OK = math.radians(5.0)
+_YAW_STD_OK = math.radians(15.0)
+_VEL_STD_OK = 0.5                     # [m/s]
+# Variance clamps keep P positive-definite and bounded (EKF3's ConstrainVariances).
+_VAR_MIN = 1e-12
+_VAR_MAX = np.array([1e6] * 3 + [1e3] * 3 + [10.0] * 3 + [0.1] * 3 + [10.0] * 3)
+
+SENSORS = ("dvl", "position", "depth", "mag")
+
+
+def _wrap_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
+    """Heading innovation wrapped to +-pi (filterpy's `residual` hook)."""
+    return np.array([wrap_pi(float(z[0]) - float(hx[0]))])
+
+
+class _Gate:
+    """Bookkeeping for one aiding sensor: last test ratio, rejections, last fusion and the rejection streak."""
+
+    __slots__ = ("ratio", "rejected", "last_fused_t", "streak", "streak_since", "taken_t")
+
+    def __init__(self) -> None:
+        self.ratio = 0.0
+        self.rejected = 0
+        self.last_fused_t = -math.inf
+        self.streak = 0
+        self.streak_since = 0.0
+        self.taken_t = -math.inf     # sample time of the last reading taken for fusion
+
+
+class Estimator:
+    """EKF navigation filter fed by HAL samples.
+
+    params: anything with `params["NAME"]` reads (the autopilot's Params; a dict in tests) holding
+    the definitions in autopilot/estimator/params.py and BARO_SPEC_GRAV. Values are read at
+    construction and again whenever Params reports a change (subscribe), never on the hot path.
+    """
+
+    def __init__(self, params) -> None:
+        self._params = params
+        self._kf = ExtendedKalmanFilter(dim_x=N_STATES, dim_z=1)
+        self._F = np.eye(N_STATES)
+        self._Q = np.zeros((N_STATES, N_STATES))
+        self._Q_diag = self._Q.ravel()[::N_STATES + 1]   # a writable view of Q's diagonal
+        self._P_tmp = np.empty((N_STATES, N_STATES))
+        self._R_nb = np.eye(3)          # rotation body -> NED of the nominal attitude
+        self._H_depth = np.zeros((1, N_STATES))
+        self._H_depth[0, 2] = 1.0
+        self._H_dvl = np.zeros((3, N_STATES))
+        self._H_pos = np.zeros((2, N_STATES))
+        self._H_pos[0, 0] = self._H_pos[1, 1] = 1.0
+        self._H_yaw = np.zeros((1, N_STATES))
+        self._H_cur = self._H_depth
+        self._hx_cur = np.zeros(1)
+        self._read_params()
+        if hasattr(params, "subscribe"):
+            params.subscribe(self._on_param_change)
+        self.reset()
+
+    # ----------------------------------------------------------------- configuration
+    def _read_params(self) -> None:
+        p = self._params
+        self._predict_dt = 1.0 / float(p["EK_PREDICT_HZ"])
+        # Continuous-time process noise rates [unit^2 / s]; see params.py for the EKF3 scaling.
+        sg, sa = float(p["EK3_GYRO_P_NSE"]), float(p["EK3_ACC_P_NSE"])
+        sbg, sba = float(p["EK3_GBIAS_P_NSE"]), float(p["EK3_ABIAS_P_NSE"])
+        self._q_rate = EKF3_TARGET_DT * np.array(
+            [0.0] * 3 + [sa * sa] * 3 + [sg * sg] * 3 + [sbg * sbg] * 3 + [sba * sba] * 3)
+        self._r_depth = np.array([[float(p["EK3_ALT_M_NSE"]) ** 2]])
+        self._r_dvl = np.eye(3) * float(p["EK_DVL_M_NSE"]) ** 2
+        self._pos_nse = float(p["EK3_POSNE_M_NSE"])
+        self._r_yaw = np.array([[float(p["EK3_YAW_M_NSE"]) ** 2]])
+        self._gate2 = {  # (gate in sigmas)^2, EKF3: MAX(0.01 * GATE, 1)
+            "dvl": max(0.01 * float(p["EK3_VEL_I_GATE"]), 1.0) ** 2,
+            "position": max(0.01 * float(p["EK3_POS_I_GATE"]), 1.0) ** 2,
+            "depth": max(0.01 * float(p["EK3_HGT_I_GATE"]), 1.0) ** 2,
+            "mag": max(0.01 * float(p["EK3_YAW_I_GATE"]), 1.0) ** 2,
+        }
+        self._pos_std_max = float(p["EK_POS_STD_MAX"])
+        self._pos_tmo = float(p["EK_POS_TMO"])
+        self._hgt_tmo = float(p["EK_HGT_TMO"])
+        self._gnd_press = float(p["BARO1_GND_PRESS"])
+        self._pa_per_m = WATER_PA_PER_M * float(p["BARO_SPEC_GRAV"])
+        self._declination = float(p["COMPASS_DEC"])
+        n_hist = max(8, int(math.ceil(_HISTORY_S / self._predict_dt)) + 2)
+        if getattr(self, "_hist_t", None) is None or len(self._hist_t) != n_hist:
+            self._hist_t = np.full(n_hist, -math.inf)
+            self._hist_p = np.zeros((n_hist, 3))
+            self._hist_i = 0
+
+    def _on_param_change(self, name: str, value) -> None:
+        if name.startswith(("EK", "BARO", "COMPASS")):
+            self._read_params()
+
+    def reset(self) -> None:
+        """Back to unaligned: the next IMU and magnetometer samples align the filter afresh."""
+        self.aligned = False
+        self.t = 0.0
+        # Nominal p, v, b_g, b_a in the error state's layout (6:9 unused, kept zero) so that the
+        # injection of an update is one vector add; the named arrays are views into it.
+        self._nom = np.zeros(N_STATES)
+        self._p, self._v = self._nom[_P], self._nom[_V]
+        self._bg, self._ba = self._nom[_BG], self._nom[_BA]
+        self._q = (1.0, 0.0, 0.0, 0.0)
+        rotation_from_quat(self._q, self._R_nb)
+        self._kf.x = np.zeros(N_STATES)
+        self._kf.P = np.eye(N_STATES)
+        self._gyro = np.zeros(3)        # latest raw gyro, for omega_body
+        self._clear_delta()
+        self._align_f = [0.0, 0.0, 0.0, 0.0]   # summed specific force * dt, and the time summed
+        self._align_imu_s = 0.0
+        self._mag_field: np.ndarray | None = None
+        self._pending: dict[str, object] = {}
+        self._gates = {name: _Gate() for name in SENSORS}
+        self._hist_t.fill(-math.inf)
+        self._estimate: Estimate | None = None
+
+    def _clear_delta(self) -> None:
+        # Delta angle / velocity accumulated since the last prediction, in the body frame at its start.
+        self._da = [0.0, 0.0, 0.0]
+        self._dv = [0.0, 0.0, 0.0]
+        self._dt_acc = 0.0
+        self._t_imu = self.t
+
+    # ----------------------------------------------------------------- inputs
+    def handle(self, sample) -> None:
+        """Consume one HAL sample (in time order). Battery and leak samples are ignored.
+
+        Raises TypeError for anything that is not a HAL sample and ValueError for a non-finite or
+        inconsistent reading; either way the filter is unchanged.
+        """
+        kind = type(sample)
+        if kind is ImuSample:
+            self._on_imu(sample)
+        elif kind is PressureSample:
+            p = float(sample.pressure_pa)
+            if not math.isfinite(p):
+                raise ValueError(f"pressure {p!r} Pa is not finite")
+            self._pending["depth"] = (float(sample.t), (p - self._gnd_press) / self._pa_per_m)
+        elif kind is DvlSample:
+            if sample.valid:   # no bottom lock: nothing to fuse
+                v = np.asarray(sample.velocity, dtype=float)
+                if v.shape != (3,) or not np.isfinite(v).all():
+                    raise ValueError(f"DVL velocity {sample.velocity!r} is not a finite 3-vector")
+                self._pending["dvl"] = (float(sample.t), v)
+        elif kind is PositionFix:
+            ned = np.asarray(sample.position_ned, dtype=float)
+            std = float(sample.std_m)
+            if ned.shape != (3,) or not np.isfinite(ned).all() or not std >= 0.0:
+                raise ValueError(f"position fix {sample.position_ned!r} std {sample.std_m!r} is not valid")
+            self._pending["position"] = (float(sample.t), ned, std)
+        elif kind is MagSample:
+            m = np.asarray(sample.field, dtype=float)
+            if m.shape != (3,) or not np.isfinite(m).all() or not (m[0] != 0.0 or m[1] != 0.0):
+                raise ValueError(f"magnetic field {sample.field!r} is not a finite 3-vector")
+            self._mag_field = m
+            self._pending["mag"] = (float(sample.t), m)
+        elif kind is BatterySample or kind is LeakSample:
+            return
+        else:
+            raise TypeError(f"Estimator.handle: not a HAL sensor sample: {sample!r}")
+
+    def _on_imu(self, s: ImuSample) -> None:
+        gx, gy, gz = s.gyro.tolist()
+        fx, fy, fz = s.accel.tolist()
+        dt = float(s.dt)
+        if not (0.0 < dt < 1.0 and math.isfinite(gx + gy + gz + fx + fy + fz)):
+            raise ValueError(f"IMU sample at t={s.t!r} is not finite or has a bad dt {s.dt!r}")
+        self._gyro = s.gyro
+        if not self.aligned:
+            a = self._align_f
+            a[0] += fx * dt
+            a[1] += fy * dt
+            a[2] += fz * dt
+            a[3] += dt
+            self.t = float(s.t)
+            self._t_imu = self.t
+            self._try_align()
+            return
+        # First-order coning / sculling (Savage (1998); EKF3 readIMUData): the new increments are rotated
+        # into the frame at the start of the accumulation by the angle accumulated so far (plus half the new).
+        tx, ty, tz = gx * dt, gy * dt, gz * dt
+        vx, vy, vz = fx * dt, fy * dt, fz * dt
+        da, dv = self._da, self._dv
+        ax, ay, az = da[0] + 0.5 * tx, da[1] + 0.5 * ty, da[2] + 0.5 * tz
+        dv[0] += vx + ay * vz - az * vy
+        dv[1] += vy + az * vx - ax * vz
+        dv[2] += vz + ax * vy - ay * vx
+        bx, by, bz = da
+        da[0] += tx + 0.5 * (by * tz - bz * ty)
+        da[1] += ty + 0.5 * (bz * tx - bx * tz)
+        da[2] += tz + 0.5 * (bx * ty - by * tx)
+        self._dt_acc += dt
+        self._t_imu = float(s.t)
+        if self._dt_acc >= self._predict_dt - 1e-9:
+            self._predict()
+            self._fuse_pending()
+
+    def predict_to(self, t: float) -> Estimate:
+        """Fold every IMU sample received up to t into a prediction now (even a short one), fuse the
+        waiting measurements and return the estimate. The filter cannot predict past its last IMU sample."""
+        if self.aligned and self._dt_acc > 0.0 and self._t_imu <= t + 1e-9:
+            self._predict()
+            self._fuse_pending()
+        return self.estimate
+
+    # ----------------------------------------------------------------- alignment
+    def _try_align(self) -> None:
+        fx, fy, fz, tsum = self._align_f
+        if tsum < _ALIGN_MIN_IMU_S or (self._mag_field is None and tsum < _ALIGN_MAG_WAIT_S):
+            return
+        # At rest the specific force is R^T [0, 0, -g]: roll and pitch follow (Fossen (2021) eq. 14.27 style).
+        roll = math.atan2(-fy, -fz)
+        pitch = math.atan2(fx, math.hypot(fy, fz))
+        if self._mag_field is not None:
+            yaw, yaw_std = self._mag_yaw(self._mag_field, roll, pitch), _INIT_YAW_STD
+        else:
+            yaw, yaw_std = 0.0, _NO_MAG_YAW_STD
+        self._q = quat_normalize(quat_from_euler(roll, pitch, yaw))
+        rotation_from_quat(self._q, self._R_nb)
+        p_var = self._pos_nse ** 2   # the boot place is the origin, known to the fix noise
+        std = np.array([math.sqrt(p_var)] * 2 + [_INIT_DEPTH_STD] + [_INIT_VEL_STD] * 3
+                       + [_INIT_TILT_STD] * 2 + [yaw_std] + [_INIT_GBIAS_STD] * 3 + [_INIT_ABIAS_STD] * 3)
+        self._kf.P = np.diag(std * std)
+        self._kf.x = np.zeros(N_STATES)
+        depth = self._pending.pop("depth", None)
+        if depth is not None:
+            self._p[2] = depth[1]
+            self._kf.P[2, 2] = self._r_depth[0, 0]
+        fix = self._pending.pop("position", None)
+        if fix is not None:
+            self._p[0:2] = fix[1][0:2]
+            self._kf.P[0, 0] = self._kf.P[1, 1] = max(fix[2], self._pos_nse) ** 2
+        self._pending.pop("mag", None)
+        self.aligned = True
+        self._clear_delta()
+        self._record_history()
+        self._estimate = None
+
+    def _mag_yaw(self, m: np.ndarray, roll: float, pitch: float) -> float:
+        """Heading [rad] from a body-frame field and the given roll and pitch (tilt compensation).
+
+        Levelling the field, m_l = Ry(pitch) Rx(roll) m, gives m_l = Rz(-yaw) [H cos D, H sin D, Z],
+        so yaw = D - atan2(m_l,y, m_l,x) with D the declination COMPASS_DEC.
+        """
+        mx, my, mz = m.tolist()
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        lx = cp * mx + sp * (sr * my + cr * mz)
+        ly = cr * my - sr * mz
+        return wrap_pi(self._declination - math.atan2(ly, lx))
+
+    # ----------------------------------------------------------------- prediction
+    def _predict(self) -> None:
+        dt = self._dt_acc
+        px, py, pz, vx, vy, vz, _, _, _, bgx, bgy, bgz, bax, bay, baz = self._nom.tolist()
+        dax, day, daz = self._da
+        dvx, dvy, dvz = self._dv
+        dvx -= bax * dt
+        dvy -= bay * dt
+        dvz -= baz * dt
+        R = self._R_nb
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        # Delta velocity in NED with R at the start of the interval (dv is expressed in that frame).
+        fx = r00 * dvx + r01 * dvy + r02 * dvz
+        fy = r10 * dvx + r11 * dvy + r12 * dvz
+        fz = r20 * dvx + r21 * dvy + r22 * dvz
+        nvx, nvy, nvz = vx + fx, vy + fy, vz + fz + GRAVITY * dt
+        h = 0.5 * dt                            # trapezoidal position
+        self._nom[0:6] = (px + h * (vx + nvx), py + h * (vy + nvy), pz + h * (vz + nvz), nvx, nvy, nvz)
+        self._q = quat_normalize(quat_multiply(
+            self._q, quat_from_rotvec(dax - bgx * dt, day - bgy * dt, daz - bgz * dt)))
+
+        # Error-state transition, first order (Sola (2017) eq. 269 with global angular error):
+        # dp' = dv, dv' = -S(R f) dtheta - R db_a, dtheta' = -R db_g.
+        F = self._F
+        F[0, 3] = F[1, 4] = F[2, 5] = dt
+        F[3, 7], F[3, 8], F[4, 6], F[4, 8], F[5, 6], F[5, 7] = fz, -fy, -fz, fx, fy, -fx   # -S(R f dt)
+        np.multiply(R, -dt, out=F[3:6, 12:15])
+        F[6:9, 9:12] = F[3:6, 12:15]
+        np.multiply(self._q_rate, dt, out=self._Q_diag)
+        kf = self._kf
+        kf.F = F
+        kf.Q = self._Q
+        kf.predict()
+        self._condition_P(symmetrise=True)
+
+        rotation_from_quat(self._q, R)
+        self.t = self._t_imu
+        self._clear_delta()
+        self._record_history()
+        self._estimate = None
+
+    def _condition_P(self, symmetrise: bool) -> None:
+        """Keep P symmetric and its variances inside sane bounds (EKF3 ForceSymmetry / ConstrainVariances)."""
+        P = self._kf.P
+        if symmetrise:   # the Joseph-form update is symmetric already; the prediction's F P F^T drifts
+            tmp = self._P_tmp
+            np.add(P, P.T, out=tmp)
+            np.multiply(tmp, 0.5, out=P)
+        d = P.ravel()[::N_STATES + 1]
+        np.maximum(d, _VAR_MIN, out=d)
+        np.minimum(d, _VAR_MAX, out=d)
+
+    def _record_history(self) -> None:
+        i = self._hist_i
+        self._hist_t[i] = self.t
+        self._hist_p[i] = self._p
+        self._hist_i = (i + 1) % len(self._hist_t)
+
+    # ----------------------------------------------------------------- updates
+    def _fuse_pending(self) -> None:
+        pending = self._pending
+        if not pending:
+            return
+        gates = self._gates
+        for kind in ("depth", "dvl", "mag", "position"):
+            item = pending.get(kind)
+            if item is None:
+                continue
+            gate = gates[kind]
+            # EKF3 takes a non-IMU sensor's sample at most every sensorIntervalMin_ms (50 ms); a faster
+            # sensor's newest sample waits until it is due (and replaces older ones meanwhile).
+            if item[0] - gate.taken_t < _SENSOR_INTERVAL_MIN and kind != "position":
+                continue
+            del pending[kind]
+            gate.taken_t = item[0]
+            getattr(self, "fuse_" + kind)(*item)
+
+    def _return_H(self, x) -> np.ndarray:
+        return self._H_cur
+
+    def _return_hx(self, x) -> np.ndarray:
+        return self._hx_cur
+
+    def _fuse(self, kind: str, t: float, z: np.ndarray, hx: np.ndarray, H: np.ndarray, R: np.ndarray,
+              r_trace: float, innovation: np.ndarray, residual=np.subtract) -> bool:
+        """Gate, then fuse through filterpy's EKF update and inject the error. True if fused."""
+        kf = self._kf
+        gate = self._gates[kind]
+        # EKF3's test ratio on the summed innovation variances: trace(H P H^T + R).
+        s_trace = float((H @ kf.P * H).sum()) + r_trace
+        ratio = float(innovation @ innovation) / (self._gate2[kind] * s_trace)
+        gate.ratio = ratio
+        self._estimate = None
+        if ratio > 1.0:
+            gate.rejected += 1
+            if gate.streak == 0:
+                gate.streak_since = t
+            gate.streak += 1
+            return False
+        gate.streak = 0
+        gate.last_fused_t = self.t
+        self._H_cur, self._hx_cur = H, hx
+        kf.update(z, self._return_H, self._return_hx, R=R, residual=residual)
+        self._inject()
+        return True
+
+    def _inject(self) -> None:
+        kf = self._kf
+        x = kf.x
+        nom = self._nom
+        nom += x
+        ex, ey, ez = nom[6:9].tolist()
+        nom[6:9] = 0.0
+        self._q = quat_normalize(quat_multiply(quat_from_rotvec(ex, ey, ez), self._q))
+        rotation_from_quat(self._q, self._R_nb)
+        x.fill(0.0)
+        self._condition_P(symmetrise=False)
+
+    def _reset_states(self, idx, variances) -> None:
+        """After a sensor has been refused for too long: trust it (EKF3 resets to GPS / baro the same way)."""
+        P = self._kf.P
+        P[idx, :] = 0.0
+        P[:, idx] = 0.0
+        P[idx, idx] = variances
+        self._estimate = None
+
+    def _should_reset(self, kind: str, t: float, timeout: float) -> bool:
+        g = self._gates[kind]
+        never_fused = g.last_fused_t == -math.inf   # the first reading initialises (EKF3 does the same)
+        if never_fused or (g.streak >= _RESET_MIN_REJECTS and t - g.streak_since >= timeout):
+            g.streak = 0
+            g.last_fused_t = self.t
+            return True
+        return False
+
+    def fuse_depth(self, t: float, depth: float) -> bool:
+        """Depth [m, positive down] from the pressure sensor; measurement h = p_D."""
+        z = np.array([depth])
+        hx = self._p[2:3].copy()
+        if self._fuse("depth", t, z, hx, self._H_depth, self._r_depth, self._r_depth[0, 0], z - hx):
+            return True
+        if self._should_reset("depth", t, self._hgt_tmo):
+            self._p[2] = depth
+            self._reset_states([2], [self._r_depth[0, 0]])
+        return False
+
+    def fuse_dvl(self, t: float, v_body: np.ndarray) -> bool:
+        """DVL velocity over ground, body FRD [m/s]; h = R^T v, H = [0, R^T, R^T S(v), 0, 0]."""
+        R = self._R_nb
+        hx = R.T @ self._v
+        H = self._H_dvl
+        H[:, _V] = R.T
+        vx, vy, vz = self._v.tolist()
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+        # R^T S(v): the body velocity's sensitivity to the NED attitude error (R_true^T = R^T (I - S(dtheta))).
+        H[:, 6:9] = ((r10 * vz - r20 * vy, r20 * vx - r00 * vz, r00 * vy - r10 * vx),
+                     (r11 * vz - r21 * vy, r21 * vx - r01 * vz, r01 * vy - r11 * vx),
+                     (r12 * vz - r22 * vy, r22 * vx - r02 * vz, r02 * vy - r12 * vx))
+        if self._fuse("dvl", t, v_body, hx, H, self._r_dvl, 3.0 * self._r_dvl[0, 0], v_body - hx):
+            return True
+        if self._should_reset("dvl", t, self._pos_tmo):
+            self._v[:] = self._R_nb @ v_body
+            self._reset_states([3, 4, 5], [self._r_dvl[0, 0]] * 3)
+        return False
+
+    def fuse_mag(self, t: float, field: np.ndarray) -> bool:
+        """Magnetometer heading: yaw from the tilt-compensated field against the nominal yaw."""
+        roll, pitch, yaw = euler_from_quat(self._q)
+        yaw_meas = self._mag_yaw(field, roll, pitch)
+        R = self._R_nb
+        # d(yaw)/d(dtheta) for R_true = (I + S(dtheta)) R, yaw = atan2(R10, R00).
+        r00, r10, r20 = R[0, 0], R[1, 0], R[2, 0]
+        d = r00 * r00 + r10 * r10
+        H = self._H_yaw
+        H[0, 6], H[0, 7], H[0, 8] = -r20 * r00 / d, -r20 * r10 / d, 1.0
+        z = np.array([yaw_meas])
+        hx = np.array([yaw])
+        innovation = _wrap_residual(z, hx)
+        if self._fuse("mag", t, z, hx, H, self._r_yaw, self._r_yaw[0, 0], innovation,
+                      residual=_wrap_residual):
+            return True
+        if self._should_reset("mag", t, self._pos_tmo):
+            self._q = quat_normalize(quat_from_euler(roll, pitch, yaw_meas))
+            rotation_from_quat(self._q, self._R_nb)
+            self._reset_states([8], [self._r_yaw[0, 0]])
+        return False
+
+    def fuse_position(self, t: float, position_ned: np.ndarray, std_m: float) -> bool:
+        """Acoustic fix, north and east [m], valid at t (<= now): against the stored position at t."""
+        hist_t = self._hist_t
+        i = int(np.argmin(np.abs(hist_t - t)))
+        if t < hist_t[i] - self._predict_dt or not math.isfinite(hist_t[i]):
+            # Older than the history we keep: too late to fuse honestly.
+            self._gates["position"].rejected += 1
+            return False
+        tau = max(0.0, self.t - hist_t[i])
+        p_then = self._hist_p[i]
+        H = self._H_pos
+        H[0, 3] = H[1, 4] = -tau
+        var = max(std_m, self._pos_nse) ** 2
+        R = np.eye(2) * var
+        z = position_ned[0:2]
+        hx = p_then[0:2].copy()
+        if self._fuse("position", t, z, hx, H, R, 2.0 * var, z - hx):
+            return True
+        if self._should_reset("position", t, self._pos_tmo):
+            self._p[0:2] += z - hx      # keep the motion since t_fix
+            self._reset_states([0, 1], [var, var])
+        return False
+
+    # ----------------------------------------------------------------- output
+    @property
+    def estimate(self) -> Estimate:
+        """The current estimate (cached until the state changes)."""
+        if self._estimate is None:
+            self._estimate = self._build_estimate()
+        return self._estimate
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        return {k: g.rejected for k, g in self._gates.items()}
+
+    def _build_estimate(self) -> Estimate:
+        std = np.sqrt(np.diagonal(self._kf.P))
+        q = np.array(self._q)
+        R = self._R_nb
+        gates = self._gates
+        t = self.t
+        ok = self.aligned
+        att_ok = ok and std[6] < _TILT_STD_OK and std[7] < _TILT_STD_OK and std[8] < _YAW_STD_OK
+        aided_t = max(gates["dvl"].last_fused_t, gates["position"].last_fused_t)
+        aided = ok and t - aided_t <= self._pos_tmo
+        return Estimate(
+            t=t,
+            position_ned=self._p.copy(),
+            velocity_ned=self._v.copy(),
+            velocity_body=R.T @ self._v,
+            quaternion=q,
+            euler=np.array(euler_from_quat(self._q)),
+            omega_body=np.asarray(self._gyro, dtype=float) - self._bg,
+            gyro_bias=self._bg.copy(),
+            accel_bias=self._ba.copy(),
+            position_std=std[_P].copy(),
+            velocity_std=std[_V].copy(),
+            attitude_std=std[_TH].copy(),
+            attitude_ok=bool(att_ok),
+            velocity_ok=bool(aided and std[3:6].max() < _VEL_STD_OK),
+            depth_ok=bool(ok and t - gates["depth"].last_fused_t <= self._hgt_tmo),
+            horiz_pos_ok=bool(aided and max(std[0], std[1]) < self._pos_std_max),
+            velocity_test_ratio=gates["dvl"].ratio,
+            position_test_ratio=gates["position"].ratio,
+            height_test_ratio=gates["depth"].ratio,
+            mag_test_ratio=gates["mag"].ratio,
+            rejected=self.rejected,
+        )

@@ -1,0 +1,60 @@
+"""Parameters the estimator reads (ArduPilot EK3_* names where EKF3 has the concept, EK_* for ours).
+
+Process-noise figures keep EKF3's meaning: EKF3 adds (dt * NSE)^2 to the delta-angle / delta-velocity
+variance each step of its fixed ~10 ms update, i.e. NSE is the one-sigma of the rate (or acceleration)
+averaged over 10 ms. We run at EK_PREDICT_HZ, so ekf.py scales the variance by dt * 0.01 s to keep
+each figure independent of the prediction rate (white noise density = NSE * sqrt(0.01 s)).
+
+Defaults are tuned to a BlueROV2-class sensor set (MPU-9250 class IMU, Bar30, A50 DVL, UGPS):
+tighter than EKF3's copter defaults because the vehicle is slow and the sensors are better than a
+vibrating multirotor's. Gates are ArduPilot's: percent of one sigma (300 = 3 sigma), minimum 100.
+"""
+from autopilot.params.definition import ParamDef, ParamType
+
+_R = ParamType.REAL32
+_I = ParamType.INT16
+
+PARAMS = (
+    # Prediction (process noise), EKF3 names and units.
+    ParamDef("EK3_GYRO_P_NSE", _R, 0.003, 0.0001, 0.5, "rad/s",
+             "Gyro rate process noise: one sigma of the body rate averaged over 10 ms (EKF3 meaning)"),
+    ParamDef("EK3_ACC_P_NSE", _R, 0.05, 0.001, 10.0, "m/s/s",
+             "Accelerometer process noise: one sigma of the specific force averaged over 10 ms (EKF3 meaning)"),
+    ParamDef("EK3_GBIAS_P_NSE", _R, 1.0e-4, 0.0, 0.01, "rad/s/s",
+             "Gyro bias random walk: growth of the gyro bias uncertainty"),
+    ParamDef("EK3_ABIAS_P_NSE", _R, 1.0e-3, 0.0, 0.1, "m/s/s/s",
+             "Accelerometer bias random walk: growth of the accelerometer bias uncertainty"),
+    ParamDef("EK_PREDICT_HZ", _R, 50.0, 5.0, 400.0, "Hz",
+             "Prediction rate: IMU delta angles and velocities are accumulated and the filter predicts at this "
+             "rate (at most the IMU rate); lower is cheaper"),
+    # Measurements.
+    ParamDef("EK3_ALT_M_NSE", _R, 0.02, 0.001, 5.0, "m",
+             "Depth (pressure sensor) measurement noise, one sigma"),
+    ParamDef("EK_DVL_M_NSE", _R, 0.02, 0.001, 2.0, "m/s",
+             "DVL body velocity measurement noise per axis, one sigma"),
+    ParamDef("EK3_POSNE_M_NSE", _R, 0.5, 0.05, 50.0, "m",
+             "Acoustic position fix horizontal noise, one sigma; the device's own accuracy is used when larger"),
+    ParamDef("EK3_YAW_M_NSE", _R, 0.05, 0.01, 1.0, "rad",
+             "Magnetometer heading (yaw) measurement noise, one sigma"),
+    # Innovation gates (EKF3: test ratio = innovation^2 / ((gate/100)^2 * innovation variance)).
+    ParamDef("EK3_VEL_I_GATE", _I, 500, 100, 1000, "",
+             "DVL velocity innovation gate in percent of one sigma (500 = 5 sigma)"),
+    ParamDef("EK3_POS_I_GATE", _I, 500, 100, 1000, "",
+             "Position fix innovation gate in percent of one sigma"),
+    ParamDef("EK3_HGT_I_GATE", _I, 500, 100, 1000, "",
+             "Depth innovation gate in percent of one sigma"),
+    ParamDef("EK3_YAW_I_GATE", _I, 300, 100, 1000, "",
+             "Magnetometer heading innovation gate in percent of one sigma"),
+    # Health flags.
+    ParamDef("EK_POS_STD_MAX", _R, 2.0, 0.1, 100.0, "m",
+             "Horizontal position is good (position modes allowed) while its one sigma is below this"),
+    ParamDef("EK_POS_TMO", _R, 5.0, 0.5, 60.0, "s",
+             "Velocity and horizontal position count as aided for this long after the last DVL or fix fusion"),
+    ParamDef("EK_HGT_TMO", _R, 1.0, 0.1, 30.0, "s",
+             "Depth is good for this long after the last depth fusion"),
+    # Sensor references (ArduPilot's AP_Baro and AP_Compass names).
+    ParamDef("BARO1_GND_PRESS", _R, 101300.0, 50000.0, 120000.0, "Pa",
+             "Pressure at the surface (zero depth); depth = (P - BARO1_GND_PRESS) / (9800 BARO_SPEC_GRAV)"),
+    ParamDef("COMPASS_DEC", _R, 0.0, -3.142, 3.142, "rad",
+             "Magnetic declination: angle from true north to magnetic north, positive east"),
+)
