@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 import autopilot.hal as hal
 from sim.sensors import (SENSOR_NAMES, DvlConfig, ImuConfig, MagConfig, PositionConfig, PressureConfig,
-                         SensorConfig, SensorSuite, discrete_std, samples)
+                         SensorConfig, SensorSuite, samples)
 from sim.truth import TrueState
 from sim.battery import Battery
 
@@ -114,8 +114,9 @@ def test_imu_white_noise_matches_the_configured_density():
     assert len(imu) == 20000 and imu[0].dt == pytest.approx(1 / 200)
     gyro = np.array([s.gyro for s in imu])
     accel = np.array([s.accel for s in imu])
-    np.testing.assert_allclose(gyro.std(axis=0), discrete_std(cfg.gyro_noise_density, 200.0), rtol=0.1)
-    np.testing.assert_allclose(accel.std(axis=0), discrete_std(cfg.accel_noise_density, 200.0), rtol=0.1)
+    # discrete sigma = density * sqrt(rate): ICM-20602 4 mdps/sqrt(Hz) and 100 ug/sqrt(Hz) at 200 Hz
+    np.testing.assert_allclose(gyro.std(axis=0), math.radians(4e-3) * math.sqrt(200.0), rtol=0.1)
+    np.testing.assert_allclose(accel.std(axis=0), 100e-6 * 9.80665 * math.sqrt(200.0), rtol=0.1)
 
 
 def test_imu_bias_random_walk_grows_with_the_configured_density():
