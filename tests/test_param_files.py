@@ -130,7 +130,7 @@ def test_non_utf8_and_unreadable_files_are_reported(tmp_path):
 
 def test_read_only_values_in_a_file_are_skipped_not_applied(tmp_path):
     path = tmp_path / "stats.parm"
-    path.write_text("STAT_BOOTCNT 42\nSYSID_SW_TYPE 10\nFS_GCS_TIMEOUT 4\n")
+    path.write_text("STAT_BOOTCNT 42\nSYSID_SW_TYPE 40\nFS_GCS_TIMEOUT 4\n")
     p = params()
     result = p.load_file(path)
     assert p["STAT_BOOTCNT"] == 0 and p["FS_GCS_TIMEOUT"] == 4.0

@@ -34,9 +34,11 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef("MAV_GCS_SYSID", INT16, 255, 1, 255, "",
              "MAVLink system ID of the ground station whose HEARTBEAT and MANUAL_CONTROL are obeyed "
              "and reset the GCS failsafe timer."),
-    ParamDef("SYSID_SW_TYPE", INT8, 10, 0, 127, "",
-             "Software type, read-only; ArduPilot's value for ArduSub is 10 (clients use it to pick a "
-             "vehicle plugin).", read_only=True),
+    # Older ArduPilot (ArduSub 3.x/4.0) had SYSID_SW_TYPE, 40 for ArduSub; QGC's APM plugin names it as the
+    # parameter that marks the autopilot component (getDefaultComponentIdParam). Harmless, so kept.
+    ParamDef("SYSID_SW_TYPE", INT8, 40, 0, 127, "",
+             "Software type ground stations use to recognise the firmware (read-only).", read_only=True,
+             values={0: "ArduPlane", 4: "AntennaTracker", 10: "Copter", 20: "Rover", 40: "ArduSub"}),
     # --- frame (ArduSub Parameters.cpp) ---
     ParamDef("FRAME_CONFIG", INT8, 2, 0, 7, "",
              "Thruster layout the allocator assumes (the nominal frame; it may differ from the true "
