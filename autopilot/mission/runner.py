@@ -399,15 +399,19 @@ class MissionRunner:
         path = phase.path
         accel = self._limits()[3]
         if not phase.arrived:
-            v_cap = self._path_speed_cap(path)
-            remaining = path.length - phase.s
-            v_stop = math.sqrt(2.0 * accel * max(remaining, 0.0))      # can still stop at the end
-            v_target = min(v_cap, v_stop)
             v0 = phase.s_dot
-            v1 = min(max(v_target, v0 - accel * dt), v0 + accel * dt)
+            # The fastest v1 from which the point can still stop at the end after this step:
+            # s + (v0 + v1) dt / 2 + v1^2 / (2 a) <= L, solved for v1 (a discrete trapezoid that
+            # lands on the end at rest, rather than braking late and stopping with a jump).
+            half = 0.5 * accel * dt
+            gap = path.length - phase.s - 0.5 * v0 * dt
+            disc = half * half + 2.0 * accel * gap
+            v_stop = -half + math.sqrt(disc) if disc > 0.0 else 0.0
+            v1 = max(min(self._path_speed_cap(path), v0 + accel * dt), v0 - accel * dt)   # ramp to the cruise speed
+            v1 = max(min(v1, v_stop), 0.0)
             s1 = phase.s + 0.5 * (v0 + v1) * dt
             s_ddot = (v1 - v0) / dt if dt > 0.0 else 0.0
-            if s1 >= path.length or path.length == 0.0:
+            if s1 >= path.length - 1e-9 or path.length == 0.0:
                 s1, v1, s_ddot, phase.arrived = path.length, 0.0, 0.0, True
             phase.s, phase.s_dot = s1, v1
             self._pos, self._vel, self._acc = path.state_at(s1, v1, s_ddot)
