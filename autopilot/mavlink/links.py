@@ -79,24 +79,34 @@ def parse_url(url: str) -> tuple[str, str, int]:
     return scheme, host, port
 
 
-def load_signing_key(path: str | os.PathLike) -> bytes:
-    """Read a 32-byte signing key from a file.
+def key_from_bytes(data: bytes) -> bytes:
+    """A 32-byte signing key from the contents of a key file.
 
     Accepted forms: 32 raw bytes; 64 hexadecimal characters; otherwise a passphrase (one line), hashed
     with SHA-256 as MAVProxy's `signing setup PASSPHRASE` does, so the same passphrase works on both ends.
     """
-    data = Path(path).read_bytes()
     if len(data) == 32 and any(b < 0x20 or b > 0x7E for b in data):
-        return data
-    text = data.decode("utf-8", errors="strict").strip()
+        return bytes(data)
+    try:
+        text = bytes(data).decode("utf-8").strip()
+    except UnicodeDecodeError:
+        raise ValueError("signing key: not 32 raw bytes, 64 hex characters or a text passphrase") from None
     if not text:
-        raise ValueError(f"signing key file {path}: empty")
+        raise ValueError("signing key: empty")
     if len(text) == 64:
         try:
             return bytes.fromhex(text)
         except ValueError:
             pass
     return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def load_signing_key(path: str | os.PathLike) -> bytes:
+    """Read a signing key file (see key_from_bytes); ValueError names the file."""
+    try:
+        return key_from_bytes(Path(path).read_bytes())
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
 
 
 def signing_now() -> int:

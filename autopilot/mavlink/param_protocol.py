@@ -90,7 +90,7 @@ class ParamProtocol:
                 return None
             return param_value_message(params, names[msg.param_index])
         name = _name(msg.param_id)
-        if name not in names:
+        if name not in params:
             return None
         return param_value_message(params, name)
 
@@ -98,7 +98,7 @@ class ParamProtocol:
         """Apply PARAM_SET. Returns (param_value or None, statustext or None); (None, None) = no reply."""
         name = _name(msg.param_id)
         value = msg.param_value
-        if not name or name not in params.names() or not math.isfinite(value):
+        if not name or name not in params or not math.isfinite(value):
             return None, None
         definition = params.definition(name)
         if definition.read_only:
