@@ -76,8 +76,9 @@ class Autopilot:
         self._events: deque[tuple[int, hal.Event]] = deque(maxlen=EVENT_BACKLOG)
         self._event_count = 0
         self._drain_cursor = 0
-        for message in getattr(params, "startup_messages", ()):
-            self.event(message, severity=4, kind="params")
+        store = getattr(params, "store", None)
+        for message in (store.messages if store is not None else ()):
+            self.event(message, severity=4, kind="params")     # e.g. a corrupt store moved aside
 
     # ----- inputs -------------------------------------------------------------------------------
     def handle_sample(self, sample: hal.SensorSample) -> None:

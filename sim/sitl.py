@@ -83,6 +83,9 @@ class SimulatedVehicle:
     # ----- boot / reboot ------------------------------------------------------------------------
     def boot(self) -> None:
         """(Re)start the autopilot with its stored parameters, as a power cycle of the flight controller."""
+        old = getattr(self, "params", None)
+        if old is not None:
+            old.close()
         self.params = Params(definitions=sitl_definitions(self.model.name), store=self.store)
         if self.param_file is not None:
             self.params.load_file(self.param_file)
