@@ -442,3 +442,24 @@ def test_seed_100m_helix_flies_as_a_mission_item():
     assert np.allclose(np.linalg.norm(A[cruise], axis=1), 0.25 * 100.0 / (100.0**2 + 4.0) * (speed[cruise] / 0.5) ** 2,
                        rtol=1e-6)
     assert np.isfinite([r.yaw for r in refs]).all()
+
+
+def test_reference_checks_input_and_runner_output_is_read_only():
+    from autopilot.mission import Reference
+    src = np.array([1.0, 2.0, 3.0])
+    ref = Reference(src, velocity_ned=[0.1, 0.0, 0.0])
+    src[0] = 9.0
+    assert ref.position_ned[0] == 1.0 and math.isnan(ref.yaw) and not ref.surface
+    for bad in (dict(position_ned=[0.0, math.nan, 0.0]), dict(position_ned=[0.0, 0.0]),
+                dict(position_ned=[0.0, 0.0, 0.0], accel_ned=[math.inf, 0.0, 0.0]),
+                dict(position_ned=[0.0, 0.0, 0.0], yaw=math.inf)):
+        with pytest.raises(ValueError):
+            Reference(**bad)
+    m = mission_of([WP(1, 5.0, 0.0, 1.0)])
+    runner = MissionRunner(m, params())
+    vehicle = Follower([0.0, 0.0, 1.0])
+    runner.start(0.0, vehicle)
+    out = runner.update(1.0, vehicle)
+    with pytest.raises(ValueError):
+        out.position_ned[0] = 100.0
+    assert np.array_equal(runner.update(1.0, vehicle).position_ned, out.position_ned)

@@ -12,7 +12,8 @@ _ZERO3.flags.writeable = False
 
 def _vec3(name: str, value) -> np.ndarray:
     v = np.array(value, dtype=float).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
+    # The sum of three floats is finite only if each is (and none is absurdly large): cheaper than np.all.
+    if v.shape != (3,) or not math.isfinite(v[0] + v[1] + v[2]):
         raise ValueError(f"Reference.{name} must be 3 finite numbers, got {value!r}")
     v.flags.writeable = False
     return v
@@ -44,6 +45,19 @@ class Reference:
             raise ValueError("Reference.yaw must be finite or nan (keep heading)")
         if not math.isfinite(self.yaw_rate):
             raise ValueError("Reference.yaw_rate must be finite")
+
+    @classmethod
+    def trusted(cls, position_ned: np.ndarray, velocity_ned: np.ndarray, accel_ned: np.ndarray,
+                yaw: float, yaw_rate: float, surface: bool) -> Reference:
+        """Build without checks or copies, for generators whose arrays are finite float64 (3,) by
+        construction and never mutated afterwards (the mission runner's per-tick path). The arrays
+        are made read-only, so a consumer cannot change the generator's state through them."""
+        position_ned.flags.writeable = velocity_ned.flags.writeable = accel_ned.flags.writeable = False
+        ref = object.__new__(cls)
+        for name, value in (("position_ned", position_ned), ("velocity_ned", velocity_ned),
+                            ("accel_ned", accel_ned), ("yaw", yaw), ("yaw_rate", yaw_rate), ("surface", surface)):
+            object.__setattr__(ref, name, value)
+        return ref
 
     @classmethod
     def hold(cls, position_ned, yaw: float = math.nan, surface: bool = False) -> Reference:

@@ -164,7 +164,8 @@ class MissionRunner:
 
     def reference(self) -> Reference:
         """The reference as of the last update."""
-        return Reference(self._pos, self._vel, self._acc, self._yaw, self._yaw_rate, self._surface)
+        # The runner replaces its arrays rather than writing into them, so they can be shared.
+        return Reference.trusted(self._pos, self._vel, self._acc, self._yaw, self._yaw_rate, self._surface)
 
     def drain_events(self) -> list[tuple]:
         events, self._events = self._events, []
@@ -363,8 +364,10 @@ class MissionRunner:
         return [_Phase(_Line(entry, helix.start_ned), radius=self._radius()),
                 _Phase(helix, radius=self._radius())]
 
-    def _path_speed_cap(self, path) -> float:
-        xy, up, dn, accel = self._limits()
+    @staticmethod
+    def _path_speed_cap(path, xy: float, up: float, dn: float, accel: float) -> float:
+        """Path speed keeping the horizontal part <= xy, the vertical <= up / dn and the centripetal
+        acceleration <= accel / 2 [m/s]."""
         cap = math.inf
         if path.horizontal_fraction > 1e-9:
             cap = xy / path.horizontal_fraction
@@ -397,7 +400,8 @@ class MissionRunner:
     def _follow(self, phase: _Phase, dt: float, t: float, estimate) -> bool:
         """Move along phase.path for dt; True once at its end with the vehicle close enough."""
         path = phase.path
-        accel = self._limits()[3]
+        limits = self._limits()
+        accel = limits[3]
         if not phase.arrived:
             v0 = phase.s_dot
             # The fastest v1 from which the point can still stop at the end after this step:
@@ -407,7 +411,7 @@ class MissionRunner:
             gap = path.length - phase.s - 0.5 * v0 * dt
             disc = half * half + 2.0 * accel * gap
             v_stop = -half + math.sqrt(disc) if disc > 0.0 else 0.0
-            v1 = max(min(self._path_speed_cap(path), v0 + accel * dt), v0 - accel * dt)   # ramp to the cruise speed
+            v1 = max(min(self._path_speed_cap(path, *limits), v0 + accel * dt), v0 - accel * dt)   # ramp to the cruise speed
             v1 = max(min(v1, v_stop), 0.0)
             s1 = phase.s + 0.5 * (v0 + v1) * dt
             s_ddot = (v1 - v0) / dt if dt > 0.0 else 0.0
