@@ -1,0 +1,59 @@
+"""What a mode asks of the six-DOF controller for one tick. nan means "this axis is not controlled".
+
+position_ned (3) [m, NED]: held position; velocity_ned (3) [m/s, NED]: the velocity feed-forward along a held
+position, or the velocity target of an axis whose position is nan; accel_ned (3) [m/s^2, NED]: acceleration
+feed-forward; attitude (3) [rad]: roll, pitch, yaw (zyx Euler, body FRD to NED); rates (3) [rad/s, body FRD]:
+p, q, r targets where the attitude is nan, feed-forward where it is set; manual (6) in [-1, 1]: the pilot's
+normalised body wrench [X, Y, Z, K, M, N] for axes that are not held (scaled by the frame's capability).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _nan(n: int):
+    return field(default_factory=lambda: np.full(n, np.nan))
+
+
+_FIELDS = (("position_ned", 3), ("velocity_ned", 3), ("accel_ned", 3), ("attitude", 3), ("rates", 3),
+           ("manual", 6))
+
+
+@dataclass(slots=True)
+class Setpoint:
+    """Targets for one control tick (see the module docstring for units and frames)."""
+    position_ned: np.ndarray = _nan(3)
+    velocity_ned: np.ndarray = _nan(3)
+    accel_ned: np.ndarray = _nan(3)
+    attitude: np.ndarray = _nan(3)
+    rates: np.ndarray = _nan(3)
+    manual: np.ndarray = _nan(6)
+
+    def __post_init__(self) -> None:
+        for name, n in _FIELDS:
+            value = np.array(getattr(self, name), dtype=float).reshape(-1)
+            if value.shape != (n,):
+                raise ValueError(f"Setpoint.{name} needs {n} numbers (nan = not controlled), got {value.size}")
+            if np.any(np.isinf(value)):
+                raise ValueError(f"Setpoint.{name} must be finite or nan, got {value}")
+            setattr(self, name, value)
+        m = self.manual[np.isfinite(self.manual)]
+        if np.any(np.abs(m) > 1.0):
+            raise ValueError(f"Setpoint.manual must lie in [-1, 1], got {self.manual}")
+
+    @classmethod
+    def hold_all(cls, position_ned, attitude, velocity_ned=None, accel_ned=None, rates=None) -> "Setpoint":
+        """Hold a position [m, NED] and an attitude [roll, pitch, yaw rad], with optional feed-forward."""
+        nan3 = (math.nan,) * 3
+        return cls(position_ned=position_ned, attitude=attitude,
+                   velocity_ned=nan3 if velocity_ned is None else velocity_ned,
+                   accel_ned=nan3 if accel_ned is None else accel_ned,
+                   rates=nan3 if rates is None else rates)
+
+    @classmethod
+    def manual_only(cls, manual) -> "Setpoint":
+        """No axis held: the pilot's normalised wrench [X, Y, Z, K, M, N] in [-1, 1] goes straight out."""
+        return cls(manual=manual)
