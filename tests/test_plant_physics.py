@@ -1,0 +1,331 @@
+"""The plant's physics: each test computes what the model predicts and checks the simulation shows it."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from sim import CurrentVariation, Plant, load_vehicle
+from sim import _rk4
+from sim.environment import WaterCurrent, submerged_fraction
+from sim.kinematics import Rzyx, quat_from_euler, rotation_from_quat
+from sim.kinetics import state_derivative
+from sim.thrusters import ThrusterArrays, command_for_thrust, current_draw, steady_thrust
+
+DT = 0.005
+HEAVY = load_vehicle("bluerov2_heavy")
+
+
+def neutral(v=HEAVY, **changes):
+    """The vehicle made neutrally buoyant (W = B), other changes on top."""
+    return dataclasses.replace(v, volume=v.mass / v.rho, **changes)
+
+
+def run(plant, u, seconds, record=None):
+    u = np.asarray(u, dtype=float)
+    out = []
+    for _ in range(int(round(seconds / DT))):
+        plant.step(DT, u)
+        if record is not None:
+            out.append(record(plant))
+    return np.array(out)
+
+
+def zero_crossings(t, y):
+    i = np.nonzero(np.sign(y[1:]) != np.sign(y[:-1]))[0]
+    return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+# ----- the fast kernel is the reference model ----------------------------------------------------
+@pytest.mark.parametrize("name", ["bluerov2_heavy", "bluerov2", "seed_5thruster"])
+def test_kernel_derivative_equals_reference_model(name):
+    rng = np.random.default_rng(7)
+    base = load_vehicle(name)
+    # off-centre CG and CB, products of inertia and a full added-mass matrix exercise every term
+    A = np.diag(base.added_mass.diagonal()) + 0.3 * np.ones((6, 6)) * 0.1
+    v = dataclasses.replace(base, r_G=[0.01, -0.005, 0.02], r_B=[-0.003, 0.004, -0.01], added_mass=A,
+                            inertia=[[0.26, 0.01, -0.02], [0.01, 0.23, 0.015], [-0.02, 0.015, 0.37]])
+    n = len(v.thrusters)
+    p = _rk4.pack_params(v, math.inf)
+    work, out = np.zeros(_rk4.work_size(n)), np.zeros(13 + n)
+    for z in (5.0, 0.05, -0.3):                      # deep, half out of the water, above the surface
+        x = np.concatenate([[1.0, -2.0, z], quat_from_euler(*rng.uniform(-1, 1, 3)), rng.normal(0, 0.5, 6),
+                            rng.uniform(-30, 30, n)])
+        u, vc = rng.uniform(-1, 1, n), rng.normal(0, 0.3, 3)
+        assert _rk4.derivative(x, u, vc, p, out, work)
+        np.testing.assert_allclose(out, state_derivative(v, x, u, vc), rtol=1e-12, atol=1e-12)
+
+
+# ----- energy, restoring, top speed, current -------------------------------------------------------
+def test_kinetic_energy_never_increases_without_thrust_current_or_restoring():
+    v = neutral(r_B=HEAVY.r_G)                       # W = B and r_G = r_B: g(eta) = 0
+    plant = Plant(v, sensors=False)
+    plant.reset(eta=[0, 0, 10, 0.3, -0.2, 1.0], nu=[0.8, -0.5, 0.4, 1.5, -1.0, 2.0])
+    M = v.M
+    energy = run(plant, np.zeros(8), 20.0, lambda p: 0.5 * p.nu @ M @ p.nu)
+    assert np.all(np.diff(energy) <= 1e-12 * energy[:-1])
+    assert energy[-1] < 0.01 * energy[0]             # and damping really removes it
+
+
+@pytest.mark.parametrize("axis,inertia_index", [(3, 0), (4, 1)])
+def test_roll_and_pitch_oscillate_at_the_restoring_frequency_and_decay(axis, inertia_index):
+    v = HEAVY
+    k = v.r_G[2] * v.W - v.r_B[2] * v.B              # restoring stiffness [N m / rad] from seed eq. 10
+    inertia = v.inertia[inertia_index, inertia_index] + v.added_mass[axis, axis]
+    omega_n = math.sqrt(k / inertia)
+    assert omega_n == pytest.approx({3: 1.72, 4: 1.91}[axis], abs=0.015)     # the reference's figures
+    zeta_term = v.D_lin[axis, axis] / (2.0 * inertia)
+    omega_d = math.sqrt(omega_n ** 2 - zeta_term ** 2)                       # small-amplitude damped frequency
+    eta0 = np.zeros(6)
+    eta0[2], eta0[axis] = 10.0, math.radians(10.0)
+    plant = Plant(v, sensors=False)
+    plant.reset(eta=eta0)
+    angle = run(plant, np.zeros(8), 12.0, lambda p: p.eta[axis])
+    t = DT * np.arange(1, len(angle) + 1)
+    crossings = zero_crossings(t, angle)
+    assert len(crossings) >= 3
+    half_periods = np.diff(crossings)
+    # late half-periods (small amplitude, where quadratic damping no longer matters) give omega_d
+    assert math.pi / half_periods[-1] == pytest.approx(omega_d, rel=0.02)
+    peaks = [np.max(np.abs(angle[(t > a) & (t < b)])) for a, b in zip(crossings[:-1], crossings[1:])]
+    assert np.all(np.diff(peaks) < 0) and peaks[0] < math.radians(10.0)
+
+
+def test_full_forward_settles_at_the_speed_where_thrust_equals_drag():
+    v = HEAVY
+    T = v.configuration_matrix()
+    arrays = ThrusterArrays.of(v.thrusters)
+    vertical = ThrusterArrays.of(v.thrusters[4:])
+    u = np.zeros(8)
+    u[:4] = [1, 1, -1, -1]                           # the four vectored horizontals, all pushing forward
+    tau_h = T @ steady_thrust(arrays, u)
+    X = tau_h[0]
+    d1, d2 = v.D_lin[0, 0], v.D_quad[0]
+    u_top = (-d1 + math.sqrt(d1 ** 2 + 4 * d2 * X)) / (2 * d2)   # X = d1 u + d2 u^2
+    assert 0.85 < u_top < 0.95
+    # Open loop the Heavy cannot hold its attitude at speed: the horizontals sit 8.5 cm below CO (a
+    # nose-up moment) and the Munk moment (Z_wdot - X_udot) u w outweighs the 1 cm BG. So the verticals
+    # hold roll and pitch level (PD on the true attitude) and carry W - B; surge stays open loop.
+    plant = Plant(v, sensors=False)
+    plant.reset(eta=[0, 0, 10, 0, 0, 0])
+    for _ in range(int(20.0 / DT)):
+        e, nu = plant.eta, plant.nu
+        want = [-(v.W - v.B), -tau_h[3] - 20 * e[3] - 5 * nu[3], -tau_h[4] - 20 * e[4] - 5 * nu[4]]
+        f_v = np.linalg.lstsq(T[2:5, 4:], want, rcond=None)[0]
+        u[4:] = command_for_thrust(vertical, np.clip(f_v, -39.9, 51.4))
+        plant.step(DT, u)
+    nu = plant.nu
+    assert nu[0] == pytest.approx(u_top, rel=1e-3)
+    np.testing.assert_allclose(nu[1:], 0.0, atol=2e-3)
+    np.testing.assert_allclose(plant.eta[3:5], 0.0, atol=2e-3)
+
+
+def test_constant_current_carries_a_neutral_vehicle_at_its_velocity():
+    current = np.array([0.3, -0.2, 0.05])
+    v = neutral()
+    plant = Plant(v, current=current, sensors=False)
+    plant.reset(eta=[0, 0, 20, 0, 0, 0.7])
+    seconds = 40.0
+    run(plant, np.zeros(8), seconds)
+    v_ned = rotation_from_quat(plant.quaternion) @ plant.nu[:3]
+    # sway has only quadratic damping, so its relative velocity dies like (m + Y_vdot) / (Y_v|v| t)
+    slowest = (v.mass + v.added_mass[1, 1]) / (v.D_quad[1] * seconds)
+    np.testing.assert_allclose(v_ned, current, atol=1.2 * slowest)
+    np.testing.assert_allclose(plant.nu[3:], 0.0, atol=0.02)   # the small residual flow's Munk moments
+
+
+def test_current_with_rotation_is_handled_in_body_axes():
+    """A vehicle spinning in a current still drifts with it: nu_c's body derivative is accounted for."""
+    current = np.array([0.4, 0.0, 0.0])
+    v = neutral()
+    plant = Plant(v, current=current, sensors=False)
+    plant.reset(eta=[0, 0, 20, 0, 0, 0], nu=[0.4, 0, 0, 0, 0, 0])
+    u = np.zeros(8)
+    u[:4] = [-0.5, 0.5, 0.5, -0.5]                   # pure yaw moment from the vectored horizontals
+    drift = run(plant, u, 20.0, lambda p: rotation_from_quat(p.quaternion) @ p.nu[:3])
+    assert abs(plant.nu[5]) > 0.5                    # it really spins
+    np.testing.assert_allclose(drift[-400:].mean(axis=0)[:2], current[:2], atol=0.02)
+
+
+# ----- integration accuracy and the singularity ----------------------------------------------------
+def _reference_trajectory(v, x0, segments, current):
+    """solve_ivp (DOP853, tight tolerance) of the same model, command held per segment."""
+    p = _rk4.pack_params(v, math.inf)
+    work, out = np.zeros(_rk4.work_size(len(v.thrusters))), np.zeros(len(x0))
+    x = x0.copy()
+    for u, seconds in segments:
+        def f(_t, y, u=u):
+            _rk4.derivative(y, u, current, p, out, work)
+            return out.copy()
+        sol = solve_ivp(f, (0.0, seconds), x, method="DOP853", rtol=1e-12, atol=1e-13)
+        assert sol.success
+        x = sol.y[:, -1]
+        x[3:7] /= np.linalg.norm(x[3:7])
+    return x
+
+
+def test_rk4_matches_solve_ivp_over_a_30s_manoeuvre():
+    v = HEAVY
+    rng = np.random.default_rng(3)
+    segments = [(rng.uniform(-0.9, 0.9, 8), 5.0) for _ in range(6)]
+    current = np.array([0.2, -0.1, 0.0])
+    plant = Plant(v, current=current, sensors=False)
+    plant.reset(eta=[0, 0, 30, 0.1, -0.1, 0.5])
+    x0 = plant.state_vector
+    for u, seconds in segments:
+        run(plant, u, seconds)
+    x_ref = _reference_trajectory(v, x0, segments, current)
+    x = plant.state_vector
+    for part in (slice(0, 3), slice(3, 7), slice(7, 13), slice(13, 21)):
+        rel = np.linalg.norm(x[part] - x_ref[part]) / np.linalg.norm(x_ref[part])
+        assert rel < 1e-6, (part, rel)
+    assert np.linalg.norm(x_ref[0:3] - x0[0:3]) > 1.0     # the manoeuvre went somewhere
+
+
+def test_pitch_through_ninety_degrees_stays_finite_and_correct():
+    v = HEAVY
+    u = np.zeros(8)
+    u[4:] = [1, 1, -1, -1]                           # front verticals up, rear down: a strong nose-up moment
+    plant = Plant(v, sensors=False)
+    plant.reset(eta=[0, 0, 30, 0, math.radians(60), 0])
+    x0 = plant.state_vector
+
+    def rec(p):
+        e = p.eta
+        assert np.all(np.isfinite(e)) and np.all(np.isfinite(p.nu))
+        np.testing.assert_allclose(Rzyx(*e[3:]), rotation_from_quat(p.quaternion), atol=1e-9)
+        return e[4]
+    pitch = run(plant, u, 3.0, rec)
+    assert pitch.max() > math.radians(89.5)          # it went over the top...
+    assert pitch[-1] < pitch.max()                   # ...and came down the other side
+    x_ref = _reference_trajectory(v, x0, [(u, 3.0)], np.zeros(3))
+    np.testing.assert_allclose(rotation_from_quat(plant.quaternion), rotation_from_quat(x_ref[3:7]), atol=1e-6)
+    np.testing.assert_allclose(plant.nu, x_ref[7:13], atol=1e-6)
+
+
+# ----- surface and sea floor -----------------------------------------------------------------------
+def test_positively_buoyant_vehicle_floats_at_the_surface():
+    v = dataclasses.replace(HEAVY, volume=1.05 * HEAVY.mass / HEAVY.rho)   # 5 % positively buoyant
+    z_float = (v.W / v.B - 0.5) * v.hull_height        # where buoyancy * fraction = W
+    assert submerged_fraction(z_float, v.hull_height) * v.B == pytest.approx(v.W)
+    plant = Plant(v, sensors=False)
+    plant.reset(eta=[0, 0, 3, 0, 0, 0])
+    depth = run(plant, np.zeros(8), 60.0, lambda p: p.eta[2])
+    assert depth.min() > -v.hull_height / 2            # never leaves the water entirely
+    assert plant.eta[2] == pytest.approx(z_float, abs=1e-3)
+    assert abs(plant.nu[2]) < 1e-3
+
+
+def test_sea_floor_cannot_be_passed_and_holds_the_vehicle():
+    floor = 8.0
+    plant = Plant(HEAVY, seafloor_depth=floor)
+    plant.reset(eta=[0, 0, 6, 0, 0, 0])
+    u = np.zeros(8)
+    u[4:] = -1.0                                     # all verticals push down
+    limit = floor - HEAVY.hull_height / 2
+    depth = run(plant, u, 10.0, lambda p: p.eta[2])
+    assert depth.max() <= limit + 1e-12 and depth[-1] == pytest.approx(limit)
+    truth = plant.truth()
+    assert truth.seafloor_depth == floor
+    assert abs(truth.nu[2]) < 1e-9 and abs(truth.nu_dot[2]) < 1e-6      # resting: no motion into the floor
+    run(plant, np.zeros(8), 1.0)
+    run(plant, np.r_[np.zeros(4), np.ones(4)], 2.0)                       # and it can lift off again
+    assert plant.eta[2] < limit - 0.1
+    with pytest.raises(ValueError, match="sea floor"):
+        plant.reset(eta=[0, 0, floor, 0, 0, 0])
+
+
+# ----- thrusters -----------------------------------------------------------------------------------
+def test_thruster_curve_dead_band_lag_and_current():
+    arrays = ThrusterArrays.of(HEAVY.thrusters[:1])
+    assert steady_thrust(arrays, [1.0])[0] == pytest.approx(51.4)
+    assert steady_thrust(arrays, [-1.0])[0] == pytest.approx(-39.9)
+    assert steady_thrust(arrays, [1.7])[0] == pytest.approx(51.4)                   # saturation
+    for pwm in (1473, 1500, 1527):
+        assert steady_thrust(arrays, [(pwm - 1500) / 400])[0] == 0.0                # dead band 1472..1528 us
+    assert steady_thrust(arrays, [(1540 - 1500) / 400])[0] > 0.0
+    assert current_draw(arrays, [51.4])[0] == pytest.approx(24.3)
+    assert current_draw(arrays, [-39.9])[0] == pytest.approx(24.3)
+    assert current_draw(arrays, [51.4 / 4])[0] == pytest.approx(24.3 / 8)           # |T|^1.5 law
+    f = np.array([-30.0, -5.0, 3.0, 40.0])
+    arrays4 = ThrusterArrays.of(HEAVY.thrusters[:4])
+    np.testing.assert_allclose(steady_thrust(arrays4, command_for_thrust(arrays4, f)), f, rtol=1e-12)
+    # lag: 63 % of a step after one time constant (20 ms)
+    plant = Plant(HEAVY, sensors=False)
+    plant.reset(eta=[0, 0, 10, 0, 0, 0])
+    run(plant, np.r_[1.0, np.zeros(7)], 0.02)
+    assert plant.thrust_n[0] / 51.4 == pytest.approx(1 - math.exp(-1), abs=1e-4)
+    assert plant.truth().current_a[0] == pytest.approx(24.3 * (1 - math.exp(-1)) ** 1.5, rel=1e-3)
+
+
+# ----- API contracts: bad input, seeds, sensors ------------------------------------------------------
+def test_bad_input_is_refused_and_changes_nothing():
+    plant = Plant(HEAVY, sensors=False)
+    plant.reset(eta=[0, 0, 5, 0.1, 0, 0])
+    run(plant, np.full(8, 0.3), 0.1)
+    before, t = plant.state_vector, plant.t
+    for dt, u in ((DT, [np.nan] + [0.0] * 7), (DT, [0.0] * 7), (0.0, [0.0] * 8), (math.inf, [0.0] * 8)):
+        with pytest.raises(ValueError):
+            plant.step(dt, u)
+    with pytest.raises(ValueError):
+        plant.reset(eta=[0, 0, math.nan, 0, 0, 0])
+    with pytest.raises(ValueError):
+        plant.reset(nu=[0] * 5)
+    np.testing.assert_array_equal(plant.state_vector, before)
+    assert plant.t == t
+    with pytest.raises(ValueError):
+        Plant(HEAVY, current=(0.1, math.nan, 0), sensors=False)
+    with pytest.raises(ValueError):
+        Plant(HEAVY, current_variation=(-1.0, 10.0), sensors=False)
+
+
+def test_gauss_markov_current_has_the_configured_statistics():
+    var = CurrentVariation(std_ms=0.1, time_constant_s=5.0)
+    wc = WaterCurrent((0.3, 0.0, 0.0), var, np.random.default_rng(11))
+    dt, n = 0.5, 40000
+    samples = np.empty((n, 3))
+    for i in range(n):
+        wc.step(dt)
+        samples[i] = wc.velocity_ned
+    np.testing.assert_allclose(samples.mean(axis=0), [0.3, 0, 0], atol=0.01)
+    np.testing.assert_allclose(samples.std(axis=0), 0.1, rtol=0.1)
+    dev = samples[:, 0] - 0.3
+    lag = int(5.0 / dt)
+    rho = np.corrcoef(dev[:-lag], dev[lag:])[0, 1]
+    assert rho == pytest.approx(math.exp(-1.0), abs=0.05)
+
+
+def test_same_seed_same_run_different_seed_different_run():
+    def trace(seed):
+        plant = Plant(HEAVY, seed=seed, current=(0.2, 0, 0), current_variation=(0.05, 2.0))
+        plant.reset(eta=[0, 0, 5, 0, 0, 0])
+        run(plant, np.full(8, 0.2), 1.0)
+        samples = plant.sensor_samples()
+        return plant.state_vector, [(type(s).__name__, s.t, repr(s)) for s in samples]
+    a, b, c = trace(1), trace(1), trace(2)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1] and len(a[1]) > 100
+    assert not np.array_equal(a[0], c[0]) and a[1] != c[1]
+
+
+def test_sensors_battery_and_leak_are_wired_in():
+    plant = Plant(HEAVY, seed=3, seafloor_depth=30.0)
+    plant.reset(eta=[0, 0, 10, 0, 0, 0])
+    run(plant, np.full(8, 0.8), 1.0)
+    samples = plant.sensor_samples()
+    kinds = {type(s).__name__ for s in samples}
+    assert {"ImuSample", "PressureSample", "DvlSample"} <= kinds
+    times = [s.t for s in samples if type(s).__name__ != "PositionFix"]
+    assert times == sorted(times) and plant.sensor_samples() == []
+    assert plant.battery.consumed_ah > 0.0
+    # eight thrusters at 0.8 command draw about 8 * 24.3 * (thrust fraction)^1.5 A
+    expected = float(np.sum(plant.truth().current_a))
+    assert plant.battery.current_a == pytest.approx(expected + plant.battery.idle_current_a, rel=1e-6)
+    plant.leaking = True
+    run(plant, np.zeros(8), 0.1)
+    leaks = [s for s in plant.sensor_samples() if type(s).__name__ == "LeakSample"]
+    assert leaks and leaks[-1].leak
+    quiet = Plant(HEAVY, sensors=False)
+    run(quiet, np.zeros(8), 0.1)
+    assert quiet.sensor_samples() == [] and quiet.sensors is None
