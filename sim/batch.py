@@ -9,7 +9,7 @@ import numpy as np
 
 from sim import _rk4
 from sim.environment import CurrentVariation, WaterCurrent, seafloor_limit
-from sim.kinematics import quat_from_euler
+from sim.kinematics import euler_from_quat, quat_from_euler
 from sim.vehicle import VehicleModel, load_vehicle
 
 
@@ -80,12 +80,7 @@ class BatchPlant:
     @property
     def eta(self) -> np.ndarray:
         """(n, 6): NED position and zyx Euler angles [rad]."""
-        q = self._X[:, 3:7]
-        w, x, y, z = q.T
-        phi = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-        theta = np.arcsin(np.clip(2 * (w * y - x * z), -1.0, 1.0))
-        psi = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        return np.column_stack([self._X[:, 0:3], phi, theta, psi])
+        return np.column_stack([self._X[:, 0:3], [euler_from_quat(q) for q in self._X[:, 3:7]]])
 
     @property
     def current_a(self) -> np.ndarray:
