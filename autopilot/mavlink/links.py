@@ -182,7 +182,7 @@ class Peer:
             return False          # cannot be expressed in MAVLink 1
         try:
             self.sender.send(msg, force_mavlink1=self.mavlink1)
-        except (struct.error, ValueError, TypeError):
+        except (struct.error, ValueError, TypeError, IndexError):
             self.link.stats.send_errors += 1
             return False
         return True

@@ -1,0 +1,129 @@
+"""Shared helpers for the MAVLink tests: a simulated vehicle with its endpoint running in a thread at a
+speedup, and pymavlink ground stations on 127.0.0.1 ephemeral ports.
+
+Imported by tests/test_mavlink_*.py (tests/conftest.py belongs to the lead).
+"""
+from __future__ import annotations
+
+import threading
+import time
+from contextlib import contextmanager
+
+import pytest
+from pymavlink import mavutil
+
+from autopilot.mavlink import MavlinkEndpoint
+from sim.sitl import SimulatedVehicle
+
+GCS_SYSID = 255
+
+
+class RunningVehicle:
+    """A SimulatedVehicle whose endpoint is polled every control tick, stepped in a background thread at
+    `speedup` x real time. `lock` serialises the test's direct reads of the vehicle with the stepping."""
+
+    def __init__(self, urls, speedup: float = 10.0, signing_key=None, **vehicle_kwargs):
+        self.vehicle = SimulatedVehicle(**vehicle_kwargs)
+        self.endpoint = MavlinkEndpoint(self.vehicle, urls, signing_key=signing_key)
+        self.vehicle.tick_hooks.append(lambda v: self.endpoint.poll(v.time_s))
+        self.speedup = speedup
+        self.lock = threading.Lock()
+        self.tick_wall_s: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self.error: BaseException | None = None
+
+    def port(self, i: int = 0) -> int:
+        return self.endpoint.links[i].local_address[1]
+
+    def _run(self) -> None:
+        try:
+            wall0, sim0 = time.monotonic(), self.vehicle.t
+            while not self._stop.is_set():
+                with self.lock:
+                    for _ in range(10):
+                        self.vehicle.step()
+                ahead = (self.vehicle.t - sim0) / self.speedup - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+                elif ahead < -1.0:
+                    wall0 = time.monotonic() - (self.vehicle.t - sim0) / self.speedup
+        except BaseException as exc:  # noqa: BLE001 - reported by stop()
+            self.error = exc
+
+    def start(self) -> "RunningVehicle":
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+        self.endpoint.close()
+        if self.error is not None:
+            raise self.error
+
+
+@contextmanager
+def running_vehicle(urls=("udpin:127.0.0.1:0",), speedup: float = 10.0, **kwargs):
+    rv = RunningVehicle(list(urls), speedup=speedup, **kwargs).start()
+    try:
+        yield rv
+    finally:
+        rv.stop()
+
+
+@contextmanager
+def gcs(url: str, source_system: int = GCS_SYSID, **kwargs):
+    """A pymavlink ground station; closed on exit."""
+    conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=190, **kwargs)
+    try:
+        yield conn
+    finally:
+        conn.close()
+
+
+def hello(conn, timeout: float = 10.0):
+    """Send heartbeats until the vehicle's heartbeat arrives (the vehicle answers a udpin peer once heard)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+        if hb is not None and hb.get_srcComponent() == 1:
+            conn.target_system, conn.target_component = hb.get_srcSystem(), 1
+            return hb
+    pytest.fail("no HEARTBEAT from the vehicle")
+
+
+def wait_for(conn, type_, condition=lambda m: True, timeout: float = 10.0, heartbeat: bool = True):
+    """The first message of `type_` meeting `condition`; keeps the GCS heartbeat going meanwhile."""
+    deadline = time.monotonic() + timeout
+    last_hb = 0.0
+    while time.monotonic() < deadline:
+        if heartbeat and time.monotonic() - last_hb > 0.1:
+            conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            last_hb = time.monotonic()
+        m = conn.recv_match(type=type_, blocking=True, timeout=0.1)
+        if m is not None and condition(m):
+            return m
+    return None
+
+
+def command(conn, cmd: int, *params, timeout: float = 5.0):
+    """COMMAND_LONG and its COMMAND_ACK (None if none came)."""
+    p = list(params) + [0.0] * (7 - len(params))
+    conn.mav.command_long_send(conn.target_system, conn.target_component, cmd, 0, *p)
+    return wait_for(conn, "COMMAND_ACK", lambda m: m.command == cmd, timeout=timeout)
+
+
+def fetch_params(conn, timeout: float = 10.0) -> dict:
+    """The whole parameter list by PARAM_REQUEST_LIST: {index: PARAM_VALUE}."""
+    conn.mav.param_request_list_send(conn.target_system, conn.target_component)
+    got: dict = {}
+    count = None
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and (count is None or len(got) < count):
+        m = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+        if m is not None:
+            got[m.param_index] = m
+            count = m.param_count
+    return got
