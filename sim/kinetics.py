@@ -3,7 +3,7 @@
 This is the reference model: the fast kernel in sim/_rk4.py repeats it in scalar form and the tests
 compare the two. Body FRD, origin CO, NED earth frame, SI units, radians.
 
-Equation of motion with an irrotational current constant in NED (Fossen 2021 eq. 10.x, Property 10.1):
+Equation of motion with an irrotational current constant in NED (Fossen 2021 ch. 10, Property 10.1):
     M_RB nu_dot + C_RB(nu) nu + M_A nu_r_dot + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau
 with nu_r = nu - nu_c, nu_c = [R^T v_c; 0], and, since v_c is constant in NED, nu_c_dot = [-omega x nu_c1; 0].
 C_RB uses the linear-velocity-independent form, for which M_RB nu_dot + C_RB(nu) nu equals the same
