@@ -50,6 +50,7 @@ class Autopilot:
     def __init__(self, params, home: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         self.params = params
         self.origin = GeoOrigin(*home)
+        self.home = tuple(home)              # HOME_POSITION (lat, lon, alt); DO_SET_HOME may move it
         self.estimator = Estimator(params)
         self.allocator = Allocator(params)
         self.controller = Controller(params, self.allocator)
@@ -115,9 +116,6 @@ class Autopilot:
         ctx = self._context(t, dt)
         self._apply(self.failsafes.check(self._failsafe_inputs(t)), ctx)
         setpoint = self.mode.update(ctx)
-        if self.mode.number == 3 and getattr(self.runner, "surface_requested", False):
-            self._set_mode_now("SURFACE", ctx)
-            setpoint = self.mode.update(ctx)
         self._mission_events()
         self.last_setpoint = setpoint
         if self.armed:
@@ -142,7 +140,7 @@ class Autopilot:
         ekf_healthy = est.attitude_ok and max(ratios) <= self.params["FS_EKF_THRESH"]
         return Inputs(t=t, armed=self.armed, mode_needs_depth=self.mode.requires_depth,
                       mode_needs_position=self.mode.requires_position, last_gcs_t=self.last_gcs_t,
-                      last_pilot_t=self.pilot.t, last_pressure_t=self.last_sample_t.get("PressureSample", -math.inf),
+                      last_pilot_t=self.pilot.t, last_pressure_t=self.last_sample_t.get("PressureSample", 0.0),
                       ekf_healthy=ekf_healthy, horiz_pos_ok=est.horiz_pos_ok, depth_ok=est.depth_ok,
                       leak=self.leak, battery_v=self.battery.voltage_v,
                       battery_used_mah=self.battery.consumed_ah * 1000.0)
@@ -164,6 +162,9 @@ class Autopilot:
                 self.event(f"Reached command #{item[1]}", severity=6, kind="mission_reached", seq=item[1])
             elif item[0] == "complete":
                 self.event("Mission complete", severity=6, kind="mission_complete")
+            elif item[0] == "home":
+                self.home = tuple(item[1:4])
+                self.event("Home set by the mission", severity=6, kind="home")
             else:
                 self.event(str(item[-1]), severity=6, kind="mission")
 

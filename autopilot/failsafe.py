@@ -43,7 +43,7 @@ class Inputs:
     mode_needs_position: bool
     last_gcs_t: float            # -inf when no GCS was ever seen
     last_pilot_t: float          # -inf when no pilot input was ever seen
-    last_pressure_t: float
+    last_pressure_t: float        # 0 (boot) until the first sample
     ekf_healthy: bool
     horiz_pos_ok: bool
     depth_ok: bool
@@ -121,7 +121,8 @@ class Failsafes:
         self._edge("ekf", bad, action, "EKF Failsafe Cleared", actions)
 
     def _depth(self, x: Inputs, actions: list[Action]) -> None:
-        lost = (x.t - x.last_pressure_t) > DEPTH_SENSOR_TIMEOUT_S or not x.depth_ok
+        # The clock starts at boot, so a sensor gets DEPTH_SENSOR_TIMEOUT_S to deliver its first sample.
+        lost = (x.t - x.last_pressure_t) > DEPTH_SENSOR_TIMEOUT_S or (not x.depth_ok and x.t > DEPTH_SENSOR_TIMEOUT_S)
         if lost and x.mode_needs_depth:
             # Every tick while a depth mode runs without depth (ArduSub failsafe_sensors_check): MANUAL.
             actions.append(Action("depth", "mode", "Depth sensor error: switching to MANUAL", mode="MANUAL"))

@@ -19,6 +19,7 @@ def test_gcs_loss(enable, expect_mode, expect_armed):
         v.gcs_heartbeat()
         v.run(1.0)
     assert not v.autopilot.failsafes.active["gcs"]
+    v.gcs_heartbeat()
     v.run(2.9)                         # silence, just under the timeout
     assert not v.autopilot.failsafes.active["gcs"]
     v.run(0.3)

@@ -167,6 +167,15 @@ class MissionRunner:
         # The runner replaces its arrays rather than writing into them, so they can be shared.
         return Reference.trusted(self._pos, self._vel, self._acc, self._yaw, self._yaw_rate, self._surface)
 
+    def set_speed(self, speed: float, kind: str = "xy") -> None:
+        """MAV_CMD_DO_CHANGE_SPEED sent as a command: the leg speed [m/s] ("xy", "up" or "dn") until changed.
+
+        Like the mission item of the same name; start() returns to the WPNAV_* speeds.
+        """
+        if kind not in self._speed or not (math.isfinite(speed) and speed > 0.0):
+            raise ValueError(f"bad speed change {kind!r} {speed!r}")
+        self._speed[kind] = float(speed)
+
     def drain_events(self) -> list[tuple]:
         events, self._events = self._events, []
         return events
