@@ -92,7 +92,9 @@ class Failsafes:
     def _gcs(self, x: Inputs, p, actions: list[Action]) -> None:
         enable = p["FS_GCS_ENABLE"]
         seen = x.last_gcs_t > -math.inf
-        lost = enable > 0 and seen and x.armed and (x.t - x.last_gcs_t) > p["FS_GCS_TIMEOUT"]
+        # Triggers only while armed; once triggered it stays until the GCS is heard again (ArduSub).
+        lost = (enable > 0 and seen and (x.armed or self.active["gcs"])
+                and (x.t - x.last_gcs_t) > p["FS_GCS_TIMEOUT"])
         if lost and not self.active["gcs"]:
             action = {1: Action("gcs", "warn", "GCS Failsafe"),
                       2: Action("gcs", "disarm", "GCS Failsafe: disarming"),
@@ -105,7 +107,8 @@ class Failsafes:
     def _pilot(self, x: Inputs, p, actions: list[Action]) -> None:
         enable = p["FS_PILOT_INPUT"]
         seen = x.last_pilot_t > -math.inf
-        lost = enable > 0 and seen and x.armed and (x.t - x.last_pilot_t) > p["FS_PILOT_TIMEOUT"]
+        lost = (enable > 0 and seen and (x.armed or self.active["pilot"])
+                and (x.t - x.last_pilot_t) > p["FS_PILOT_TIMEOUT"])
         action = {1: Action("pilot", "warn", "Lost manual control"),
                   2: Action("pilot", "disarm", "Lost manual control: disarming")}.get(int(enable))
         self._edge("pilot", lost, action, "Manual control regained", actions)
