@@ -15,11 +15,12 @@ coning/sculling terms (as EKF3 does when it down-samples the IMU), and the filte
 EK_PREDICT_HZ. Updates, each gated (EKF3 test ratio = innovation^2 / (gate^2 * innovation variance)):
 depth from pressure, DVL body velocity, delayed acoustic position fixes (north, east), and a
 magnetometer heading (EKF3's yaw fusion). A measurement waits for the next prediction and is fused
-against the state at that time (EKF3 likewise fuses the buffered sample nearest its fusion horizon),
-so at most one update per sensor per prediction.
+against the state at that time (EKF3 likewise fuses the buffered sample nearest its fusion horizon);
+as in EKF3 a sensor is sampled at most every 50 ms, so a 50 Hz compass costs 17 updates a second.
 
-Delayed fixes: the filter keeps a short history of the nominal position at each prediction. The
-innovation is formed against the stored position at the fix's time of validity t_fix, and mapped to
+Delayed fixes: the filter keeps a short history of the displacement its predictions integrated. The
+innovation is formed against the position at the fix's time of validity t_fix (the present position
+less the displacement since t_fix, so that corrections made after t_fix are kept), and mapped to
 the present through the linearised error propagation dp(t_fix) = dp(now) - tau dv(now), tau = now - t_fix,
 i.e. H = [I, -tau I, 0, 0, 0] (the "propagate the innovation" method; exact for the velocity error,
 which dominates, and it ignores the attitude and bias error growth over tau, below a second).
@@ -162,6 +163,7 @@ class Estimator:
         self._bg, self._ba = self._nom[_BG], self._nom[_BA]
         self._q = (1.0, 0.0, 0.0, 0.0)
         rotation_from_quat(self._q, self._R_nb)
+        self._disp = np.zeros(3)        # displacement integrated by the predictions alone (fix history)
         self._kf.x = np.zeros(N_STATES)
         self._kf.P = np.eye(N_STATES)
         self._gyro = np.zeros(3)        # latest raw gyro, for omega_body
@@ -195,13 +197,13 @@ class Estimator:
             p = float(sample.pressure_pa)
             if not math.isfinite(p):
                 raise ValueError(f"pressure {p!r} Pa is not finite")
-            self._pending["depth"] = (float(sample.t), (p - self._gnd_press) / self._pa_per_m)
+            self._take("depth", (float(sample.t), (p - self._gnd_press) / self._pa_per_m))
         elif kind is DvlSample:
             if sample.valid:   # no bottom lock: nothing to fuse
                 v = np.asarray(sample.velocity, dtype=float)
                 if v.shape != (3,) or not np.isfinite(v).all():
                     raise ValueError(f"DVL velocity {sample.velocity!r} is not a finite 3-vector")
-                self._pending["dvl"] = (float(sample.t), v)
+                self._take("dvl", (float(sample.t), v))
         elif kind is PositionFix:
             ned = np.asarray(sample.position_ned, dtype=float)
             std = float(sample.std_m)
@@ -213,11 +215,19 @@ class Estimator:
             if m.shape != (3,) or not np.isfinite(m).all() or not (m[0] != 0.0 or m[1] != 0.0):
                 raise ValueError(f"magnetic field {sample.field!r} is not a finite 3-vector")
             self._mag_field = m
-            self._pending["mag"] = (float(sample.t), m)
+            self._take("mag", (float(sample.t), m))
         elif kind is BatterySample or kind is LeakSample:
             return
         else:
             raise TypeError(f"Estimator.handle: not a HAL sensor sample: {sample!r}")
+
+    def _take(self, kind: str, item: tuple) -> None:
+        """Keep a reading for the next prediction. Like EKF3 (sensorIntervalMin_ms = 50), a sensor's
+        readings are taken at most every 50 ms; those arriving sooner are dropped, not queued."""
+        gate = self._gates[kind]
+        if item[0] - gate.taken_t >= _SENSOR_INTERVAL_MIN:
+            gate.taken_t = item[0]
+            self._pending[kind] = item
 
     def _on_imu(self, s: ImuSample) -> None:
         gx, gy, gz = s.gyro.tolist()
@@ -326,7 +336,11 @@ class Estimator:
         fz = r20 * dvx + r21 * dvy + r22 * dvz
         nvx, nvy, nvz = vx + fx, vy + fy, vz + fz + GRAVITY * dt
         h = 0.5 * dt                            # trapezoidal position
-        self._nom[0:6] = (px + h * (vx + nvx), py + h * (vy + nvy), pz + h * (vz + nvz), nvx, nvy, nvz)
+        ddx, ddy, ddz = h * (vx + nvx), h * (vy + nvy), h * (vz + nvz)
+        self._nom[0:6] = (px + ddx, py + ddy, pz + ddz, nvx, nvy, nvz)
+        self._disp[0] += ddx
+        self._disp[1] += ddy
+        self._disp[2] += ddz
         self._q = quat_normalize(quat_multiply(
             self._q, quat_from_rotvec(dax - bgx * dt, day - bgy * dt, daz - bgz * dt)))
 
@@ -364,7 +378,7 @@ class Estimator:
     def _record_history(self) -> None:
         i = self._hist_i
         self._hist_t[i] = self.t
-        self._hist_p[i] = self._p
+        self._hist_p[i] = self._disp
         self._hist_i = (i + 1) % len(self._hist_t)
 
     # ----------------------------------------------------------------- updates
@@ -372,18 +386,11 @@ class Estimator:
         pending = self._pending
         if not pending:
             return
-        gates = self._gates
         for kind in ("depth", "dvl", "mag", "position"):
             item = pending.get(kind)
             if item is None:
                 continue
-            gate = gates[kind]
-            # EKF3 takes a non-IMU sensor's sample at most every sensorIntervalMin_ms (50 ms); a faster
-            # sensor's newest sample waits until it is due (and replaces older ones meanwhile).
-            if item[0] - gate.taken_t < _SENSOR_INTERVAL_MIN and kind != "position":
-                continue
             del pending[kind]
-            gate.taken_t = item[0]
             getattr(self, "fuse_" + kind)(*item)
 
     def _return_H(self, x) -> np.ndarray:
@@ -475,23 +482,36 @@ class Estimator:
         return False
 
     def fuse_mag(self, t: float, field: np.ndarray) -> bool:
-        """Magnetometer heading: yaw from the tilt-compensated field against the nominal yaw."""
-        roll, pitch, yaw = euler_from_quat(self._q)
-        yaw_meas = self._mag_yaw(field, roll, pitch)
-        R = self._R_nb
-        # d(yaw)/d(dtheta) for R_true = (I + S(dtheta)) R, yaw = atan2(R10, R00).
-        r00, r10, r20 = R[0, 0], R[1, 0], R[2, 0]
-        d = r00 * r00 + r10 * r10
+        """Magnetometer heading: the direction of the measured field rotated into NED by the whole
+        estimated attitude, against the declination COMPASS_DEC.
+
+        alpha = atan2(m_E, m_N) with m_ned = R m_body. With R_true = (I + S(dtheta)) R the true field
+        is m_ned + dtheta x m_ned, so alpha_true - alpha = dtheta . (m_ned x e_perp) / |m_h|, where e_perp
+        is the horizontal unit vector 90 deg right of the field: H = [-(Z/H_h) cos a, -(Z/H_h) sin a, 1].
+        The tilt terms matter: with a steep field (inclination ~65 deg) a roll error of 1 deg moves
+        a tilt-compensated heading by ~2 deg, and ignoring that correlation makes the filter overconfident.
+        """
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R_nb.tolist()
+        mx, my, mz = field.tolist()
+        mn = r00 * mx + r01 * my + r02 * mz
+        me = r10 * mx + r11 * my + r12 * mz
+        md = r20 * mx + r21 * my + r22 * mz
+        mh = math.hypot(mn, me)
+        if mh < 1e-6 * (abs(md) + 1e-12):
+            return False   # field vertical in NED: no heading information
+        alpha = math.atan2(me, mn)
         H = self._H_yaw
-        H[0, 6], H[0, 7], H[0, 8] = -r20 * r00 / d, -r20 * r10 / d, 1.0
-        z = np.array([yaw_meas])
-        hx = np.array([yaw])
+        k = md / mh
+        H[0, 6], H[0, 7], H[0, 8] = -k * mn / mh, -k * me / mh, 1.0
+        z = np.array([self._declination])
+        hx = np.array([alpha])
         innovation = _wrap_residual(z, hx)
         if self._fuse("mag", t, z, hx, H, self._r_yaw, self._r_yaw[0, 0], innovation,
                       residual=_wrap_residual):
             return True
         if self._should_reset("mag", t, self._pos_tmo):
-            self._q = quat_normalize(quat_from_euler(roll, pitch, yaw_meas))
+            roll, pitch, _ = euler_from_quat(self._q)
+            self._q = quat_normalize(quat_from_euler(roll, pitch, self._mag_yaw(field, roll, pitch)))
             rotation_from_quat(self._q, self._R_nb)
             self._reset_states([8], [self._r_yaw[0, 0]])
         return False
@@ -503,15 +523,18 @@ class Estimator:
         if t < hist_t[i] - self._predict_dt or not math.isfinite(hist_t[i]):
             # Older than the history we keep: too late to fuse honestly.
             self._gates["position"].rejected += 1
+            self._estimate = None
             return False
         tau = max(0.0, self.t - hist_t[i])
-        p_then = self._hist_p[i]
+        # The position then, as the present estimate minus the distance the predictions have moved it
+        # since: corrections fused after t_fix (the previous fix, say) then count, not only those before.
+        p_then = self._p - (self._disp - self._hist_p[i])
         H = self._H_pos
         H[0, 3] = H[1, 4] = -tau
         var = max(std_m, self._pos_nse) ** 2
         R = np.eye(2) * var
         z = position_ned[0:2]
-        hx = p_then[0:2].copy()
+        hx = p_then[0:2]
         if self._fuse("position", t, z, hx, H, R, 2.0 * var, z - hx):
             return True
         if self._should_reset("position", t, self._pos_tmo):

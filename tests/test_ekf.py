@@ -1,0 +1,295 @@
+"""The EKF against analytic truth (tests/ekf_truth.py): accuracy, consistency, gating, flags, biases, delays."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ekf_truth import Manoeuvre, SensorSet, default_params, fly, make_samples
+from autopilot.estimator import Estimate, Estimator
+from autopilot.estimator import quaternion as qt
+from autopilot.estimator.params import PARAMS
+from autopilot.hal import BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix, PressureSample
+
+MAN = Manoeuvre()
+SENSORS = SensorSet()
+DURATION = 120.0
+SETTLE = 10.0   # [s] after which errors are scored (alignment and bias convergence transients)
+
+
+@pytest.fixture(scope="module")
+def samples():
+    return make_samples(MAN, DURATION, SENSORS, seed=1)
+
+
+@pytest.fixture(scope="module")
+def flight(samples):
+    est = Estimator(default_params(SENSORS))
+    fl = fly(est, MAN, samples)
+    return est, fl
+
+
+# ----------------------------------------------------------------- rotation helpers
+def test_quaternion_helpers_agree_with_each_other():
+    rng = np.random.default_rng(0)
+    for roll, pitch, yaw in rng.uniform([-3, -1.5, -3], [3, 1.5, 3], (50, 3)):
+        q = qt.quat_from_euler(roll, pitch, yaw)
+        assert np.allclose(qt.euler_from_quat(q), (roll, pitch, yaw), atol=1e-9)
+        R = qt.rotation_from_quat(q)
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-12) and np.isclose(np.linalg.det(R), 1.0)
+        # R = Rz(yaw) Ry(pitch) Rx(roll) (Fossen eq. 2.18): the body x axis points along yaw/pitch.
+        assert np.allclose(R[:, 0], [math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch),
+                                     -math.sin(pitch)], atol=1e-12)
+    # A rotation vector about z by 0.3 rad composed twice equals one of 0.6 rad.
+    a = qt.quat_from_rotvec(0.0, 0.0, 0.3)
+    assert np.allclose(qt.quat_multiply(a, a), qt.quat_from_rotvec(0.0, 0.0, 0.6), atol=1e-12)
+    assert np.allclose(qt.skew([1.0, 2.0, 3.0]) @ [4.0, 5.0, 6.0], np.cross([1, 2, 3], [4, 5, 6]))
+    with pytest.raises(ValueError):
+        qt.quat_normalize((0.0, 0.0, 0.0, 0.0))
+
+
+# ----------------------------------------------------------------- accuracy and consistency
+def test_rms_errors_against_truth(flight):
+    est, fl = flight
+    pos = fl.rms("position", SETTLE)
+    vel = fl.rms("velocity", SETTLE)
+    att = np.degrees(fl.rms("attitude", SETTLE))
+    # Measured (seed 1): horizontal 0.07/0.06 m, depth 2 mm, velocity 4 mm/s, tilt 0.03 deg, yaw 0.1 deg.
+    assert pos[2] < 0.01, pos
+    assert np.hypot(pos[0], pos[1]) < 0.25, pos
+    assert vel.max() < 0.02, vel
+    assert att[0:2].max() < 0.15, att
+    assert att[2] < 0.5, att
+
+
+def test_truth_inside_three_sigma(flight):
+    _, fl = flight
+    for group in ("position", "velocity", "attitude"):
+        inside = fl.inside_3sigma(group, SETTLE)
+        assert inside.min() > 0.95, (group, inside)
+
+
+def test_bias_estimates_converge(flight):
+    _, fl = flight
+    assert np.abs(fl.gyro_bias[-1] - SENSORS.gyro_bias).max() < 5e-4      # rad/s, truth ~0.01
+    assert np.abs(fl.accel_bias[-1] - SENSORS.accel_bias).max() < 0.015   # m/s^2, truth ~0.05
+
+
+def test_covariance_symmetric_positive_definite_and_estimate_consistent(flight):
+    est, fl = flight
+    P = est._kf.P
+    assert np.allclose(P, P.T, atol=1e-15)
+    assert np.linalg.eigvalsh(P).min() > 0.0
+    e = est.estimate
+    assert isinstance(e, Estimate)
+    assert np.isclose(np.linalg.norm(e.quaternion), 1.0)
+    assert np.allclose(e.eta, np.concatenate((e.position_ned, e.euler)))
+    assert np.allclose(e.nu[0:3], qt.rotation_from_quat(e.quaternion).T @ e.velocity_ned)
+    assert e.attitude_ok and e.velocity_ok and e.depth_ok and e.horiz_pos_ok
+    assert e.rejected == {"dvl": 0, "position": 0, "depth": 0, "mag": 0}
+    assert max(e.velocity_test_ratio, e.position_test_ratio, e.height_test_ratio, e.mag_test_ratio) < 1.0
+
+
+def test_without_dvl_one_hz_fixes_still_hold_position():
+    ss = dataclasses.replace(SENSORS, stop={"dvl": (0.0, 1e9)})
+    fl = fly(Estimator(default_params(ss)), MAN, make_samples(MAN, 90.0, ss, seed=2))
+    pos = fl.rms("position", SETTLE)
+    assert np.hypot(pos[0], pos[1]) < 0.6, pos     # measured 0.5 m with 0.5 m fixes at 1 Hz
+    assert fl.inside_3sigma("position", SETTLE).min() > 0.95
+
+
+# ----------------------------------------------------------------- alignment and input handling
+def test_alignment_from_first_accelerometer_and_compass_samples(samples):
+    est = Estimator(default_params(SENSORS))
+    for _, s in samples:
+        est.handle(s)
+        if est.aligned:
+            break
+    truth = MAN.state(np.array([est.t]))
+    e = est.estimate
+    err = np.degrees(np.abs([qt.wrap_pi(a) for a in e.euler - truth.euler[0]]))
+    assert err[0:2].max() < 1.0 and err[2] < 3.0, err
+    assert est.t < 0.2
+
+
+def test_bad_input_raises_and_changes_nothing(flight):
+    est = Estimator(default_params(SENSORS))
+    for _, s in make_samples(MAN, 5.0, SENSORS, seed=3):
+        est.handle(s)
+    before = est.estimate
+    P = est._kf.P.copy()
+    pending = {k: id(v) for k, v in est._pending.items()}
+    bad = [ImuSample(t=5.01, gyro=np.array([np.nan, 0.0, 0.0]), accel=np.zeros(3), dt=0.005),
+           ImuSample(t=5.01, gyro=np.zeros(3), accel=np.zeros(3), dt=0.0),
+           PressureSample(t=5.01, pressure_pa=math.inf, temperature_c=10.0),
+           DvlSample(t=5.01, velocity=np.array([0.1, np.nan, 0.0]), altitude_m=3.0, valid=True),
+           PositionFix(t=5.0, position_ned=np.array([1.0, 2.0]), std_m=0.5),
+           MagSample(t=5.01, field=np.array([0.0, 0.0, 0.4]))]
+    for s in bad:
+        with pytest.raises(ValueError):
+            est.handle(s)
+    with pytest.raises(TypeError):
+        est.handle("not a sample")
+    est.handle(BatterySample(t=5.01, voltage_v=15.0, current_a=3.0, consumed_ah=0.1))
+    est.handle(LeakSample(t=5.01, leak=False))
+    assert est.estimate is before and np.array_equal(est._kf.P, P)
+    assert {k: id(v) for k, v in est._pending.items()} == pending
+
+
+def test_predict_to_folds_the_waiting_imu_samples(samples):
+    est = Estimator(default_params(SENSORS))
+    imu = [s for _, s in samples if isinstance(s, ImuSample)]
+    mag = next(s for _, s in samples if isinstance(s, MagSample))
+    est.handle(mag)
+    for s in imu[:40]:                   # 0.2 s: aligns after 0.1 s, then predicts every 0.02 s
+        est.handle(s)
+    est.handle(imu[40])                  # one 5 ms sample waits for the next 20 ms prediction
+    assert est.t == pytest.approx(imu[39].t)
+    e = est.predict_to(imu[40].t)
+    assert e.t == pytest.approx(imu[40].t) and est.t == pytest.approx(imu[40].t)
+
+
+# ----------------------------------------------------------------- gating
+WILD = {
+    "depth": lambda s: dataclasses.replace(s, pressure_pa=s.pressure_pa + 9800.0 * 3.0),      # +3 m
+    "dvl": lambda s: dataclasses.replace(s, velocity=s.velocity + np.array([1.0, 0.0, 0.0])),  # +1 m/s
+    "position": lambda s: dataclasses.replace(s, position_ned=s.position_ned + np.array([20.0, -10.0, 0.0])),
+    "mag": lambda s: dataclasses.replace(s, field=np.array([-s.field[1], s.field[0], s.field[2]])),  # 90 deg
+}
+KIND_OF = {PressureSample: "depth", DvlSample: "dvl", PositionFix: "position", MagSample: "mag"}
+
+
+@pytest.mark.parametrize("kind", list(WILD))
+def test_a_wild_reading_is_rejected_and_counted(kind, flight):
+    ref_est, ref = flight
+    samples = make_samples(MAN, 60.0, SENSORS, seed=1)
+    injected = {"t": 40.0}
+
+    def corrupt(est, t_del, s):
+        # Every reading in one 50 ms window: the filter samples a sensor at most every 50 ms (as EKF3),
+        # so exactly one of them is taken for fusion, and must be refused.
+        # (Fixes come at 1 Hz: a 1 s window holds one.)
+        if 40.0 <= t_del < 40.0 + (1.0 if kind == "position" else 0.05) and KIND_OF.get(type(s)) == kind:
+            return WILD[kind](s)
+        return s
+
+    est = Estimator(default_params(SENSORS))
+    fl = fly(est, MAN, samples, on_sample=corrupt)
+    assert est.estimate.rejected == {k: int(k == kind) for k in WILD}
+    # Not fused: the estimate stays with the reference flight (same seed, without the wild reading).
+    m = (fl.t >= injected["t"]) & (fl.t < injected["t"] + 5.0)
+    ref_at = {name: np.array([np.interp(fl.t[m], ref.t, getattr(ref, name)[:, i]) for i in range(3)]).T
+              for name in ("position", "velocity")}
+    assert np.abs(fl.position[m] - ref_at["position"]).max() < 0.05
+    assert np.abs(fl.velocity[m] - ref_at["velocity"]).max() < 0.01
+    assert np.degrees(np.abs(fl.attitude_error[m]).max()) < 0.5
+
+
+def test_a_rejected_reading_reports_its_test_ratio():
+    est = Estimator(default_params(SENSORS))
+    for _, s in make_samples(MAN, 10.0, SENSORS, seed=4):
+        est.handle(s)
+    assert est.estimate.height_test_ratio < 1.0
+    assert not est.fuse_depth(est.t, float(est.estimate.position_ned[2]) + 2.0)
+    assert est.estimate.height_test_ratio > 1.0 and est.estimate.rejected["depth"] == 1
+
+
+def test_persistent_disagreement_resets_to_the_sensor():
+    """A depth sensor that steps by 1 m and stays there is believed after EK_HGT_TMO (EKF3 does the same)."""
+    samples = make_samples(MAN, 30.0, SENSORS, seed=5)
+    step = lambda est, t, s: (dataclasses.replace(s, pressure_pa=s.pressure_pa + 9800.0)
+                              if isinstance(s, PressureSample) and t >= 15.0 else s)
+    est = Estimator(default_params(SENSORS))
+    fl = fly(est, MAN, samples, on_sample=step)
+    assert est.estimate.rejected["depth"] >= 3
+    late = fl.t > 20.0
+    assert np.abs(fl.position[late, 2] - fl.truth.position[late, 2] - 1.0).max() < 0.05
+
+
+# ----------------------------------------------------------------- health flags
+def _flags(est_list):
+    return {k: np.array([getattr(e, k) for e in est_list])
+            for k in ("t", "depth_ok", "velocity_ok", "horiz_pos_ok", "attitude_ok")}
+
+
+def _fly_recording(params, sensors, duration, seed):
+    est = Estimator(params)
+    rows = []
+    for _, s in make_samples(MAN, duration, sensors, seed=seed):
+        est.handle(s)
+        if est.aligned and (not rows or rows[-1].t != est.t):
+            rows.append(est.estimate)
+    return est, _flags(rows), rows
+
+
+def test_depth_flag_drops_when_pressure_stops_and_recovers():
+    ss = dataclasses.replace(SENSORS, stop={"pressure": (20.0, 30.0)})
+    _, f, _ = _fly_recording(default_params(ss), ss, 40.0, seed=6)
+    t, ok = f["t"], f["depth_ok"]
+    assert ok[(t > 2.0) & (t < 20.0)].all()
+    assert not ok[(t > 21.1) & (t < 30.0)].any()          # EK_HGT_TMO = 1 s
+    assert ok[t > 30.2].all()
+    assert f["horiz_pos_ok"][t > 2.0].all()               # nothing else is affected
+
+
+def test_velocity_and_position_flags_drop_without_aiding_and_recover():
+    ss = dataclasses.replace(SENSORS, stop={"dvl": (20.0, 40.0), "position": (20.0, 40.0)})
+    _, f, _ = _fly_recording(default_params(ss), ss, 50.0, seed=7)
+    t = f["t"]
+    for flag in ("velocity_ok", "horiz_pos_ok"):
+        assert f[flag][(t > 2.0) & (t < 20.0)].all(), flag
+        assert not f[flag][(t > 25.6) & (t < 40.0)].any(), flag      # EK_POS_TMO = 5 s (+ fix latency)
+        assert f[flag][t > 41.0].all(), flag
+    assert f["depth_ok"][t > 2.0].all() and f["attitude_ok"][t > 2.0].all()
+
+
+def test_position_flag_drops_when_its_std_grows_past_the_limit():
+    """Fixes stop, a (noisier) DVL goes on: dead reckoning is aiding, but the position sigma grows
+    (0.14 m at 20 s to 0.28 m at 80 s, measured) past EK_POS_STD_MAX, and shrinks when fixes return."""
+    ss = dataclasses.replace(SENSORS, dvl_std=0.1, stop={"position": (20.0, 80.0)})
+    params = default_params(ss, EK_POS_STD_MAX=0.22, EK_DVL_M_NSE=0.1)
+    _, f, rows = _fly_recording(params, ss, 90.0, seed=8)
+    t, ok = f["t"], f["horiz_pos_ok"]
+    std = np.array([r.position_std[:2].max() for r in rows])
+    assert ok[(t > 10.0) & (t < 20.0)].all()
+    late = (t > 60.0) & (t < 80.0)
+    assert not ok[late].any() and std[late].min() > 0.22
+    assert ok[t > 85.0].all()
+    assert f["velocity_ok"][t > 2.0].all()
+
+
+# ----------------------------------------------------------------- delayed fixes
+def test_delayed_fixes_are_fused_at_their_time_of_validity():
+    """With 1 s of latency and no DVL, pretending a fix is current biases the track by v * latency."""
+    ss = dataclasses.replace(SENSORS, fix_latency=1.0, stop={"dvl": (0.0, 1e9)})
+    samples = make_samples(MAN, 90.0, ss, seed=2)
+    naive = [(td, dataclasses.replace(s, t=td) if isinstance(s, PositionFix) else s) for td, s in samples]
+    proper = np.hypot(*fly(Estimator(default_params(ss)), MAN, samples).rms("position", SETTLE)[0:2])
+    wrong = np.hypot(*fly(Estimator(default_params(ss)), MAN, naive).rms("position", SETTLE)[0:2])
+    # Measured over seeds 2..6: 0.54..0.72 m against 0.71..0.92 m.
+    assert proper < 0.8 and proper < 0.9 * wrong, (proper, wrong)
+
+
+def test_a_fix_older_than_the_history_is_refused(flight):
+    est = Estimator(default_params(SENSORS))
+    for _, s in make_samples(MAN, 10.0, SENSORS, seed=9):
+        est.handle(s)
+    n = est.estimate.rejected["position"]
+    assert not est.fuse_position(est.t - 5.0, np.zeros(3), 0.5)
+    assert est.estimate.rejected["position"] == n + 1
+
+
+# ----------------------------------------------------------------- parameters
+def test_params_are_valid_and_the_real_store_works():
+    names = [d.name for d in PARAMS]
+    assert len(names) == len(set(names)) and all(len(n) <= 16 for n in names)
+    from autopilot.params.params import Params
+    p = Params()
+    est = Estimator(p)
+    p["EK_PREDICT_HZ"] = 25.0          # a change is picked up through subscribe
+    assert est._predict_dt == pytest.approx(0.04)
+    for _, s in make_samples(MAN, 3.0, SENSORS, seed=10):
+        est.handle(s)
+    assert est.aligned and np.isfinite(est.estimate.position_ned).all()
