@@ -53,13 +53,14 @@ def make(structure: int | None = None, frame: int = 2, **overrides):
 
 
 def step_response(dof: int, size: float, structure: int | None = None, seconds: float = 8.0,
-                  vehicle: str = "bluerov2_heavy", frame: int = 2, current=(0.0, 0.0, 0.0)):
-    """Closed-loop step of `size` (m or rad) in one DOF from rest at 5 m depth, all six DOFs held.
+                  vehicle: str = "bluerov2_heavy", frame: int = 2, current=(0.0, 0.0, 0.0), **overrides):
+    """Closed-loop step of `size` (m or rad) in one DOF from rest at 5 m depth, all six DOFs held;
+    overrides are parameter values (e.g. CTL_RESTORE=0).
 
     Returns (t, y, initial, target, controller, plant) with y the stepped DOF of the true eta.
     """
     from sim import Plant
-    _, alloc, ctl = make(structure, frame)
+    _, alloc, ctl = make(structure, frame, **overrides)
     plant = Plant(vehicle, sensors=False, current=current)
     eta0 = np.array([0.0, 0.0, 5.0, 0.0, 0.0, 0.0])
     plant.reset(eta=eta0)
