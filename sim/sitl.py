@@ -76,7 +76,9 @@ class SimulatedVehicle:
         self.store = None if store is None else Path(store)
         self.param_file = None if params is None else Path(params)
         self.param_values = dict(param_values or {})
-        self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []
+        self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []      # after each control tick
+        self.sample_hooks: list[Callable[[SimulatedVehicle, object], None]] = []   # each HAL sample delivered
+        self.reboot_hooks: list[Callable[[SimulatedVehicle], None]] = []    # after each reboot
         self._u = np.zeros(len(self.model.thrusters))
         self.boot()
 
@@ -104,6 +106,8 @@ class SimulatedVehicle:
     def reboot(self) -> None:
         """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: the autopilot restarts; the plant keeps moving (thrusters stop)."""
         self.boot()
+        for hook in self.reboot_hooks:
+            hook(self)
 
     # ----- the clock ----------------------------------------------------------------------------
     @property
@@ -125,9 +129,12 @@ class SimulatedVehicle:
             self._next_tick += 1.0 / self.params["SCHED_LOOP_RATE"]
             ticked = True
         self.plant.step(self.dt, self._u)
-        offset = self.boot_t
+        offset, hooks = self.boot_t, self.sample_hooks
         for sample in self.plant.sensor_samples():
-            self.autopilot.handle_sample(to_hal(sample, offset))
+            message = to_hal(sample, offset)
+            self.autopilot.handle_sample(message)
+            for hook in hooks:
+                hook(self, message)
         if ticked:
             for hook in self.tick_hooks:
                 hook(self)

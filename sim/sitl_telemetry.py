@@ -1,0 +1,89 @@
+"""Fills the Zenoh telemetry topics (docs/telemetry.md) from a SimulatedVehicle, once per control tick.
+
+This is bridge code: it is the one place that sees both the plant's truth and the autopilot's insides,
+so it lives beside sim/sitl.py. The publisher rate-limits each topic on simulated time.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from autopilot import hal
+from autopilot.telemetry.publisher import TelemetryPublisher
+from autopilot.telemetry.topics import DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
+
+# Failsafe names of autopilot/failsafe.py for each status.failsafe bit of the telemetry schema.
+_FAILSAFE_SOURCES = {"gcs": "gcs", "ekf": "ekf", "depth_sensor": "depth", "leak": "leak", "battery": "battery"}
+_SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro, *s.accel, s.dt)),
+                  hal.MagSample: ("sensors/mag", lambda s: tuple(s.field)),
+                  hal.PressureSample: ("sensors/pressure", lambda s: (s.pressure_pa, s.temperature_c)),
+                  hal.DvlSample: ("sensors/dvl", lambda s: (*s.velocity, s.altitude_m, float(s.valid))),
+                  hal.PositionFix: ("sensors/position", lambda s: (*s.position_ned, s.std_m)),
+                  hal.BatterySample: ("sensors/battery", lambda s: (s.voltage_v, s.current_a, s.consumed_ah)),
+                  hal.LeakSample: ("sensors/leak", lambda s: (float(s.leak),))}
+
+
+class VehicleTelemetry:
+    """Publishes one vehicle's signals; `on_sample` and `on_tick` are the vehicle's hooks."""
+
+    def __init__(self, vehicle, publisher: TelemetryPublisher) -> None:
+        self.vehicle = vehicle
+        self.pub = publisher
+        self._event_cursor = 0
+
+    def on_sample(self, vehicle, sample) -> None:
+        topic, values = _SENSOR_TOPICS[type(sample)]
+        self.pub.publish(topic, sample.t, values(sample))
+
+    def on_tick(self, vehicle) -> None:
+        t = vehicle.time_s
+        ap = vehicle.autopilot
+        truth = vehicle.truth
+        pub = self.pub
+        pub.publish("truth", t, (*truth.eta, *truth.nu, *truth.nu_dot, *truth.current_ned))
+        est = ap.estimate
+        flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
+        pub.publish("estimate", t, (*est.eta, *est.nu, *est.gyro_bias, *est.accel_bias, *est.position_std,
+                                    *est.velocity_std, *est.attitude_std, est.velocity_test_ratio,
+                                    est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags))
+        out = ap.controller.outputs
+        for k, dof in enumerate(DOFS):
+            setpoint = out.target[k]
+            pub.publish(f"control/{dof}", t, (setpoint, est.eta[k], out.error[k], out.p[k], out.i[k], out.d[k],
+                                              out.ff[k], ap.tau[k]))
+        pub.publish("control/tau", t, (*ap.tau, *ap.allocator.delivered))
+        pub.publish("thrusters", t, (*ap.last_command.u, *truth.thrust_n, *truth.current_a))
+        bits = sum(1 << i for i, name in enumerate(FAILSAFE_BITS) if ap.failsafes.active[_FAILSAFE_SOURCES[name]])
+        capacity_ah = ap.params["BATT_CAPACITY"] / 1000.0
+        remaining = (100.0 * max(0.0, 1.0 - ap.battery.consumed_ah / capacity_ah)
+                     if capacity_ah > 0 and math.isfinite(ap.battery.voltage_v) else math.nan)
+        pub.publish("status", t, (ap.mode.number, float(ap.armed), ap.system_status, bits, ap.battery.voltage_v,
+                                  ap.battery.current_a, remaining))
+        events, self._event_cursor = ap.events_since(self._event_cursor)
+        for ev in events:
+            pub.publish_event(ev.t, ev.severity, ev.text)
+
+    def reboot(self) -> None:
+        """The autopilot was replaced: its event counter starts again."""
+        self._event_cursor = 0
+
+
+def attach_telemetry(vehicle, listen: Sequence[str] = ("tcp/127.0.0.1:7447",), connect: Sequence[str] = (),
+                     config_file=None) -> Callable[[], None]:
+    """Open a publisher for the vehicle's MAV_SYSID, hook it into the vehicle, and return the function that
+    detaches and closes it."""
+    pub = TelemetryPublisher(int(vehicle.params["MAV_SYSID"]), listen=tuple(listen), connect=tuple(connect),
+                             config_file=config_file)
+    tele = VehicleTelemetry(vehicle, pub)
+    vehicle.tick_hooks.append(tele.on_tick)
+    vehicle.sample_hooks.append(tele.on_sample)
+    vehicle.reboot_hooks.append(lambda v: tele.reboot())
+
+    def close() -> None:
+        for hooks, fn in ((vehicle.tick_hooks, tele.on_tick), (vehicle.sample_hooks, tele.on_sample)):
+            if fn in hooks:
+                hooks.remove(fn)
+        pub.close()
+    return close
