@@ -270,10 +270,7 @@ class Controller:
         current rates (the new mode's set-point starts at the current state, so the error is ~0)."""
         rates = [0.0] * 6
         if estimate is not None:
-            q = estimate.quaternion.tolist()
-            v = np.asarray(estimate.velocity_body, float).tolist()
-            rates = v + estimate.omega_body.tolist()
-            del q
+            rates = np.concatenate((estimate.velocity_body, estimate.omega_body)).tolist()
         for k, pid in enumerate(self.pids):
             if self._active[k]:
                 pid.reset(output=pid.output, rate=rates[k] if self.structure == 0 else 0.0,

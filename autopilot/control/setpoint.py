@@ -14,34 +14,42 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-def _nan(n: int):
-    return field(default_factory=lambda: np.full(n, np.nan))
+def _frozen_nan(n: int) -> np.ndarray:
+    a = np.full(n, np.nan)
+    a.flags.writeable = False
+    return a
 
 
+# Shared read-only defaults: building a Setpoint each tick should not allocate for the axes left free.
+_NAN3, _NAN6 = _frozen_nan(3), _frozen_nan(6)
 _FIELDS = (("position_ned", 3), ("velocity_ned", 3), ("accel_ned", 3), ("attitude", 3), ("rates", 3),
            ("manual", 6))
 
 
 @dataclass(slots=True)
 class Setpoint:
-    """Targets for one control tick (see the module docstring for units and frames)."""
-    position_ned: np.ndarray = _nan(3)
-    velocity_ned: np.ndarray = _nan(3)
-    accel_ned: np.ndarray = _nan(3)
-    attitude: np.ndarray = _nan(3)
-    rates: np.ndarray = _nan(3)
-    manual: np.ndarray = _nan(6)
+    """Targets for one control tick (see the module docstring for units and frames).
+
+    Arrays given are kept, not copied (the modes hand over fresh ones): do not mutate them afterwards.
+    """
+    position_ned: np.ndarray = field(default_factory=lambda: _NAN3)
+    velocity_ned: np.ndarray = field(default_factory=lambda: _NAN3)
+    accel_ned: np.ndarray = field(default_factory=lambda: _NAN3)
+    attitude: np.ndarray = field(default_factory=lambda: _NAN3)
+    rates: np.ndarray = field(default_factory=lambda: _NAN3)
+    manual: np.ndarray = field(default_factory=lambda: _NAN6)
 
     def __post_init__(self) -> None:
         for name, n in _FIELDS:
-            value = np.array(getattr(self, name), dtype=float).reshape(-1)
+            value = getattr(self, name)
+            if type(value) is not np.ndarray or value.dtype != np.float64:
+                value = np.array(value, dtype=float).reshape(-1)
+                setattr(self, name, value)
             if value.shape != (n,):
                 raise ValueError(f"Setpoint.{name} needs {n} numbers (nan = not controlled), got {value.size}")
-            if np.any(np.isinf(value)):
+            if any(math.isinf(x) for x in value.tolist()):
                 raise ValueError(f"Setpoint.{name} must be finite or nan, got {value}")
-            setattr(self, name, value)
-        m = self.manual[np.isfinite(self.manual)]
-        if np.any(np.abs(m) > 1.0):
+        if any(abs(x) > 1.0 for x in self.manual.tolist()):     # nan compares False: free axes pass
             raise ValueError(f"Setpoint.manual must lie in [-1, 1], got {self.manual}")
 
     @classmethod
