@@ -122,6 +122,8 @@ def test_manual_axes_scale_the_frame_capability_and_free_axes_get_nothing():
     _, alloc, ctl = make()
     tau = ctl.update(0.02, estimate_at([0, 0, 5, 0.1, 0, 0]), Setpoint.manual_only([0.5, 0, -1.0, 0, 0, 0.25]))
     assert np.allclose(tau, alloc.axis_limits * np.array([0.5, 0, -1.0, 0, 0, 0.25]))
+    out = ctl.outputs
+    assert np.all(np.isnan(out.p)) and np.all(np.isnan(out.target)) and np.allclose(out.tau, tau)
 
 
 def test_uncontrollable_pitch_is_left_alone_on_the_six_thruster_frame():

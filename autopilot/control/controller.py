@@ -38,8 +38,10 @@ class ControlOutputs:
     """Telemetry of the last update, per DOF [x, y, z, roll, pitch, yaw] (6-arrays).
 
     target: NED position [m] / velocity [m/s] target, attitude [rad] / body-rate [rad/s] target, nan if free.
-    error: body-frame position [m] and attitude [rad] error of the held DOFs.
-    p, i, d, ff: the force-producing PID's terms as wrench [N, N m]; tau: the wrench asked for.
+    error: position error rotated into the body frame [m] and attitude error on body axes [rad]
+      (equal to setpoint - measurement when the vehicle is level and, for x and y, facing north).
+    p, i, d, ff: the force-producing PID's terms as wrench [N, N m]; tau: the wrench asked for (incl. manual).
+    error, p, i, d, ff are nan for DOFs whose loop is idle.
     """
     target: np.ndarray
     error: np.ndarray
@@ -279,11 +281,10 @@ class Controller:
 
     @property
     def outputs(self) -> ControlOutputs:
-        """Per-DOF telemetry of the last update (built on demand, off the hot path)."""
+        """Per-DOF telemetry of the last update (built on demand, off the hot path); nan where a loop is idle."""
         pids = self.pids
-        m = np.array(self._M)
-        act = np.array(self._active, dtype=float)
-        return ControlOutputs(target=np.array(self._target), error=np.array(self._error),
-                              p=m * act * np.array([p.p for p in pids]), i=m * act * np.array([p.i for p in pids]),
-                              d=m * act * np.array([p.d for p in pids]), ff=act * np.array(self._ff),
+        m = np.where(self._active, self._M, np.nan)      # wrench scale of the active loops, nan elsewhere
+        return ControlOutputs(target=np.array(self._target), error=m / m * np.array(self._error),
+                              p=m * np.array([p.p for p in pids]), i=m * np.array([p.i for p in pids]),
+                              d=m * np.array([p.d for p in pids]), ff=m / m * np.array(self._ff),
                               tau=np.array(self._tau))
