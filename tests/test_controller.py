@@ -188,6 +188,14 @@ def test_bad_input_raises():
         ctl.update(0.02, bad, Setpoint.hold_all([0, 0, 5], [0, 0, 0]))
 
 
+def test_gain_derivation_uses_the_frames_nominal_figures():
+    from autopilot.control import frames, params as control_params
+    f = frames.frame(2)
+    axes = ("X", "Y", "Z", "RLL", "PIT", "YAW")
+    assert np.allclose([control_params._M[a] for a in axes], f.M_diag)
+    assert np.allclose([control_params._D[a] for a in axes], f.D_lin)
+
+
 # ----- closed loop on the nonlinear plant -------------------------------------------------------------------
 @pytest.mark.parametrize("structure", [0, 1], ids=["single_loop", "cascade"])
 @pytest.mark.parametrize("dof,size", STEPS, ids=[f"{d}" for d in DOF])

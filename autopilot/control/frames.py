@@ -14,6 +14,7 @@ Sources (keep consistent with the simulator's vehicle files):
 - Seed frame (seed eq. 15) with alpha = 0.15 m, beta = 30 deg, delta = 0.15 m, placed physically as in
   sim/vehicles/seed_5thruster.toml (eq. 15 as printed is not r x e of any placement; the physical columns
   keep what the seed relies on: rank 5, X, Z, M, N independent, K = (delta / sin beta) Y).
+- All three frames carry the von Benzon hull figures (M, D), as the simulator's three vehicle files do.
 - T200 at 16 V: 51.4 N forward, 39.9 N reverse, dead band 1472..1528 us (28/400 of the command).
 
 Frames: body FRD, positions from the centre of origin (= CG) [m], forces [N], moments [N m].
