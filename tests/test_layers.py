@@ -8,7 +8,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 OURS = {"sim", "autopilot", "gcs_tools"}
-BRIDGES = {"sim/sitl.py", "sim/sitl_main.py", "sim/sitl_telemetry.py"}
+BRIDGES = {"sim/sitl.py", "sim/sitl_main.py", "sim/sitl_telemetry.py", "sim/sitl_lab.py"}
+# The lab (gcs_tools/lab) reproduces the seed's experiments on the plant itself: it may use sim's public
+# API (load_vehicle, Plant, BatchPlant from `sim`) and the bridges sim.sitl / sim.sitl_lab; the rest of
+# gcs_tools talks to the vehicle only over MAVLink and Zenoh.
+LAB_SIM_MODULES = {"sim", "sim.sitl", "sim.sitl_lab"}
 
 
 def imported_packages(path: Path) -> set[str]:
@@ -48,13 +52,17 @@ def test_imports_point_one_way(path: Path) -> None:
     assert ours <= allowed(rel), f"{rel} imports {sorted(ours - allowed(rel))}, which its layer may not"
 
 
-def test_gcs_tools_use_sim_only_through_sitl() -> None:
+def test_gcs_tools_use_sim_only_in_the_lab_and_only_its_public_api() -> None:
     for path in files("gcs_tools"):
+        rel = str(path.relative_to(ROOT))
+        allowed_sim = LAB_SIM_MODULES if rel.startswith("gcs_tools/lab/") else set()
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "sim":
-                assert node.module == "sim.sitl", f"{path.relative_to(ROOT)} imports {node.module}"
-            if isinstance(node, ast.Import):
-                for alias in node.names:
-                    if alias.name.split(".")[0] == "sim":
-                        assert alias.name == "sim.sitl", f"{path.relative_to(ROOT)} imports {alias.name}"
+            modules = []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                modules = [node.module]
+            elif isinstance(node, ast.Import):
+                modules = [alias.name for alias in node.names]
+            for module in modules:
+                if module.split(".")[0] == "sim":
+                    assert module in allowed_sim, f"{rel} imports {module}"
