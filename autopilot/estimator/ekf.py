@@ -142,6 +142,7 @@ class Estimator:
         self._gnd_press = float(p["BARO1_GND_PRESS"])
         self._pa_per_m = WATER_PA_PER_M * float(p["BARO_SPEC_GRAV"])
         self._declination = float(p["COMPASS_DEC"])
+        self._cos_dec, self._sin_dec = math.cos(self._declination), math.sin(self._declination)
         n_hist = max(8, int(math.ceil(_HISTORY_S / self._predict_dt)) + 2)
         if getattr(self, "_hist_t", None) is None or len(self._hist_t) != n_hist:
             self._hist_t = np.full(n_hist, -math.inf)
@@ -410,7 +411,8 @@ class Estimator:
         gate.ratio = ratio
         self._estimate = None
         if ratio > 1.0:
-            gate.rejected += 1
+            if gate.last_fused_t > -math.inf:   # a first reading that disagrees initialises instead
+                gate.rejected += 1
             if gate.streak == 0:
                 gate.streak_since = t
             gate.streak += 1
@@ -487,7 +489,7 @@ class Estimator:
 
         alpha = atan2(m_E, m_N) with m_ned = R m_body. With R_true = (I + S(dtheta)) R the true field
         is m_ned + dtheta x m_ned, so alpha_true - alpha = dtheta . (m_ned x e_perp) / |m_h|, where e_perp
-        is the horizontal unit vector 90 deg right of the field: H = [-(Z/H_h) cos a, -(Z/H_h) sin a, 1].
+        is the horizontal unit vector 90 deg right of the field: H = [-(Z/H_h) cos D, -(Z/H_h) sin D, 1].
         The tilt terms matter: with a steep field (inclination ~65 deg) a roll error of 1 deg moves
         a tilt-compensated heading by ~2 deg, and ignoring that correlation makes the filter overconfident.
         """
@@ -501,8 +503,11 @@ class Estimator:
             return False   # field vertical in NED: no heading information
         alpha = math.atan2(me, mn)
         H = self._H_yaw
+        # The Jacobian is taken at the expected field direction (the declination), not at the measured
+        # one: the measured direction carries the very noise that makes up the innovation, and the
+        # product of the two would bias the filter (a steady pitch drift, 1.5 deg/min at 2 mG noise).
         k = md / mh
-        H[0, 6], H[0, 7], H[0, 8] = -k * mn / mh, -k * me / mh, 1.0
+        H[0, 6], H[0, 7], H[0, 8] = -k * self._cos_dec, -k * self._sin_dec, 1.0
         z = np.array([self._declination])
         hx = np.array([alpha])
         innovation = _wrap_residual(z, hx)

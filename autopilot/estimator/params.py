@@ -20,10 +20,11 @@ PARAMS = (
              "Gyro rate process noise: one sigma of the body rate averaged over 10 ms (EKF3 meaning)"),
     ParamDef("EK3_ACC_P_NSE", _R, 0.05, 0.001, 10.0, "m/s/s",
              "Accelerometer process noise: one sigma of the specific force averaged over 10 ms (EKF3 meaning)"),
-    ParamDef("EK3_GBIAS_P_NSE", _R, 1.0e-4, 0.0, 0.01, "rad/s/s",
-             "Gyro bias random walk: growth of the gyro bias uncertainty"),
-    ParamDef("EK3_ABIAS_P_NSE", _R, 1.0e-3, 0.0, 0.1, "m/s/s/s",
-             "Accelerometer bias random walk: growth of the accelerometer bias uncertainty"),
+    ParamDef("EK3_GBIAS_P_NSE", _R, 5.0e-4, 0.0, 0.01, "rad/s/s",
+             "Gyro bias random walk: growth of the gyro bias uncertainty (density = NSE * 0.1 sqrt(s))"),
+    ParamDef("EK3_ABIAS_P_NSE", _R, 0.06, 0.0, 0.5, "m/s/s/s",
+             "Accelerometer bias random walk: growth of the accelerometer bias uncertainty "
+             "(density = NSE * 0.1 sqrt(s); 0.06 covers the ADIS16448-class 6e-3 m/s^3/sqrt(Hz))"),
     ParamDef("EK_PREDICT_HZ", _R, 50.0, 5.0, 400.0, "Hz",
              "Prediction rate: IMU delta angles and velocities are accumulated and the filter predicts at this "
              "rate (at most the IMU rate); lower is cheaper"),
@@ -55,6 +56,7 @@ PARAMS = (
     # Sensor references (ArduPilot's AP_Baro and AP_Compass names).
     ParamDef("BARO1_GND_PRESS", _R, 101300.0, 50000.0, 120000.0, "Pa",
              "Pressure at the surface (zero depth); depth = (P - BARO1_GND_PRESS) / (9800 BARO_SPEC_GRAV)"),
-    ParamDef("COMPASS_DEC", _R, 0.0, -3.142, 3.142, "rad",
-             "Magnetic declination: angle from true north to magnetic north, positive east"),
+    ParamDef("COMPASS_DEC", _R, 0.05236, -3.142, 3.142, "rad",
+             "Magnetic declination: angle from true north to magnetic north, positive east. Default: "
+             "3 deg E, the simulated site's (northern mid-latitudes); set it for the place you dive"),
 )
