@@ -194,7 +194,6 @@ class Vehicle:
         self._closed = False
         self._conn = None
         self._threads: list[threading.Thread] = []
-        self._tlog = None
         self._param_types: dict[str, int] = {}
         self._chunks: dict[int, list[str]] = {}
 
@@ -210,7 +209,7 @@ class Vehicle:
             self._conn.setup_signing(self.key, sign_outgoing=True)
         if self.tlog_path is not None:
             try:
-                self._tlog = open(self.tlog_path, "wb")
+                self._conn.setup_logfile(str(self.tlog_path))   # pymavlink writes every received frame, timestamped
             except OSError as e:
                 self.close()
                 raise BadInput(f"cannot write {self.tlog_path}: {e.strerror or e}") from None
@@ -235,11 +234,10 @@ class Vehicle:
                 t.join(2.0)
         self._threads = []
         if self._conn is not None:
+            if self._conn.logfile is not None:
+                self._conn.logfile.close()
             self._conn.close()
             self._conn = None
-        if self._tlog is not None:
-            self._tlog.close()
-            self._tlog = None
 
     def __enter__(self) -> "Vehicle":
         return self.connect()
@@ -268,8 +266,6 @@ class Vehicle:
             if msg is None or msg.get_type() == "BAD_DATA":
                 continue
             now = time.monotonic()
-            if self._tlog is not None:
-                self._tlog.write(int(time.time() * 1e6).to_bytes(8, "big") + msg.get_msgbuf())
             with self._cond:
                 if not self._from_vehicle(msg):
                     continue

@@ -1,0 +1,52 @@
+"""Shared set-ups for the rov-gcs tests: free loopback ports, a real rov-vehicle subprocess, running rov-gcs."""
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+VENV_BIN = Path(sys.executable).parent
+ROV_VEHICLE = str(VENV_BIN / "rov-vehicle")
+ROV_GCS = str(VENV_BIN / "rov-gcs")
+
+
+def free_port(kind: int = socket.SOCK_DGRAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_vehicle(store: Path, port: int, *extra: str, speedup: float = 10) -> subprocess.Popen:
+    """rov-vehicle sending MAVLink to udp 127.0.0.1:port; stop it with stop_vehicle."""
+    return subprocess.Popen([ROV_VEHICLE, "--mavlink", f"udpout:127.0.0.1:{port}", "--speedup", str(speedup),
+                             "--store", str(store), *extra],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def stop_vehicle(proc: subprocess.Popen) -> None:
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+class Gcs:
+    """Runs `rov-gcs --connect udpin:127.0.0.1:PORT --json ...` and returns (exit code, result, stderr)."""
+
+    def __init__(self, port: int):
+        self.url = f"udpin:127.0.0.1:{port}"
+
+    def run(self, *args: str, timeout: float = 90, json_out: bool = True) -> tuple[int, dict | None, str]:
+        cmd = [ROV_GCS, "--connect", self.url, "--timeout", "15"] + (["--json"] if json_out else []) + list(args)
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        result = json.loads(p.stdout.strip().splitlines()[-1]) if json_out and p.returncode == 0 and p.stdout.strip() else None
+        return p.returncode, result, p.stderr.strip()
+
+    def ok(self, *args: str, timeout: float = 90) -> dict:
+        code, result, err = self.run(*args, timeout=timeout)
+        assert code == 0, f"rov-gcs {' '.join(args)} failed ({code}): {err}"
+        return result
