@@ -61,6 +61,7 @@ class RunningVehicle:
         self.endpoint.close()
         if self.error is not None:
             raise self.error
+        assert self.endpoint.counts["handler_errors"] == 0, self.endpoint.last_error
 
 
 @contextmanager
@@ -99,10 +100,10 @@ def wait_for(conn, type_, condition=lambda m: True, timeout: float = 10.0, heart
     deadline = time.monotonic() + timeout
     last_hb = 0.0
     while time.monotonic() < deadline:
-        if heartbeat and time.monotonic() - last_hb > 0.1:
+        if heartbeat and time.monotonic() - last_hb > 0.02:     # < 1 s simulated even at max speed
             conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             last_hb = time.monotonic()
-        m = conn.recv_match(type=type_, blocking=True, timeout=0.1)
+        m = conn.recv_match(type=type_, blocking=True, timeout=0.02)
         if m is not None and condition(m):
             return m
     return None

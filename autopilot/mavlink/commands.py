@@ -6,7 +6,7 @@ DENIED or FAILED, a STATUSTEXT with the reason. Handlers never change state when
 
 The context (`ctx`) is the endpoint; handlers use `ctx.autopilot`, `ctx.params`, `ctx.request_message(peer,
 msg_id)`, `ctx.set_message_interval(peer, msg_id, interval_us)`, `ctx.message_interval(peer, msg_id)`,
-`ctx.schedule_reboot()` and `ctx.statustext(severity, text)`.
+`ctx.schedule_reboot()`, `ctx.reply_after_ack(peer, msg)` and `ctx.statustext(severity, text)`.
 """
 from __future__ import annotations
 
@@ -137,7 +137,7 @@ def set_message_interval(ctx, peer, p):
 def get_message_interval(ctx, peer, p):
     if not _whole(p[0]) or not 0 <= p[0] < 2**24:
         return DENIED, "GET_MESSAGE_INTERVAL param1 must be a message id"
-    ctx.send(peer, M.MAVLink_message_interval_message(int(p[0]), ctx.message_interval(peer, int(p[0]))))
+    ctx.reply_after_ack(peer, M.MAVLink_message_interval_message(int(p[0]), ctx.message_interval(peer, int(p[0]))))
     return ACCEPTED, ""
 
 

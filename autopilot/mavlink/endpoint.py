@@ -79,8 +79,10 @@ class MavlinkEndpoint:
         self.clock = clock
         self.counts = {"wrong_target": 0, "unsigned_refused": 0, "handler_errors": 0, "commands": 0}
         self._refusals: dict[str, float] = {}
+        self.last_error = ""            # the last exception a handler raised (counted, never propagated)
         self._statustext_id = 0
         self._reboot_pending = False
+        self._requested: list = []      # (peer, message) answering REQUEST_MESSAGE, sent after the ACK
         self._ap = None
         self._adopt(ap)
 
@@ -118,8 +120,9 @@ class MavlinkEndpoint:
             for peer, msg, trusted in link.receive(RECEIVE_BUDGET):
                 try:
                     self._dispatch(link, peer, msg, trusted, t)
-                except Exception:   # noqa: BLE001 - a bad message must never stop the vehicle
+                except Exception as exc:   # noqa: BLE001 - a bad message must never stop the vehicle
                     self.counts["handler_errors"] += 1
+                    self.last_error = f"{msg.get_type()}: {exc!r}"
         if self._reboot_pending:
             self._reboot_pending = False
             self.host.reboot()
@@ -169,6 +172,9 @@ class MavlinkEndpoint:
 
     def _send_outgoing(self, t: float) -> None:
         ap = self.host.autopilot
+        requested, self._requested = self._requested, []
+        for peer, msg in requested:
+            peer.send(msg)
         for peer, msg in self.params_protocol.pump(ap.params):
             peer.send(msg)
         for peer, msg in self.missions.update():
@@ -208,7 +214,8 @@ class MavlinkEndpoint:
 
     # ----- requests from commands ----------------------------------------------------------------
     def request_message(self, peer, msg_id: int) -> bool:
-        """Send one message now (REQUEST_MESSAGE); False if we cannot make it."""
+        """REQUEST_MESSAGE: build the message now, send it after the COMMAND_ACK (as ArduPilot, which
+        queues it); False if we cannot make it."""
         ap = self.host.autopilot
         if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             msg = telemetry.autopilot_version(ap, self.host.time_s, self.system)
@@ -216,8 +223,12 @@ class MavlinkEndpoint:
             msg = telemetry.build(msg_id, ap, self.host.time_s)
         if msg is None:
             return False
-        peer.send(msg)
+        self.reply_after_ack(peer, msg)
         return True
+
+    def reply_after_ack(self, peer, msg) -> None:
+        """Queue a reply to go out after this poll's COMMAND_ACKs (MESSAGE_INTERVAL, requested messages)."""
+        self._requested.append((peer, msg))
 
     def set_message_interval(self, peer, msg_id: int, interval_us: float) -> bool:
         return self.streams[peer.link].set_interval_us(msg_id, interval_us, self.host.time_s)
@@ -239,9 +250,15 @@ class MavlinkEndpoint:
         component = getattr(msg, "target_component", None)
         return component is None or component in (0, COMPONENT)
 
-    def _ack(self, peer, msg, command: int, result: int, reason: str) -> None:
+    def _event_count(self) -> int:
+        return self.host.autopilot.events_since(2**62)[1]
+
+    def _ack(self, peer, msg, command: int, result: int, reason: str, events_before: int | None = None) -> None:
+        """COMMAND_ACK, and for a refusal a STATUSTEXT with the reason, unless the autopilot has just
+        said why itself (its events become STATUSTEXT anyway, e.g. "PreArm: ...")."""
         peer.send(M.MAVLink_command_ack_message(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
-        if reason and result in (commands.DENIED, commands.FAILED):
+        explained = events_before is not None and self._event_count() != events_before
+        if reason and result in (commands.DENIED, commands.FAILED) and not explained:
             self.statustext(M.MAV_SEVERITY_WARNING, reason, peer)
 
     def _dispatch(self, link, peer, msg, trusted: bool, t: float) -> None:
@@ -269,15 +286,17 @@ class MavlinkEndpoint:
 
     def _on_COMMAND_LONG(self, link, peer, msg, trusted, t):
         self.counts["commands"] += 1
+        before = self._event_count()
         result, reason = commands.handle(self, peer, msg)
-        self._ack(peer, msg, msg.command, result, reason)
+        self._ack(peer, msg, msg.command, result, reason, before)
 
     _on_COMMAND_INT = _on_COMMAND_LONG
 
     def _on_SET_MODE(self, link, peer, msg, trusted, t):
         # ArduPilot acknowledges SET_MODE with COMMAND_ACK whose command is the message id (11).
+        before = self._event_count()
         result, reason = commands.set_mode(self, float(msg.base_mode), float(msg.custom_mode))
-        self._ack(peer, msg, M.MAVLINK_MSG_ID_SET_MODE, result, reason)
+        self._ack(peer, msg, M.MAVLINK_MSG_ID_SET_MODE, result, reason, before)
 
     def _on_REQUEST_DATA_STREAM(self, link, peer, msg, trusted, t):
         self.streams[link].set_group_rate(msg.req_stream_id, float(msg.req_message_rate),
