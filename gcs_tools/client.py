@@ -20,6 +20,7 @@ from __future__ import annotations
 import fnmatch
 import math
 import os
+import struct
 import threading
 import time
 from collections import deque
@@ -94,6 +95,13 @@ def load_signing_key(path: str | Path) -> bytes:
         except ValueError:
             pass
     return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def write_tlog_frame(f, msg) -> None:
+    """Append one received message to a .tlog: 8-byte big-endian arrival time [us since the epoch], then
+    the frame as received (pymavlink's format, which mavlogdump reads). pymavlink's own setup_logfile is
+    not used because its UDP reader bypasses it."""
+    f.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
 
 
 def mode_number(name: str | int) -> int:
@@ -195,6 +203,7 @@ class Vehicle:
         self._conn = None
         self._threads: list[threading.Thread] = []
         self._param_types: dict[str, int] = {}
+        self._tlog = None
         self._chunks: dict[int, list[str]] = {}
 
     # ----- connection ------------------------------------------------------------------------------
@@ -209,7 +218,7 @@ class Vehicle:
             self._conn.setup_signing(self.key, sign_outgoing=True)
         if self.tlog_path is not None:
             try:
-                self._conn.setup_logfile(str(self.tlog_path))   # pymavlink writes every received frame, timestamped
+                self._tlog = open(self.tlog_path, "wb")
             except OSError as e:
                 self.close()
                 raise BadInput(f"cannot write {self.tlog_path}: {e.strerror or e}") from None
@@ -234,10 +243,11 @@ class Vehicle:
                 t.join(2.0)
         self._threads = []
         if self._conn is not None:
-            if self._conn.logfile is not None:
-                self._conn.logfile.close()
             self._conn.close()
             self._conn = None
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
 
     def __enter__(self) -> "Vehicle":
         return self.connect()
@@ -266,6 +276,8 @@ class Vehicle:
             if msg is None or msg.get_type() == "BAD_DATA":
                 continue
             now = time.monotonic()
+            if self._tlog is not None:
+                write_tlog_frame(self._tlog, msg)
             with self._cond:
                 if not self._from_vehicle(msg):
                     continue

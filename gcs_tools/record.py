@@ -30,6 +30,7 @@ os.environ.setdefault("MAVLINK20", "1")      # before pymavlink loads its dialec
 from pymavlink import mavutil  # noqa: E402
 
 from gcs_tools import telemetry  # noqa: E402
+from gcs_tools.client import write_tlog_frame  # noqa: E402
 
 FORMAT, VERSION = "rov-gcs recording", 1
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -106,14 +107,18 @@ class Recorder:
 
 
 class TlogWriter:
-    """Listens passively on a MAVLink URL and logs every frame to a .tlog (pymavlink's setup_logfile).
+    """Listens passively on a MAVLink URL and logs every frame it hears to a .tlog.
 
     Passive: it sends nothing, so the vehicle must send to it (a `--mavlink udpout:` link of its own)."""
 
     def __init__(self, url: str, path: str | Path):
         self.path = Path(path)
-        self._conn = mavutil.mavlink_connection(url, source_system=255, source_component=191)
-        self._conn.setup_logfile(str(self.path))
+        self._file = open(self.path, "wb")
+        try:
+            self._conn = mavutil.mavlink_connection(url, source_system=255, source_component=191)
+        except Exception as e:   # pymavlink raises many kinds for a bad URL or a busy port
+            self._file.close()
+            raise OSError(f"cannot open {url} for the tlog: {e}") from None
         self.messages = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="tlog", daemon=True)
@@ -122,7 +127,9 @@ class TlogWriter:
     def _loop(self) -> None:
         while not self._stop.is_set():
             try:
-                if self._conn.recv_match(blocking=True, timeout=0.2) is not None:
+                msg = self._conn.recv_match(blocking=True, timeout=0.2)
+                if msg is not None and msg.get_type() != "BAD_DATA":
+                    write_tlog_frame(self._file, msg)
                     self.messages += 1
             except OSError:
                 time.sleep(0.05)
@@ -130,7 +137,7 @@ class TlogWriter:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(2.0)
-        self._conn.logfile.close()
+        self._file.close()
         self._conn.close()
 
 

@@ -19,10 +19,12 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 
 
 def start_vehicle(store: Path, port: int, *extra: str, speedup: float = 10) -> subprocess.Popen:
-    """rov-vehicle sending MAVLink to udp 127.0.0.1:port; stop it with stop_vehicle."""
-    return subprocess.Popen([ROV_VEHICLE, "--mavlink", f"udpout:127.0.0.1:{port}", "--speedup", str(speedup),
-                             "--store", str(store), *extra],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    """rov-vehicle sending MAVLink to udp 127.0.0.1:port, its log in store/../vehicle.log; stop_vehicle stops it."""
+    log = open(Path(store).parent / "vehicle.log", "w")
+    proc = subprocess.Popen([ROV_VEHICLE, "--mavlink", f"udpout:127.0.0.1:{port}", "--speedup", str(speedup),
+                             "--store", str(store), *extra], stdout=log, stderr=subprocess.STDOUT)
+    log.close()
+    return proc
 
 
 def stop_vehicle(proc: subprocess.Popen) -> None:

@@ -16,7 +16,7 @@ from tests.gcs_helpers import Gcs, free_port, start_vehicle, stop_vehicle
 @pytest.fixture(scope="module")
 def gcs(tmp_path_factory):
     port = free_port()
-    proc = start_vehicle(tmp_path_factory.mktemp("store"), port, "--no-zenoh")
+    proc = start_vehicle(tmp_path_factory.mktemp("vehicle") / "store", port, "--no-zenoh")
     try:
         yield Gcs(port)
     finally:

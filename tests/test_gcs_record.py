@@ -1,0 +1,128 @@
+"""rov-gcs record and plot on a real flight: zenoh telemetry (loopback, multicast scouting off) and the
+MAVLink stream as a .tlog, recorded while a small helix is flown, then turned into figures whose data
+are checked against the recording."""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+from pymavlink import mavutil
+
+from gcs_tools import plot, record
+from gcs_tools.client import Vehicle
+from tests.gcs_helpers import ROV_GCS, free_port, start_vehicle, stop_vehicle
+
+RADIUS, DEPTH_PER_TURN = 1.0, 0.5
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    """Fly a helix while `rov-gcs record` runs; returns the paths of the recording and the tlog."""
+    tmp = tmp_path_factory.mktemp("flight")
+    cmd_port, tlog_port, zenoh_port = free_port(), free_port(), free_port(socket.SOCK_STREAM)
+    zenoh = f"tcp/127.0.0.1:{zenoh_port}"
+    vehicle = start_vehicle(tmp / "store", cmd_port, "--mavlink", f"udpout:127.0.0.1:{tlog_port}",
+                            "--zenoh-listen", zenoh, "--depth", "1")
+    rec_path, tlog_path = tmp / "flight.npz", tmp / "flight.tlog"
+    recorder = None
+    try:
+        with Vehicle(f"udpin:127.0.0.1:{cmd_port}", timeout=20) as v:
+            recorder = subprocess.Popen([ROV_GCS, "--connect", f"udpin:127.0.0.1:{tlog_port}", "--json", "record",
+                                         str(rec_path), "--zenoh", zenoh, "--tlog", str(tlog_path)],
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            time.sleep(1.5)                        # the recorder's session is up before the flight
+            v.set_mode("GUIDED")
+            v.arm()
+            helix = v.helix(radius=RADIUS, depth_per_turn=DEPTH_PER_TURN, turns=1, speed=0.3)
+            v.wait_mission_complete(timeout=60)
+            v.disarm()
+            time.sleep(0.5)
+        recorder.send_signal(signal.SIGINT)
+        out, err = recorder.communicate(timeout=30)
+        assert recorder.returncode == 0, err
+        yield {"rec": rec_path, "tlog": tlog_path, "meta": json.loads(out.strip().splitlines()[-1]),
+               "helix": helix, "dir": tmp}
+    finally:
+        if recorder is not None and recorder.poll() is None:
+            recorder.kill()
+            recorder.wait()
+        stop_vehicle(vehicle)
+
+
+def test_recording_holds_the_flight(flight):
+    rec = record.load(flight["rec"])
+    for topic in ("truth", "estimate", "control/x", "control/z", "control/yaw", "thrusters", "status", "events"):
+        assert topic in rec.topics
+    assert flight["meta"]["frames"]["truth"] > 500
+    truth = rec["truth"]
+    assert np.all(np.diff(truth["t"]) > 0)
+    assert truth["eta"].shape == (len(truth["t"]), 6)
+    modes = set(rec["status"]["mode"].astype(int))
+    assert {4, 3} <= modes                                    # GUIDED, then AUTO for the helix
+    assert any("Mission complete" in text for text in rec["events"]["text"])
+    # The vehicle went round the helix: truth spans the circle and descended by DEPTH_PER_TURN.
+    h = flight["helix"]
+    in_auto = np.interp(truth["t"], rec["status"]["t"], rec["status"]["mode"]) == 3
+    ne = truth["eta"][in_auto, :2] - np.array(h["centre_ne"])
+    bearings = np.arctan2(ne[:, 1], ne[:, 0])
+    assert np.ptp(bearings) > 1.9 * math.pi
+    assert truth["eta"][in_auto, 2][-1] - h["start_depth"] == pytest.approx(DEPTH_PER_TURN, abs=0.15)
+
+
+def test_tlog_is_read_by_pymavlink_and_mavlogdump(flight):
+    log = mavutil.mavlink_connection(str(flight["tlog"]))
+    kinds = {}
+    while (m := log.recv_match()) is not None:
+        kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
+    assert kinds.get("HEARTBEAT", 0) > 5 and kinds.get("ATTITUDE", 0) > 50
+    assert flight["meta"]["tlog_messages"] == sum(kinds.values())
+    dump = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "HEARTBEAT",
+                           str(flight["tlog"])], capture_output=True, text=True, timeout=60)
+    if dump.returncode != 0:     # older pymavlink: mavlogdump is a script, not a module
+        dump = subprocess.run([str(mavutil.__file__).replace("mavutil.py", "tools/mavlogdump.py"), "--types",
+                               "HEARTBEAT", str(flight["tlog"])], capture_output=True, text=True, timeout=60)
+    lines = [ln for ln in dump.stdout.splitlines() if "HEARTBEAT" in ln]
+    assert len(lines) == kinds["HEARTBEAT"]
+
+
+def test_plots_hold_the_recorded_data(flight):
+    out = flight["dir"] / "plots"
+    p = subprocess.run([ROV_GCS, "--json", "plot", str(flight["rec"]), "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "plotting [" in p.stderr                                   # the progress bar
+    result = json.loads(p.stdout)
+    for name in ("trajectory", "errors", "attitude", "thrusters"):
+        image = imread(out / f"{name}.png")
+        assert image.ndim == 3 and image.shape[0] > 300 and image.shape[1] > 500
+        assert np.std(image[..., :3]) > 0.05                         # not a blank canvas
+    # tracking.json against the error computed here from the raw arrays.
+    rec = record.load(flight["rec"])
+    ref = np.column_stack([rec[f"control/{a}"]["setpoint"] for a in "xyz"])
+    t = rec["control/x"]["t"]
+    actual = np.column_stack([np.interp(t, rec["truth"]["t"], rec["truth"]["eta"][:, i]) for i in range(3)])
+    keep = np.all(np.isfinite(ref), axis=1)
+    rms = np.sqrt(np.mean((ref[keep] - actual[keep]) ** 2, axis=0))
+    saved = json.loads((out / "tracking.json").read_text())
+    assert saved == result["tracking"]
+    assert [saved["rms_x_m"], saved["rms_y_m"], saved["rms_z_m"]] == pytest.approx(rms, rel=1e-9)
+    assert saved["rms_3d_m"] < 0.3 and saved["samples"] == int(keep.sum())
+    # The figures' lines are the recording's values.
+    track = plot.tracking(rec)
+    ax = plot.fig_trajectory(track).axes[0]
+    ref_line, path_line = ax.lines[0], ax.lines[1]
+    np.testing.assert_array_equal(ref_line.get_data_3d()[2], ref[keep, 2])
+    np.testing.assert_array_equal(path_line.get_data_3d()[0], actual[keep, 0])
+    th_ax = plot.fig_thrusters(rec).axes[0]
+    assert len(th_ax.lines) == rec["thrusters"]["u"].shape[1] == 8
+    np.testing.assert_array_equal(th_ax.lines[3].get_ydata(), rec["thrusters"]["u"][:, 3])
+    hist_counts = [sum(patch.get_height() for patch in a.patches) for a in plot.fig_errors(track).axes[3:]]
+    assert hist_counts == [keep.sum()] * 3
