@@ -495,6 +495,14 @@ class Estimator:
         """
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._R_nb.tolist()
         mx, my, mz = field.tolist()
+        # The reading is up to one predict step older than the state: bring it to the state's time by the
+        # body rotation since (m_b(now) = m_b(t) - omega x m_b(t) * dtau). Without this, a turn at rate r
+        # biases the heading innovation by r * dtau and the filter learns it as gyro bias.
+        dtau = self.t - t
+        if dtau > 0.0:
+            wx, wy, wz = (self._gyro - self._bg).tolist()
+            mx, my, mz = (mx - (wy * mz - wz * my) * dtau, my - (wz * mx - wx * mz) * dtau,
+                          mz - (wx * my - wy * mx) * dtau)
         mn = r00 * mx + r01 * my + r02 * mz
         me = r10 * mx + r11 * my + r12 * mz
         md = r20 * mx + r21 * my + r22 * mz
