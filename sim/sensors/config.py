@@ -46,7 +46,11 @@ class ImuConfig:
     gyro_noise_density: float = math.radians(4e-3)  # rad/s/sqrt(Hz) = 7.0e-5
     accel_noise_density: float = 100e-6 * STANDARD_GRAVITY  # m/s^2/sqrt(Hz) = 9.8e-4
     gyro_bias_random_walk: float = 2.0 * math.radians(4.0 / 3600.0)  # rad/s^2/sqrt(Hz) = 3.9e-5
-    accel_bias_random_walk: float = 6.0e-3  # m/s^3/sqrt(Hz)
+    # Accel bias walk: Gazebo's ADIS16448 figure (6e-3) walks 0.05 m/s^2 (0.3 deg of tilt) a minute, far
+    # beyond what Allan-variance studies of MPU-9250/ICM-2060x parts show (bias instability ~0.05 mg);
+    # at rest tilt and accel bias are indistinguishable, so that figure made the attitude drift for
+    # reasons no real Navigator shows. 4e-4 walks about 0.3 mg a minute (estimate).
+    accel_bias_random_walk: float = 4.0e-4  # m/s^3/sqrt(Hz)
     gyro_turn_on_bias_std: float = math.radians(0.5)  # rad/s, per axis
     accel_turn_on_bias_std: float = 0.02  # m/s^2 per axis (about 2 mg): estimate, see above
 
