@@ -1,0 +1,91 @@
+"""MAVLink endpoint benchmark: prints figures, asserts nothing.
+
+- COMMAND_ACK latency (median, p99) at 1x real time, pymavlink GCS over UDP on 127.0.0.1;
+- time to download the full parameter list (PARAM_REQUEST_LIST);
+- achieved against requested stream rate (ATTITUDE at 25 Hz, by time_boot_ms);
+- real-time factor at --speedup max with the default streams on, and without the endpoint.
+Goals (issue 4): ACK p99 < 5 ms, list faster than ArduSub's 0.07-0.7 s, rates within 2 %, >= 200x.
+
+Run: .venv/bin/python bench/mavlink.py
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from mavlink_fixtures import command, fetch_params, gcs, hello, running_vehicle, wait_for  # noqa: E402
+
+from pymavlink import mavutil  # noqa: E402
+
+from autopilot.mavlink import MavlinkEndpoint  # noqa: E402
+from sim.sitl import SimulatedVehicle  # noqa: E402
+
+M = mavutil.mavlink
+
+
+def ack_latency(n: int = 200):
+    with running_vehicle(speedup=1.0) as rv, gcs(f"udpout:127.0.0.1:{rv.port()}") as conn:
+        hello(conn)
+        out = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            ack = command(conn, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0)
+            if ack is not None:
+                out.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        params = fetch_params(conn)
+        t_params = time.perf_counter() - t0
+        return np.array(out), len(params), len(rv.vehicle.params), t_params
+
+
+def stream_rate(hz: float = 25.0, sim_seconds: float = 60.0):
+    with running_vehicle(speedup=10.0) as rv, gcs(f"udpout:127.0.0.1:{rv.port()}") as conn:
+        hello(conn)
+        command(conn, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 1e6 / hz)
+        first = wait_for(conn, "ATTITUDE").time_boot_ms
+        first = wait_for(conn, "ATTITUDE", lambda m: m.time_boot_ms > first).time_boot_ms
+        n, last = 0, first
+        while last - first < sim_seconds * 1000:
+            m = wait_for(conn, "ATTITUDE")
+            if m is None:
+                break
+            n, last = n + 1, m.time_boot_ms
+        return n / ((last - first) / 1000.0)
+
+
+def real_time_factor(sim_seconds: float = 30.0, with_endpoint: bool = True):
+    v = SimulatedVehicle()
+    listener = mavutil.mavlink_connection("udpin:127.0.0.1:0") if with_endpoint else None
+    if with_endpoint:
+        port = listener.port.getsockname()[1]
+        ep = MavlinkEndpoint(v, [f"udpout:127.0.0.1:{port}"])
+        v.tick_hooks.append(lambda vv: ep.poll(vv.time_s))
+    t0 = time.perf_counter()
+    v.run(sim_seconds)
+    rtf = sim_seconds / (time.perf_counter() - t0)
+    if with_endpoint:
+        ep.close()
+        listener.close()
+    return rtf
+
+
+def main() -> int:
+    lat, n_got, n_params, t_params = ack_latency()
+    print(f"COMMAND_ACK latency at 1x: median {np.median(lat) * 1e3:.2f} ms, p99 {np.percentile(lat, 99) * 1e3:.2f} ms "
+          f"({len(lat)} commands)")
+    print(f"parameter list: {n_got}/{n_params} values in {t_params * 1e3:.1f} ms")
+    achieved = stream_rate()
+    print(f"ATTITUDE requested 25.00 Hz, achieved {achieved:.2f} Hz ({(achieved / 25.0 - 1) * 100:+.2f} %)")
+    rtf_on = real_time_factor(with_endpoint=True)
+    rtf_off = real_time_factor(with_endpoint=False)
+    print(f"real-time factor at max speed: {rtf_on:.1f}x with the endpoint and default streams, "
+          f"{rtf_off:.1f}x without")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
