@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from sim import _rk4
+from sim import _rk4, _snapshot
 from sim.environment import CurrentVariation, WaterCurrent, seafloor_limit
-from sim.kinematics import euler_from_quat, quat_from_euler
-from sim.truth import TrueState
+from sim.kinematics import quat_from_euler
+from sim.truth import ETA, NU_DOT, QUAT, TrueState, vector_size
 from sim.vehicle import VehicleModel, load_vehicle
 
 DEFAULT_DT = 0.005      # s; the issue's upper bound on the step
@@ -37,8 +37,12 @@ class Plant:
     (current variation) and, through an independent SeedSequence child, the default sensors' noise.
     current: NED water current [m/s]; current_variation: CurrentVariation (or (std m/s, tau s)) for a
     seeded Gauss-Markov variation; seafloor_depth: depth of the sea floor [m] (None: bottomless).
-    sensors: None builds the default SensorSuite, False runs without sensors (and without the
-    per-step truth snapshot, for speed), or a SensorSuite. battery: None builds the default Battery.
+    sensors: None builds the default SensorSuite (with the vehicle's g and water density: a real IMU
+    and depth sensor measure the real gravity and water), False runs without sensors (and without
+    battery or truth snapshots, for speed), or a SensorSuite. battery: None builds the default Battery.
+
+    Per step the plant fills the truth vector (sim/truth.py) only when a sensor falls due, with one
+    compiled call (sim/_snapshot.py), and hands it to the sensors as a list of floats.
     """
 
     def __init__(self, vehicle, seed: int = 0, current=(0.0, 0.0, 0.0), current_variation=None,
@@ -58,6 +62,8 @@ class Plant:
         self._work = np.zeros(_rk4.work_size(self._n))
         self._x = np.zeros(_rk4.NX_BASE + self._n)
         self._xdot = np.zeros_like(self._x)
+        self._tv = np.zeros(vector_size(self._n))     # the truth vector the sensors read
+        self._floor = math.nan if self.seafloor_depth is None else self.seafloor_depth
         self._u = np.zeros(self._n)
         self._t = 0.0
         self._pending: list = []
@@ -67,8 +73,9 @@ class Plant:
             battery = Battery()
         self.battery = battery
         if sensors is None:
-            from sim.sensors import SensorSuite
-            sensors = SensorSuite(seed=int(sensor_seq.generate_state(1)[0]))
+            from sim.sensors import PressureConfig, SensorConfig, SensorSuite
+            config = SensorConfig(g=vehicle.g, pressure=PressureConfig(rho=vehicle.rho))
+            sensors = SensorSuite(config, seed=int(sensor_seq.generate_state(1)[0]))
         self.sensors = sensors or None
         self.reset()
 
@@ -105,9 +112,11 @@ class Plant:
         self._u[:] = u
         self._t += dt
         self._current.step(dt)
-        if self.sensors is not None:
+        suite = self.sensors
+        if suite is not None:
             self.battery.step(dt, total_a)
-            self._pending.extend(self.sensors.update(self.truth(), self.battery, self.leaking))
+            if suite.is_due(self._t, self.leaking):      # one comparison when no sensor falls due
+                self._pending.extend(suite.update_vector(self._fill_truth().tolist(), self.battery, self.leaking))
 
     def sensor_samples(self) -> list:
         """The sensor samples that fell due since the last call, in time order (and forget them)."""
@@ -122,7 +131,7 @@ class Plant:
     @property
     def eta(self) -> np.ndarray:
         """[x, y, z, phi, theta, psi]: NED position [m] and zyx Euler angles [rad] (from the quaternion)."""
-        return np.concatenate([self._x[0:3], euler_from_quat(self._x[3:7])])
+        return self._fill_truth()[ETA:QUAT].copy()
 
     @property
     def nu(self) -> np.ndarray:
@@ -149,27 +158,17 @@ class Plant:
         """The integrated state [p (3), q (4), nu (6), thrust (n)] (a copy), as in sim/kinetics.py."""
         return self._x.copy()
 
+    def _fill_truth(self) -> np.ndarray:
+        """The truth vector at the present state, in the plant's own buffer (overwritten by the next call)."""
+        _snapshot.fill(self._x, self._u, self._current.velocity_ned, self._p, self._t, self._floor,
+                       self._work, self._xdot, self._tv)
+        return self._tv
+
     def nu_dot(self) -> np.ndarray:
         """Body acceleration [m/s^2, rad/s^2] at the present state and commands; on the sea floor the
         push into it is removed (the floor's reaction), so a resting vehicle reads no acceleration."""
-        _rk4.derivative(self._x, self._u, self._current.velocity_ned, self._p, self._xdot, self._work)
-        nd = self._xdot[7:13].copy()
-        if self._x[2] >= self._z_max:
-            qw, qx, qy, qz = self._x[3:7].tolist()
-            k = np.array([2.0 * (qx * qz - qy * qw), 2.0 * (qy * qz + qx * qw), 1.0 - 2.0 * (qx * qx + qy * qy)])
-            a_down = float(k @ (nd[:3] + np.cross(self._x[10:13], self._x[7:10])))   # NED-down acceleration
-            if a_down > 0.0:
-                nd[:3] -= a_down * k
-        return nd
+        return self._fill_truth()[NU_DOT:NU_DOT + 6].copy()
 
     def truth(self) -> TrueState:
         """An immutable snapshot of the true state (what sensors sample and tests compare to)."""
-        thrust = self._x[13:].copy()
-        amps = np.empty(self._n)
-        _rk4.thruster_currents(self._x, self._p, amps)
-        return TrueState(
-            t=self._t, eta=self.eta, nu=self.nu, quaternion=self.quaternion, nu_dot=self.nu_dot(),
-            current_ned=self.current_ned,
-            seafloor_depth=math.nan if self.seafloor_depth is None else self.seafloor_depth,
-            thrust_n=thrust, current_a=amps,
-        )
+        return TrueState.from_vector(self._fill_truth().copy())

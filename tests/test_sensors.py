@@ -171,7 +171,7 @@ def test_magnetometer_rotates_the_earth_field_into_body_axes():
     m = np.array(cfg.field_ned)
     assert np.linalg.norm(m) == pytest.approx(cfg.strength_gauss)
     assert math.degrees(math.atan2(m[2], math.hypot(m[0], m[1]))) == pytest.approx(65.0)
-    read = lambda euler: SensorSuite(SensorConfig(mag=cfg))["mag"]._measure(truth(euler=euler), None, False).field
+    read = lambda euler: SensorSuite(SensorConfig(mag=cfg))["mag"]._measure(truth(euler=euler).vector(), None, False).field
     np.testing.assert_allclose(read((0, 0, 0)), m, atol=1e-12)
     np.testing.assert_allclose(read((0, 0, math.pi / 2)), (m[1], -m[0], m[2]), atol=1e-12)  # heading east
     euler = (0.4, -0.3, 2.5)
@@ -192,7 +192,7 @@ def test_pressure_depth_round_trip_within_resolution(rho):
     sensor = SensorSuite(SensorConfig(g=G, pressure=cfg))["pressure"]
     half_step_m = cfg.resolution_pa / (rho * G) / 2
     for z in np.linspace(0.0, 250.0, 2001):
-        p = sensor._measure(truth(pos=(0, 0, z)), None, False).pressure_pa
+        p = sensor._measure(truth(pos=(0, 0, z)).vector(), None, False).pressure_pa
         assert p == pytest.approx(cfg.p_atm_pa + rho * G * z, abs=cfg.resolution_pa / 2 + 1e-6)
         assert sensor.depth_from_pressure(p) == pytest.approx(z, abs=half_step_m + 1e-9)
         assert abs(p / cfg.resolution_pa - round(p / cfg.resolution_pa)) < 1e-6   # quantised
@@ -200,8 +200,8 @@ def test_pressure_depth_round_trip_within_resolution(rho):
 
 def test_pressure_clips_to_range_and_reads_the_air_above_the_surface():
     sensor = SensorSuite(SensorConfig(pressure=PressureConfig(noise_std_pa=0.0)))["pressure"]
-    assert sensor._measure(truth(pos=(0, 0, 400.0)), None, False).pressure_pa == 30e5
-    assert sensor._measure(truth(pos=(0, 0, -0.5)), None, False).pressure_pa == pytest.approx(101300.0, abs=10.0)
+    assert sensor._measure(truth(pos=(0, 0, 400.0)).vector(), None, False).pressure_pa == 30e5
+    assert sensor._measure(truth(pos=(0, 0, -0.5)).vector(), None, False).pressure_pa == pytest.approx(101300.0, abs=10.0)
 
 
 def test_pressure_noise_and_temperature():

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from ..truth import NU, SEAFLOOR, T, Z
 from .config import DvlConfig
 from .noise import NormalBlock, Sensor
 from .samples import DvlSample
@@ -31,24 +32,24 @@ class Dvl(Sensor):
         self.config = config
         self._n = NormalBlock(rng, 4)
 
-    def _altitude(self, truth) -> float:
+    def _altitude(self, tv) -> float:
         """True altitude if the bottom is within range, else nan."""
-        alt = truth.seafloor_depth - float(truth.eta[2])
+        alt = tv[SEAFLOOR] - tv[Z]
         c = self.config
         return alt if c.min_altitude_m <= alt <= c.max_altitude_m else math.nan  # nan compares False
 
-    def _period(self, truth) -> float:
+    def _period(self, tv) -> float:
         c = self.config
-        alt = self._altitude(truth)
+        alt = self._altitude(tv)
         if math.isnan(alt):
             return 1.0 / c.min_rate_hz
         frac = (alt - c.min_altitude_m) / (c.max_altitude_m - c.min_altitude_m)
         return 1.0 / c.max_rate_hz + frac * (1.0 / c.min_rate_hz - 1.0 / c.max_rate_hz)
 
-    def _measure(self, truth, battery, leaking) -> DvlSample:
+    def _measure(self, tv, battery, leaking) -> DvlSample:
         c, n = self.config, self._n.next()
-        alt = self._altitude(truth)
-        u, v, w = truth.nu.tolist()[:3]
+        alt = self._altitude(tv)
+        u, v, w = tv[NU:NU + 3]
         speed = math.sqrt(u * u + v * v + w * w)
         valid = not math.isnan(alt) and speed <= c.max_speed_m_s
         if valid:
@@ -56,4 +57,4 @@ class Dvl(Sensor):
             vel = (u + s * n[0], v + s * n[1], w + s * n[2])
         else:
             vel = _NAN3
-        return DvlSample(truth.t, np.array(vel), alt + c.altitude_noise_std_m * n[3], valid)
+        return DvlSample(tv[T], np.array(vel), alt + c.altitude_noise_std_m * n[3], valid)

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from ..truth import NU, NU_DOT, QUAT, T
 from .config import ImuConfig
 from .noise import NormalBlock, Sensor, discrete_std, random_walk_step_std
 from .samples import ImuSample
@@ -55,10 +56,10 @@ class Imu(Sensor):
     def accel_bias(self) -> np.ndarray:
         return np.array(self._b[3:])
 
-    def _measure(self, truth, battery, leaking) -> ImuSample:
-        u, v, w, p, q, r = truth.nu.tolist()
-        ud, vd, wd, _, _, _ = truth.nu_dot.tolist()
-        qw, qx, qy, qz = truth.quaternion.tolist()
+    def _measure(self, tv, battery, leaking) -> ImuSample:
+        u, v, w, p, q, r = tv[NU:NU + 6]
+        ud, vd, wd = tv[NU_DOT:NU_DOT + 3]
+        qw, qx, qy, qz = tv[QUAT:QUAT + 4]
         g = self.g  # R^T [0, 0, g] = g times the third row of R (ned_to_body, written out)
         gx, gy, gz = 2.0 * g * (qx * qz - qw * qy), 2.0 * g * (qy * qz + qw * qx), g * (1.0 - 2.0 * (qx * qx + qy * qy))
         n, b = self._n.next(), self._b
@@ -71,4 +72,4 @@ class Imu(Sensor):
         accel = np.array((ud + q * w - r * v - gx + b[3] + sa * n[3],
                           vd + r * u - p * w - gy + b[4] + sa * n[4],
                           wd + p * v - q * u - gz + b[5] + sa * n[5]))
-        return ImuSample(truth.t, gyro, accel, self._dt)
+        return ImuSample(tv[T], gyro, accel, self._dt)

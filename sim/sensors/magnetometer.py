@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..truth import QUAT, T
 from .config import MagConfig
 from .imu import ned_to_body
 from .noise import NormalBlock, Sensor
@@ -25,7 +26,7 @@ class Magnetometer(Sensor):
         self._sigma = config.noise_std_gauss
         self._n = NormalBlock(rng, 3)
 
-    def _measure(self, truth, battery, leaking) -> MagSample:
-        bx, by, bz = ned_to_body(*truth.quaternion.tolist(), *self._m_ned)
+    def _measure(self, tv, battery, leaking) -> MagSample:
+        bx, by, bz = ned_to_body(*tv[QUAT:QUAT + 4], *self._m_ned)
         n, s = self._n.next(), self._sigma
-        return MagSample(truth.t, np.array((bx + s * n[0], by + s * n[1], bz + s * n[2])))
+        return MagSample(tv[T], np.array((bx + s * n[0], by + s * n[1], bz + s * n[2])))

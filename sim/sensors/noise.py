@@ -10,6 +10,11 @@ so after T seconds the bias has spread to std B * sqrt(T).
 Schedule: a sensor remembers the time it next falls due and advances it by its period, so a rate
 that is not a multiple of the plant step still averages right (26 Hz on a 5 ms step gives 26 samples
 per second). It samples at most once per call; a rate above the step rate is capped at the step rate.
+`due` is the earliest time the sensor has anything to do (a sample, or a delayed delivery), so the
+suite calls it only then: one float comparison per sensor and step.
+
+Sensors read the truth vector (sim/truth.py layout) as a list of Python floats: scalar maths on a
+list is cheaper than numpy on 3-vectors, and it is built once per step for all sensors.
 
 Faults (injectable at run time, cleared by clear_fault()):
     "stop"                no more samples;
@@ -25,6 +30,8 @@ import math
 from dataclasses import replace
 
 import numpy as np
+
+from ..truth import T
 
 EPS_T = 1e-9  # s: tolerance on "falls due", far below any step, far above float round-off
 
@@ -64,27 +71,29 @@ class NormalBlock:
 
 class Sensor:
     """Base of every sensor: schedule and faults. A subclass sets `name`, `BIAS_FIELDS` (field name to
-    size, 1 for a scalar; the first is the default bias target) and implements `_measure`."""
+    size, 1 for a scalar; the first is the default bias target) and implements `_measure`.
+    `tv` below is the truth vector (a list of floats, layout in sim/truth.py)."""
     name = "sensor"
     BIAS_FIELDS: dict[str, int] = {}
 
     def __init__(self, rate_hz: float):
         self.rate_hz = float(rate_hz)
-        self._next_due: float | None = None
+        self._next_sample = -math.inf     # -inf: at the first update
+        self.due = -math.inf              # earliest time [s] update has anything to do
         self._mode: str | None = None
         self._bias: tuple[str, float | np.ndarray] | None = None
         self._last = None
 
     # --- what a subclass provides -------------------------------------------------------------
-    def _measure(self, truth, battery, leaking):
-        """One noisy sample from the true state (or None when there is nothing to measure)."""
+    def _measure(self, tv, battery, leaking):
+        """One noisy sample from the truth vector tv (or None when there is nothing to measure)."""
         raise NotImplementedError
 
-    def _period(self, truth) -> float:
+    def _period(self, tv) -> float:
         """Time to the next sample [s]; the DVL's depends on its altitude."""
         return 1.0 / self.rate_hz
 
-    def _extra_due(self, truth, battery, leaking) -> bool:
+    def _extra_due(self, tv, battery, leaking) -> bool:
         """True to sample now although the schedule says not yet (the leak detector on a change)."""
         return False
 
@@ -92,18 +101,17 @@ class Sensor:
         out.append(sample)
 
     # --- the schedule ------------------------------------------------------------------------
-    def update(self, truth, out: list, battery=None, leaking: bool = False) -> None:
-        """Append to out the sample that fell due at truth.t, if any (the suite calls this every step)."""
-        t = truth.t
-        if self._next_due is None:
-            self._next_due = t
-        if t + EPS_T >= self._next_due:
-            period = self._period(truth)
-            due = self._next_due + period
-            self._next_due = due if due > t + EPS_T else t + period
-        elif not self._extra_due(truth, battery, leaking):
+    def update(self, tv, out: list, battery=None, leaking: bool = False) -> None:
+        """Append to out the sample that fell due at time tv[T], if any (the suite calls this when due)."""
+        t = tv[T]
+        te = t + EPS_T
+        if te >= self._next_sample:
+            period = self._period(tv)
+            due = (self._next_sample if self._next_sample > -math.inf else t) + period
+            self._next_sample = self.due = due if due > te else t + period
+        elif not self._extra_due(tv, battery, leaking):
             return
-        sample = self._measure(truth, battery, leaking)
+        sample = self._measure(tv, battery, leaking)
         if sample is None or self._mode == "stop":
             return
         if self._mode == "freeze" and self._last is not None:
@@ -117,7 +125,7 @@ class Sensor:
     def reset(self) -> None:
         """Forget the schedule and the last sample (after the plant's clock is reset); faults and the
         hardware's turn-on biases stay."""
-        self._next_due = None
+        self._next_sample = self.due = -math.inf
         self._last = None
 
     # --- faults ------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from collections import deque
 
 import numpy as np
 
+from ..truth import ETA, T
 from .config import PositionConfig
 from .noise import EPS_T, NormalBlock, Sensor
 from .samples import PositionFix
@@ -28,16 +29,19 @@ class PositionSensor(Sensor):
         self._n = NormalBlock(rng, 3)
         self._pending: deque[PositionFix] = deque()
 
-    def update(self, truth, out: list, battery=None, leaking: bool = False) -> None:
-        """Take a fix when one falls due (queued), then deliver every fix whose latency has passed."""
-        super().update(truth, out, battery, leaking)
-        if self._mode == "stop":
-            self._pending.clear()
-            return
-        ready = truth.t + EPS_T - self.config.latency_s
+    def update(self, tv, out: list, battery=None, leaking: bool = False) -> None:
+        """Take a fix when one falls due (queued), then deliver every fix whose latency has passed;
+        `due` is then the earlier of the next fix and the next delivery."""
+        super().update(tv, out, battery, leaking)
         pending = self._pending
+        if self._mode == "stop":
+            pending.clear()
+        ready = tv[T] + EPS_T - self.config.latency_s
         while pending and pending[0].t <= ready:
             out.append(pending.popleft())
+        self.due = self._next_sample
+        if pending and pending[0].t + self.config.latency_s < self.due:
+            self.due = pending[0].t + self.config.latency_s
 
     def _emit(self, sample: PositionFix, out: list) -> None:
         self._pending.append(sample)
@@ -46,9 +50,9 @@ class PositionSensor(Sensor):
         super().reset()
         self._pending.clear()
 
-    def _measure(self, truth, battery, leaking) -> PositionFix:
+    def _measure(self, tv, battery, leaking) -> PositionFix:
         c, n = self.config, self._n.next()
-        x, y, z = truth.eta.tolist()[:3]
+        x, y, z = tv[ETA:ETA + 3]
         tx, ty, tz = c.topside_ned
         std = max(c.std_floor_m, c.std_fraction_of_range * math.sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2))
-        return PositionFix(truth.t, np.array((x + std * n[0], y + std * n[1], z + std * n[2])), std)
+        return PositionFix(tv[T], np.array((x + std * n[0], y + std * n[1], z + std * n[2])), std)

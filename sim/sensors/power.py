@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..truth import T
 from .config import PowerConfig
 from .noise import NormalBlock, Sensor
 from .samples import BatterySample, LeakSample
@@ -24,12 +25,12 @@ class PowerMonitor(Sensor):
         self.config = config
         self._n = NormalBlock(rng, 2)
 
-    def _measure(self, truth, battery, leaking) -> BatterySample | None:
+    def _measure(self, tv, battery, leaking) -> BatterySample | None:
         n = self._n.next()  # drawn even without a battery, so the stream does not depend on it
         if battery is None:
             return None
         c = self.config
-        return BatterySample(truth.t, battery.voltage_v + c.voltage_noise_std_v * n[0],
+        return BatterySample(tv[T], battery.voltage_v + c.voltage_noise_std_v * n[0],
                              battery.current_a + c.current_noise_std_a * n[1], battery.consumed_ah)
 
 
@@ -41,15 +42,15 @@ class LeakDetector(Sensor):
 
     def __init__(self, config: PowerConfig):
         super().__init__(config.leak_rate_hz)
-        self._seen: bool | None = None
+        self.seen: bool | None = None       # the state last reported (None: nothing yet)
 
-    def _extra_due(self, truth, battery, leaking) -> bool:
-        return bool(leaking) != self._seen
+    def _extra_due(self, tv, battery, leaking) -> bool:
+        return bool(leaking) != self.seen
 
-    def _measure(self, truth, battery, leaking) -> LeakSample:
-        self._seen = bool(leaking)
-        return LeakSample(truth.t, self._seen)
+    def _measure(self, tv, battery, leaking) -> LeakSample:
+        self.seen = bool(leaking)
+        return LeakSample(tv[T], self.seen)
 
     def reset(self) -> None:
         super().reset()
-        self._seen = None
+        self.seen = None

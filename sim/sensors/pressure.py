@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..truth import T, Z
 from .config import PressureConfig
 from .noise import NormalBlock, Sensor
 from .samples import PressureSample
@@ -32,10 +33,10 @@ class PressureSensor(Sensor):
         """z = (P - P_atm) / (rho g) [m], the hydrostatic law this sensor was built from."""
         return (pressure_pa - self.config.p_atm_pa) / self._rho_g
 
-    def _measure(self, truth, battery, leaking) -> PressureSample:
+    def _measure(self, tv, battery, leaking) -> PressureSample:
         c, n = self.config, self._n.next()
-        z = float(truth.eta[2])
+        z = tv[Z]
         p = c.p_atm_pa + self._rho_g * (z if z > 0.0 else 0.0) + c.noise_std_pa * n[0]
         p = min(max(_quantise(p, c.resolution_pa), 0.0), c.max_pa)
         temp = _quantise(c.temperature_c + c.temperature_noise_std_c * n[1], c.temperature_resolution_c)
-        return PressureSample(truth.t, p, temp)
+        return PressureSample(tv[T], p, temp)

@@ -1,9 +1,12 @@
 """The sensor suite: every simulated sensor of the vehicle, each at its own rate with its own noise.
 
-The plant calls `update(truth, battery, leaking)` after every step; it returns the samples that fell
-due at that instant (a position fix whose latency has passed carries its earlier time of validity).
-Each sensor draws from its own numpy Generator spawned from the suite's seed (SeedSequence), so one
-sensor's rate or faults never change another's noise, and the same seed gives the same streams.
+The plant asks `is_due(t, leaking)` after every step (one comparison against the earliest due time)
+and, only when something falls due, calls `update_vector(tv, battery, leaking)` with the truth
+vector (sim/truth.py); `update(truth, ...)` does the same from a TrueState. Both return the samples
+that fell due at that instant (a position fix whose latency has passed carries its earlier time of
+validity). Each sensor draws from its own numpy Generator spawned from the suite's seed
+(SeedSequence), so one sensor's rate or faults never change another's noise, and the same seed
+gives the same streams.
 """
 from __future__ import annotations
 
@@ -11,12 +14,12 @@ import math
 
 import numpy as np
 
-from ..truth import TrueState
+from ..truth import T, TrueState
 from .config import SensorConfig
 from .dvl import Dvl
 from .imu import Imu
 from .magnetometer import Magnetometer
-from .noise import Sensor
+from .noise import EPS_T, Sensor
 from .position import PositionSensor
 from .power import LeakDetector, PowerMonitor
 from .pressure import PressureSensor
@@ -43,7 +46,10 @@ class SensorSuite:
         self._by_name: dict[str, Sensor] = {s.name: s for s in built}
         assert tuple(self._by_name) == SENSOR_NAMES
         self.sensors: tuple[Sensor, ...] = built
+        self._timed = built[:-1]          # all but the leak detector, which also reports on a change
+        self._leak = built[-1]
         self._t_last = -math.inf
+        self._due = -math.inf             # the earliest of the sensors' due times
 
     def __getitem__(self, name: str) -> Sensor:
         try:
@@ -51,24 +57,42 @@ class SensorSuite:
         except KeyError:
             raise KeyError(f"no sensor {name!r}; sensors: {', '.join(SENSOR_NAMES)}") from None
 
+    def is_due(self, t: float, leaking: bool = False) -> bool:
+        """True when an update at time t [s] has something to do: a sensor falls due or the leak
+        state changed. Cheap (one comparison), so the plant builds the truth vector only then."""
+        return t + EPS_T >= self._due or bool(leaking) != self._leak.seen
+
     def update(self, truth: TrueState, battery=None, leaking: bool = False) -> list:
         """Samples that fell due at truth.t, in SENSOR_NAMES order. battery: what the power monitor
         reads (None: no power samples); leaking: the enclosure's true leak state."""
         if not isinstance(truth, TrueState):
             raise TypeError(f"SensorSuite.update: truth must be a TrueState, got {type(truth).__name__}")
-        t = truth.t
-        if not math.isfinite(t) or t < self._t_last:
+        return self.update_vector(truth.vector(), battery, leaking)
+
+    def update_vector(self, tv: list, battery=None, leaking: bool = False) -> list:
+        """As update, from the truth vector tv (a list of floats, layout in sim/truth.py)."""
+        t = tv[T]
+        if not (math.isfinite(t) and t >= self._t_last):
             raise ValueError(f"SensorSuite.update: time {t!r} is not finite or goes back from {self._t_last!r}; "
                              "call reset() after resetting the plant's clock")
         self._t_last = t
+        te = t + EPS_T
         out: list = []
-        for sensor in self.sensors:
-            sensor.update(truth, out, battery, leaking)
+        due = math.inf
+        for sensor in self._timed:
+            if te >= sensor.due:
+                sensor.update(tv, out, battery, leaking)
+            if sensor.due < due:
+                due = sensor.due
+        leak = self._leak
+        if te >= leak.due or bool(leaking) != leak.seen:
+            leak.update(tv, out, battery, leaking)
+        self._due = min(due, leak.due)
         return out
 
     def reset(self) -> None:
         """Restart every schedule (the plant's clock was reset); faults and turn-on biases stay."""
-        self._t_last = -math.inf
+        self._t_last = self._due = -math.inf
         for sensor in self.sensors:
             sensor.reset()
 

@@ -1,0 +1,67 @@
+"""Compiled truth snapshot: the plant state of sim/_rk4.py written out as the truth vector of sim/truth.py.
+
+One call fills [t, eta, q, nu, nu_dot, current, seafloor, thrust, current_a] (layout in sim/truth.py)
+without allocating, so the plant can afford a snapshot at every step the sensors fall due.
+The maths is the one of sim/kinematics.py (euler_from_quat) and sim/plant.py (the floor's reaction),
+written out in scalars; tests compare the two.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from sim import _rk4
+from sim.truth import CURRENT, ETA, NU, NU_DOT, QUAT, SEAFLOOR, THRUST, T
+
+
+@njit(cache=True)
+def fill(x, u, vc, p, t, seafloor, work, xdot, out) -> None:
+    """out = truth vector of plant state x with held commands u and NED current vc at time t [s].
+
+    work: the plant's rk4 scratch (sim/_rk4.work_size); xdot: scratch of len(x).
+    u must be finite (the plant only holds commands that rk4_step accepted).
+    """
+    n = int(p[_rk4.P_N])
+    out[T] = t
+    for i in range(3):
+        out[ETA + i] = x[i]
+        out[CURRENT + i] = vc[i]
+    qw, qx, qy, qz = x[3], x[4], x[5], x[6]
+    for i in range(4):
+        out[QUAT + i] = x[3 + i]
+    # zyx Euler angles read off R(q), Fossen (2021) eq. 2.72; exact through theta = +-90 deg
+    # (sim/kinematics.py euler_from_quat: there only phi -+ psi is defined, phi = 0 is returned)
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    c_theta = math.hypot(r00, r10)
+    out[ETA + 4] = math.atan2(-r20, c_theta)
+    if c_theta < 1e-7:
+        out[ETA + 3] = 0.0
+        out[ETA + 5] = math.atan2(-2.0 * (qx * qy - qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz))
+    else:
+        out[ETA + 3] = math.atan2(r21, r22)
+        out[ETA + 5] = math.atan2(r10, r00)
+    # nu and nu_dot = M^-1 (...) from the kernel's own derivative
+    _rk4.derivative(x, u, vc, p, xdot, work)
+    for i in range(6):
+        out[NU + i] = x[7 + i]
+        out[NU_DOT + i] = xdot[7 + i]
+    # on the sea floor its reaction removes the push into it: k = R^T e_z, the NED down axis in body axes
+    if x[2] >= p[_rk4.P_ZMAX]:
+        u_, v_, w_, pr, qr, rr = x[7], x[8], x[9], x[10], x[11], x[12]
+        a0 = xdot[7] + (qr * w_ - rr * v_)      # body acceleration nu_dot_1 + omega x nu_1
+        a1 = xdot[8] + (rr * u_ - pr * w_)
+        a2 = xdot[9] + (pr * v_ - qr * u_)
+        a_down = r20 * a0 + r21 * a1 + r22 * a2
+        if a_down > 0.0:
+            out[NU_DOT] -= a_down * r20
+            out[NU_DOT + 1] -= a_down * r21
+            out[NU_DOT + 2] -= a_down * r22
+    out[SEAFLOOR] = seafloor
+    for k in range(n):
+        out[THRUST + k] = x[13 + k]
+    _rk4.thruster_currents(x, p, out[THRUST + n:THRUST + 2 * n])
