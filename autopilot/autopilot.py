@@ -67,6 +67,7 @@ class Autopilot:
         self.pilot = hal.PilotInput(t=-math.inf)
         self.last_gcs_t = -math.inf
         self.last_sample_t: dict[str, float] = {}
+        self.last_samples: dict[str, hal.SensorSample] = {}   # latest of each kind (RAW_IMU, SCALED_PRESSURE2)
         self.battery = hal.BatterySample(t=-math.inf, voltage_v=math.nan, current_a=0.0, consumed_ah=0.0)
         self.leak = False
         self.yaw_override: tuple[float, float] | None = None
@@ -84,7 +85,9 @@ class Autopilot:
     # ----- inputs -------------------------------------------------------------------------------
     def handle_sample(self, sample: hal.SensorSample) -> None:
         """Take one sensor sample (any HAL sample type) as it arrives."""
-        self.last_sample_t[type(sample).__name__] = sample.t
+        kind = type(sample).__name__
+        self.last_sample_t[kind] = sample.t
+        self.last_samples[kind] = sample
         if isinstance(sample, hal.BatterySample):
             self.battery = sample
         elif isinstance(sample, hal.LeakSample):
@@ -158,15 +161,15 @@ class Autopilot:
 
     def _mission_events(self) -> None:
         for item in self.runner.drain_events():
-            if item[0] == "reached":
+            if item[0] == "text":
+                self.event(item[2], severity=item[1], kind="mission")
+            elif item[0] == "reached":
                 self.event(f"Reached command #{item[1]}", severity=6, kind="mission_reached", seq=item[1])
             elif item[0] == "complete":
                 self.event("Mission complete", severity=6, kind="mission_complete")
             elif item[0] == "home":
                 self.home = tuple(item[1:4])
                 self.event("Home set by the mission", severity=6, kind="home")
-            else:
-                self.event(str(item[-1]), severity=6, kind="mission")
 
     # ----- commands -----------------------------------------------------------------------------
     def arm(self, force: bool = False) -> Result:

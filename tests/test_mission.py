@@ -184,8 +184,7 @@ def test_waypoints_complete_in_order_with_holds_and_speed_limits():
     reached = [(t, e[1]) for t, e in events if e[0] == "reached"]
     assert [s for _, s in reached] == [1, 2, 3]
     assert events[-1][1] == ("complete",) and runner.complete
-    texts = [e[2] for _, e in events if e[0] == "text"]
-    assert texts == ["Reached command #1", "Reached command #2", "Reached command #3"]
+    assert not [e for _, e in events if e[0] == "text"]     # the autopilot words "Reached command #N"
 
     P = np.array([r.position_ned for r in refs])
     V = np.array([r.velocity_ned for r in refs])

@@ -235,8 +235,7 @@ class MissionRunner:
 
     def _nav_done(self, t: float, estimate) -> None:
         seq = self.current
-        self._events.append(("reached", seq))
-        self._events.append(("text", _SEVERITY_INFO, f"Reached command #{seq}"))
+        self._events.append(("reached", seq))     # the autopilot says "Reached command #N" (ArduPilot's text)
         self._begin_from(seq + 1, t, estimate)
 
     def _finish_hold(self) -> None:
