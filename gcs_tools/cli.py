@@ -89,8 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("param", help="param get NAME | set NAME VALUE | show [PATTERN] | save|load|diff FILE")
     s.add_argument("action", choices=("get", "set", "show", "save", "load", "diff"))
     s.add_argument("args", nargs="*")
-    s = sub.add_parser("wait", help="wait depth D | position N E D | mode NAME | armed | disarmed | mission-complete")
-    s.add_argument("condition", choices=("depth", "position", "mode", "armed", "disarmed", "mission-complete"))
+    s = sub.add_parser("wait", help="wait depth D | position N E D | mode NAME | armed | disarmed | ready | "
+                                    "mission-complete")
+    s.add_argument("condition", choices=("depth", "position", "mode", "armed", "disarmed", "ready", "mission-complete"))
     s.add_argument("args", nargs="*")
     s.add_argument("--tol", type=_positive, default=None, metavar="M", help="depth 0.1 m, position 0.5 m")
     s.add_argument("--timeout", type=_positive, default=60.0, dest="wait_timeout", metavar="S")
@@ -105,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("recording")
     s.add_argument("--out", required=True, metavar="DIR")
     s.add_argument("--no-progress", action="store_true")
+    s.add_argument("--all-modes", action="store_true", help="tracking over every mode, not only AUTO")
     return p
 
 
@@ -166,6 +168,8 @@ def run_wait(v: gcs.Vehicle, args) -> dict:
     _need(args, 0, f"wait {c}")
     if c == "mission-complete":
         return v.wait_mission_complete(t)
+    if c == "ready":
+        return v.wait_ready(t)
     return v.wait_armed(c == "armed", t)
 
 
@@ -235,10 +239,11 @@ def _record(args) -> dict:
 
 def _plot(args) -> dict:
     from gcs_tools import plot, record
-    result = plot.plot_all(record.load(args.recording), args.out, progress=not args.no_progress)
+    result = plot.plot_all(record.load(args.recording), args.out, progress=not args.no_progress,
+                           all_modes=args.all_modes)
     if not args.json:
         t = result["tracking"]
-        print(f"tracking ({t['source']}, {t['samples']} samples, {t['duration_s']:.0f} s): RMS x {t['rms_x_m']:.3f} m, "
+        print(f"tracking ({t['source']}, {t['modes']} modes, {t['samples']} samples, {t['duration_s']:.0f} s): RMS x {t['rms_x_m']:.3f} m, "
               f"y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, 3-D {t['rms_3d_m']:.3f} m")
     return result
 

@@ -812,6 +812,12 @@ class Vehicle:
                          lambda a: a == armed, timeout, "armed" if armed else "disarmed")
         return {"wait": "armed" if armed else "disarmed"}
 
+    def wait_ready(self, timeout: float | None = None) -> dict:
+        """Wait until the vehicle has booted (HEARTBEAT system_status past BOOT: sensors and EKF aligned)."""
+        self._wait_value("HEARTBEAT", lambda m: STATE_NAMES.get(m.system_status, str(m.system_status)),
+                         lambda s: s not in ("UNINIT", "BOOT", "CALIBRATING"), timeout, "the vehicle to be ready")
+        return {"wait": "ready", "system_status": STATE_NAMES.get(self.latest["HEARTBEAT"].system_status)}
+
     def wait_mission_complete(self, timeout: float | None = None) -> dict:
         """Wait until MISSION_CURRENT reports MISSION_STATE_COMPLETE (ArduPilot sends "Mission complete" then)."""
         self._wait_value("MISSION_CURRENT", lambda m: (m.seq, getattr(m, "mission_state", 0)),

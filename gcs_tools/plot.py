@@ -8,7 +8,9 @@
 
 The reference is what the position loops were asked to follow (`control/x|y|z` set-points); the actual
 path is the simulator's truth when the recording has it (a real vehicle has none: then the estimate).
-Errors are reference minus actual, metres NED, over the samples where all three set-points are defined.
+Errors are reference minus actual, metres NED, over the samples where all three set-points are defined
+and, when the recording holds AUTO (mission) samples, only those: the figures then describe the mission
+(the helix), not the dive to its start (`all_modes=True` keeps everything).
 Figures are built on matplotlib.figure.Figure (no pyplot state, no display needed).
 """
 from __future__ import annotations
@@ -25,6 +27,7 @@ from gcs_tools.record import Recording
 
 AXES = ("x", "y", "z")
 AXIS_LABELS = ("north x", "east y", "down z")
+AUTO = 3                     # ArduSub custom_mode of AUTO (status.mode)
 
 
 class Progress:
@@ -46,9 +49,18 @@ class Progress:
         self.stream.flush()
 
 
-def tracking(rec: Recording) -> dict:
+def mode_at(rec: Recording, t: np.ndarray) -> np.ndarray:
+    """The vehicle's mode number at times t: the last status frame at or before each (-1 before the first)."""
+    status = rec["status"]
+    order = np.argsort(status["t"])
+    i = np.searchsorted(status["t"][order], t, side="right") - 1
+    return np.where(i >= 0, status["mode"][order][np.clip(i, 0, None)], -1)
+
+
+def tracking(rec: Recording, all_modes: bool = False) -> dict:
     """Reference and actual position on the control loops' clock: {'t', 'reference' (n, 3), 'actual'
-    (n, 3), 'error' (n, 3), 'source' ('truth' or 'estimate')}, samples with all three set-points only."""
+    (n, 3), 'error' (n, 3), 'source' ('truth' or 'estimate'), 'modes' ('auto' or 'all')}, samples with all
+    three set-points only, and in AUTO only when there are AUTO samples (unless all_modes)."""
     loops = [rec[f"control/{a}"] for a in AXES]
     t = loops[0]["t"]
     n = min(len(loop["t"]) for loop in loops)
@@ -63,8 +75,13 @@ def tracking(rec: Recording) -> dict:
         actual = np.column_stack([loop["measurement"][:n] for loop in loops])
         source = "estimate"
     keep = np.all(np.isfinite(reference), axis=1)
+    modes = "all"
+    if not all_modes and "status" in rec:
+        in_auto = mode_at(rec, t) == AUTO
+        if np.any(keep & in_auto):
+            keep, modes = keep & in_auto, "auto"
     return {"t": t[keep], "reference": reference[keep], "actual": actual[keep],
-            "error": reference[keep] - actual[keep], "source": source}
+            "error": reference[keep] - actual[keep], "source": source, "modes": modes}
 
 
 def figures_of_merit(track: dict) -> dict:
@@ -72,7 +89,7 @@ def figures_of_merit(track: dict) -> dict:
     e = track["error"]
     if len(e) == 0:
         raise ValueError("the recording holds no samples with position set-points (were the loops active?)")
-    out = {"source": track["source"], "samples": int(len(e)),
+    out = {"source": track["source"], "modes": track["modes"], "samples": int(len(e)),
            "duration_s": float(track["t"][-1] - track["t"][0]), "rms_3d_m": float(np.sqrt(np.mean(np.sum(e**2, 1))))}
     for i, a in enumerate(AXES):
         out[f"rms_{a}_m"] = float(np.sqrt(np.mean(e[:, i] ** 2)))
@@ -149,12 +166,13 @@ def fig_thrusters(rec: Recording) -> Figure:
     return fig
 
 
-def plot_all(rec: Recording, out_dir: str | Path, progress: bool = True, dpi: int = 100) -> dict:
+def plot_all(rec: Recording, out_dir: str | Path, progress: bool = True, dpi: int = 100,
+             all_modes: bool = False) -> dict:
     """Write the four PNGs and tracking.json into out_dir; returns {'files': [...], 'tracking': {...}}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     bar = Progress(6 if progress else 0, "plotting")
-    track = tracking(rec)
+    track = tracking(rec, all_modes)
     merit = figures_of_merit(track)
     bar.step("tracking")
     files = []

@@ -93,6 +93,10 @@ def test_tlog_is_read_by_pymavlink_and_mavlogdump(flight):
     assert len(lines) == kinds["HEARTBEAT"]
 
 
+def saved_modes(flight) -> str:
+    return json.loads((flight["dir"] / "plots" / "tracking.json").read_text())["modes"]
+
+
 def test_plots_hold_the_recorded_data(flight):
     out = flight["dir"] / "plots"
     p = subprocess.run([ROV_GCS, "--json", "plot", str(flight["rec"]), "--out", str(out)],
@@ -109,7 +113,11 @@ def test_plots_hold_the_recorded_data(flight):
     ref = np.column_stack([rec[f"control/{a}"]["setpoint"] for a in "xyz"])
     t = rec["control/x"]["t"]
     actual = np.column_stack([np.interp(t, rec["truth"]["t"], rec["truth"]["eta"][:, i]) for i in range(3)])
-    keep = np.all(np.isfinite(ref), axis=1)
+    status = rec["status"]
+    last_status = np.searchsorted(status["t"], t, side="right") - 1
+    in_auto = (last_status >= 0) & (status["mode"][np.clip(last_status, 0, None)] == 3)
+    keep = np.all(np.isfinite(ref), axis=1) & in_auto            # the helix only, not the dive before it
+    assert keep.sum() > 500 and saved_modes(flight) == "auto"
     rms = np.sqrt(np.mean((ref[keep] - actual[keep]) ** 2, axis=0))
     saved = json.loads((out / "tracking.json").read_text())
     assert saved == result["tracking"]
