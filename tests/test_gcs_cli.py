@@ -122,3 +122,20 @@ def test_flight_arm_mode_depth_goto_mission_helix_disarm(gcs, tmp_path):
 
     gcs.ok("disarm")
     assert gcs.ok("status")["armed"] is False
+
+
+def test_signing_key_is_needed_for_commands_on_a_signed_vehicle(tmp_path):
+    key = tmp_path / "key"
+    key.write_text("correct horse battery staple\n")
+    port = free_port()
+    proc = start_vehicle(tmp_path / "store", port, "--no-zenoh", "--signing-key", str(key))
+    try:
+        gcs = Gcs(port)
+        signed = ["--signing-key", str(key)]
+        assert gcs.ok(*signed, "param", "set", "FS_GCS_TIMEOUT", "60")["value"] == 60.0
+        code, _, err = gcs.run("arm")                        # unsigned: the vehicle answers DENIED
+        assert code == 1 and "arm refused (DENIED)" in err
+        assert gcs.ok(*signed, "arm")["result"] == "ACCEPTED"
+        assert gcs.ok(*signed, "disarm")["result"] == "ACCEPTED"
+    finally:
+        stop_vehicle(proc)
