@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 from sim import CurrentVariation, Plant, load_vehicle
 from sim import _rk4
 from sim.environment import WaterCurrent, submerged_fraction
-from sim.kinematics import Rzyx, quat_from_euler, rotation_from_quat
+from sim.kinematics import Rzyx, euler_from_quat, quat_from_euler, rotation_from_quat
 from sim.kinetics import state_derivative
 from sim.thrusters import ThrusterArrays, command_for_thrust, current_draw, steady_thrust
 
@@ -55,6 +55,39 @@ def test_kernel_derivative_equals_reference_model(name):
         u, vc = rng.uniform(-1, 1, n), rng.normal(0, 0.3, 3)
         assert _rk4.derivative(x, u, vc, p, out, work)
         np.testing.assert_allclose(out, state_derivative(v, x, u, vc), rtol=1e-12, atol=1e-12)
+
+
+def test_truth_snapshot_equals_the_readable_model():
+    """The compiled snapshot (sim/_snapshot.py) against sim/kinematics.py and sim/kinetics.py: Euler
+    angles through the 90 deg pitch singularity, nu_dot, thrust, current draw and the water current."""
+    rng = np.random.default_rng(3)
+    arrays = ThrusterArrays.of(HEAVY.thrusters)
+    for euler in ([0.3, -0.4, 2.9], [0.0, math.pi / 2, 0.7], [0.2, -math.pi / 2, -1.0], [-3.0, 1.2, -3.1]):
+        plant = Plant(HEAVY, current=rng.normal(0, 0.3, 3), sensors=False)
+        plant.reset(eta=[1.0, -2.0, 7.0, *euler], nu=rng.normal(0, 0.3, 6))
+        at_reset = plant.truth()                     # exactly on the singularity for +-90 deg
+        np.testing.assert_allclose(Rzyx(*at_reset.eta[3:]), rotation_from_quat(plant.quaternion), atol=1e-9)
+        np.testing.assert_array_equal(at_reset.eta[3:], euler_from_quat(plant.quaternion))
+        u = rng.uniform(-1, 1, 8)
+        run(plant, u, 0.05)
+        truth, x = plant.truth(), plant.state_vector
+        assert truth.t == pytest.approx(0.05)
+        np.testing.assert_allclose(truth.eta[:3], x[:3], rtol=0, atol=0)
+        np.testing.assert_allclose(truth.eta[3:], euler_from_quat(x[3:7]), atol=1e-12)
+        np.testing.assert_allclose(Rzyx(*truth.eta[3:]), rotation_from_quat(x[3:7]), atol=1e-9)
+        np.testing.assert_array_equal(truth.quaternion, x[3:7])
+        np.testing.assert_array_equal(truth.nu, x[7:13])
+        np.testing.assert_allclose(truth.nu_dot, state_derivative(HEAVY, x, u, plant.current_ned)[7:13],
+                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(truth.thrust_n, x[13:])
+        np.testing.assert_allclose(truth.current_a, current_draw(arrays, x[13:]), rtol=1e-12)
+        np.testing.assert_array_equal(truth.current_ned, plant.current_ned)
+        assert math.isnan(truth.seafloor_depth)
+        np.testing.assert_array_equal(plant.eta, truth.eta)
+        np.testing.assert_array_equal(plant.nu_dot(), truth.nu_dot)
+    first, second = plant.truth(), plant.truth()
+    first.eta[0] = 99.0                              # snapshots do not share memory
+    assert second.eta[0] != 99.0 and plant.eta[0] != 99.0
 
 
 # ----- energy, restoring, top speed, current -------------------------------------------------------
@@ -329,3 +362,22 @@ def test_sensors_battery_and_leak_are_wired_in():
     quiet = Plant(HEAVY, sensors=False)
     run(quiet, np.zeros(8), 0.1)
     assert quiet.sensor_samples() == [] and quiet.sensors is None
+
+
+def test_default_sensors_measure_the_vehicles_water_and_gravity():
+    """A real depth sensor measures the real water: P = P_atm + rho g z with the vehicle's rho and g
+    (1000 kg/m^3 and 9.82 m/s^2 for the von Benzon figures), not the sensor driver's own density."""
+    plant = Plant(HEAVY, seed=2)
+    plant.reset(eta=[0, 0, 10, 0, 0, 0])
+    depth_at = {}
+    for _ in range(int(round(3.0 / DT))):
+        plant.step(DT, np.zeros(8))
+        depth_at[round(plant.t, 6)] = plant.eta[2]
+    readings = [(s.pressure_pa, depth_at[round(s.t, 6)]) for s in plant.sensor_samples()
+                if type(s).__name__ == "PressureSample"]
+    assert len(readings) == 60
+    excess = np.array([p - 101300.0 for p, _ in readings])
+    expected = np.array([HEAVY.rho * HEAVY.g * z for _, z in readings])
+    # noise 20 Pa rms: the mean error resolves 2 Pa; 997 kg/m^3 at 9.80665 would be off by ~430 Pa
+    assert abs(np.mean(excess - expected)) < 10.0
+    assert plant.sensors["imu"].g == HEAVY.g == 9.82

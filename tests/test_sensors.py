@@ -107,6 +107,49 @@ def test_same_seed_gives_identical_streams_and_another_seed_does_not():
     assert not same(of(a, samples.ImuSample)[0], of(c, samples.ImuSample)[0])
 
 
+def test_calling_only_when_due_gives_the_stream_of_calling_every_step():
+    """The plant asks is_due() and skips the update otherwise: with a 1 ms step most steps are skipped,
+    and the samples (with faults, a leak and delayed fixes) are the same as when updating every step."""
+    every, gated, battery = SensorSuite(seed=3), SensorSuite(seed=3), Battery()
+    got_every, got_gated, skipped = [], [], 0
+    for k in range(3000):
+        t = k * 0.001
+        for suite in (every, gated):
+            if k == 700:
+                suite["dvl"].inject(("bias", 0.3))
+                suite["position"].inject("stop")
+            if k == 1600:
+                suite.clear_faults()
+        leaking = 1234 <= k < 2100
+        tv = moving(t).vector()
+        got_every += every.update_vector(tv, battery, leaking)
+        if gated.is_due(t, leaking):
+            got_gated += gated.update_vector(tv, battery, leaking)
+        else:
+            skipped += 1
+    assert skipped > 2000                            # 200 Hz IMU on a 1 kHz step: 4 in 5 skipped
+    assert len(got_every) == len(got_gated) > 800
+    assert all(same(a, b) for a, b in zip(got_every, got_gated))
+    kinds = {type(s).__name__ for s in got_gated}
+    assert kinds == {"ImuSample", "MagSample", "PressureSample", "DvlSample", "PositionFix", "BatterySample",
+                     "LeakSample"}
+    leaks = [(s.t, s.leak) for s in got_gated if isinstance(s, samples.LeakSample)]
+    assert (pytest.approx(1.234), True) in leaks and (pytest.approx(2.1), False) in leaks   # at once on a change
+
+
+def test_truth_vector_round_trip_and_bad_sizes():
+    tr = moving(1.5)
+    back = TrueState.from_vector(np.array(tr.vector()))
+    assert all(np.array_equal(np.asarray(getattr(tr, f.name)), np.asarray(getattr(back, f.name)))
+               for f in dataclasses.fields(tr))
+    with pytest.raises(ValueError, match="eta"):
+        SensorSuite().update(dataclasses.replace(tr, eta=np.zeros(5)))
+    with pytest.raises(ValueError, match="current_a"):
+        dataclasses.replace(tr, current_a=np.zeros(7)).vector()
+    with pytest.raises(ValueError, match="truth vector"):
+        TrueState.from_vector(np.zeros(30))
+
+
 # --- IMU ------------------------------------------------------------------------------------------
 def test_imu_white_noise_matches_the_configured_density():
     cfg = dataclasses.replace(ImuConfig(), gyro_bias_random_walk=0.0, accel_bias_random_walk=0.0)

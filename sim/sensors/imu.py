@@ -7,6 +7,8 @@ expressed in body axes, v_dot + omega x v (the derivative of a vector seen from 
 frame, Fossen 2021 ch. 3; here nu_dot[0:3] + nu[3:6] x nu[0:3]) minus gravity in body axes, so a level
 vehicle at rest reads (0, 0, -g). R is the body-to-NED rotation of the truth quaternion.
 Noise: sigma_d = density * sqrt(rate) per sample; bias walks by density * sqrt(dt) (see noise.py).
+Both are drawn and accumulated 256 samples at a time with numpy (the same numbers, in the same order,
+as one sample at a time), leaving only the truth-dependent sums to Python per sample.
 """
 from __future__ import annotations
 
@@ -15,8 +17,10 @@ import math
 import numpy as np
 
 from ..truth import NU, NU_DOT, QUAT, T
+
+assert NU == QUAT + 4 and NU_DOT == NU + 6   # _measure unpacks them in one slice
 from .config import ImuConfig
-from .noise import NormalBlock, Sensor, discrete_std, random_walk_step_std
+from .noise import Sensor, discrete_std, random_walk_step_std
 from .samples import ImuSample
 
 
@@ -27,6 +31,9 @@ def ned_to_body(qw: float, qx: float, qy: float, qz: float, a: float, b: float, 
     r10 = 2.0 * (qx * qy + qw * qz); r11 = 1.0 - 2.0 * (qx * qx + qz * qz); r12 = 2.0 * (qy * qz - qw * qx)
     r20 = 2.0 * (qx * qz - qw * qy); r21 = 2.0 * (qy * qz + qw * qx); r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
     return (r00 * a + r10 * b + r20 * c, r01 * a + r11 * b + r21 * c, r02 * a + r12 * b + r22 * c)
+
+
+BLOCK_ROWS = 256     # samples drawn per numpy call
 
 
 class Imu(Sensor):
@@ -44,9 +51,14 @@ class Imu(Sensor):
         self._walk_g = random_walk_step_std(config.gyro_bias_random_walk, config.rate_hz)
         self._walk_a = random_walk_step_std(config.accel_bias_random_walk, config.rate_hz)
         turn_on = rng.standard_normal(6)
+        self._rng = rng
         self._b = ([config.gyro_turn_on_bias_std * x for x in turn_on[:3]]
-                   + [config.accel_turn_on_bias_std * x for x in turn_on[3:]])
-        self._n = NormalBlock(rng, 12)
+                   + [config.accel_turn_on_bias_std * x for x in turn_on[3:]])   # the present bias
+        self._white_scale = np.repeat((self._sigma_g, self._sigma_a), 3)
+        self._walk_scale = np.repeat((self._walk_g, self._walk_a), 3)
+        self._bias_rows: list[list[float]] = []
+        self._white_rows: list[list[float]] = []
+        self._i = BLOCK_ROWS
 
     @property
     def gyro_bias(self) -> np.ndarray:
@@ -56,20 +68,30 @@ class Imu(Sensor):
     def accel_bias(self) -> np.ndarray:
         return np.array(self._b[3:])
 
+    def _refill(self) -> None:
+        """The next BLOCK_ROWS samples' white noise and biases: per sample 12 standard normals
+        (6 white, 6 walk steps), b_k = b_k-1 + walk n_k as a running sum (sequential, so exactly
+        the loop it replaces)."""
+        n = self._rng.standard_normal((BLOCK_ROWS, 12))
+        self._white_rows = (n[:, :6] * self._white_scale).tolist()
+        steps = n[:, 6:] * self._walk_scale
+        steps[0] += self._b
+        self._bias_rows = np.cumsum(steps, axis=0).tolist()
+        self._i = 0
+
     def _measure(self, tv, battery, leaking) -> ImuSample:
-        u, v, w, p, q, r = tv[NU:NU + 6]
-        ud, vd, wd = tv[NU_DOT:NU_DOT + 3]
-        qw, qx, qy, qz = tv[QUAT:QUAT + 4]
+        qw, qx, qy, qz, u, v, w, p, q, r, ud, vd, wd = tv[QUAT:NU_DOT + 3]   # q, nu, nu_dot[:3]: adjacent
         g = self.g  # R^T [0, 0, g] = g times the third row of R (ned_to_body, written out)
         gx, gy, gz = 2.0 * g * (qx * qz - qw * qy), 2.0 * g * (qy * qz + qw * qx), g * (1.0 - 2.0 * (qx * qx + qy * qy))
-        n, b = self._n.next(), self._b
-        wg, wa = self._walk_g, self._walk_a
-        b[0] += wg * n[6]; b[1] += wg * n[7]; b[2] += wg * n[8]
-        b[3] += wa * n[9]; b[4] += wa * n[10]; b[5] += wa * n[11]
-        sg, sa = self._sigma_g, self._sigma_a
-        gyro = np.array((p + b[0] + sg * n[0], q + b[1] + sg * n[1], r + b[2] + sg * n[2]))
+        if self._i >= BLOCK_ROWS:
+            self._refill()
+        i = self._i
+        self._i = i + 1
+        self._b = b = self._bias_rows[i]
+        e = self._white_rows[i]
+        gyro = np.array((p + b[0] + e[0], q + b[1] + e[1], r + b[2] + e[2]))
         # specific force f = v_dot + omega x v - R^T g_ned
-        accel = np.array((ud + q * w - r * v - gx + b[3] + sa * n[3],
-                          vd + r * u - p * w - gy + b[4] + sa * n[4],
-                          wd + p * v - q * u - gz + b[5] + sa * n[5]))
+        accel = np.array((ud + q * w - r * v - gx + b[3] + e[3],
+                          vd + r * u - p * w - gy + b[4] + e[4],
+                          wd + p * v - q * u - gz + b[5] + e[5]))
         return ImuSample(tv[T], gyro, accel, self._dt)
