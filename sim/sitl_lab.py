@@ -251,3 +251,16 @@ def fly_helix(radius: float, depth_per_rad: float, turns: float, speed: float, c
     v.run(expected * 1.5 + 30.0, until=lambda veh: veh.autopilot.runner.complete)
     t = np.array(rows_t)
     return {"t": t - t[0], "pos": np.array(rows_p), "ref": np.array(rows_r)}
+
+
+def controller_nominal(vehicle: str | Path = "bluerov2_heavy", params: str | Path | None = None,
+                       param_values: dict | None = None) -> dict:
+    """What the controller assumes of the vehicle, for tuning on the linear model: its nominal diagonal inertia
+    M_kk [kg, kg m^2] (loops output accelerations; tau_k = M_kk a_k), whether it cancels g(eta) (CTL_RESTORE),
+    each DOF's capability [N, N m] (allocator axis limits), the loop rate [Hz], the structure and all gains."""
+    lab = LabVehicle(vehicle, params=params, param_values=param_values, feedback="truth", align_s=0.0)
+    p = lab.params
+    return {"M_diag": lab.allocator.frame.M_diag.copy(), "restore": bool(p["CTL_RESTORE"]),
+            "axis_limits": lab.allocator.axis_limits.copy(), "loop_hz": float(p["SCHED_LOOP_RATE"]),
+            "structure": int(p["CTL_STRUCTURE"]), "uncontrollable": lab.allocator.uncontrollable,
+            "params": {name: p[name] for name in p.names()}}

@@ -1,0 +1,88 @@
+"""`rov-lab`: linearise, tune and reproduce the seed paper's experiments (docs/lab.md).
+
+    rov-lab linearize [--vehicle V] [--depth M]
+    rov-lab tune      [--rise S --settle S --steady PCT --overshoot PCT --margin F --parm FILE]
+    rov-lab step      [--feedback ekf|truth --noise-m M --noise-deg DEG]
+    rov-lab sweep     [--feedback truth|ekf --axes x y ... --band PCT --tail S]
+    rov-lab helix     [--radius M --depth-per-rad M --turns N --speed M/S --displacement M --current N E D]
+Every command: --json FILE, --out DIR (report.md + PNG), --workers N, --vehicle, --params FILE, --seed N, --quiet.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from gcs_tools.lab import helix, linearize, steps, sweep, tune
+from gcs_tools.lab.report import DEFAULT_SEED, write_json
+
+
+def _common(p: argparse.ArgumentParser, name: str) -> None:
+    p.add_argument("--vehicle", default="bluerov2_heavy", help="vehicle name in sim/vehicles/ or a TOML path")
+    p.add_argument("--params", default=None, help=".parm file loaded over the SITL defaults")
+    p.add_argument("--json", default=None, help="write the figures as JSON to this file")
+    p.add_argument("--out", default=f"lab_reports/{name}", help="folder for report.md and the PNG plots")
+    p.add_argument("--workers", type=int, default=1, help="processes for independent runs")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of plant, sensors and noise")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="rov-lab", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("linearize", help="numerical Jacobian at hover, per-DOF models, controllability")
+    _common(p, "linearize")
+    p.add_argument("--depth", type=float, default=5.0)
+    p = sub.add_parser("tune", help="PID tuning on the linear model, verified on the nonlinear plant")
+    _common(p, "tune")
+    p.add_argument("--rise", type=float, default=None, help="rise-time target [s] (seed: 2)")
+    p.add_argument("--settle", type=float, default=None, help="settling-time target [s] (seed: 5)")
+    p.add_argument("--steady", type=float, default=None, help="steady-error target [%%] (seed: 5)")
+    p.add_argument("--overshoot", type=float, default=None, help="overshoot target [%%] (seed: 30)")
+    p.add_argument("--margin", type=float, default=0.5, help="fraction of the rise/settling targets to design for")
+    p.add_argument("--parm", default=None, help="output .parm (default params/tuned_<vehicle>.parm)")
+    p = sub.add_parser("step", help="Table 3, Fig. 8a and Fig. 8b")
+    _common(p, "step")
+    p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
+    p.add_argument("--noise-m", type=float, default=0.05, help="feedback noise std on x, y, z [m] (Fig. 8b)")
+    p.add_argument("--noise-deg", type=float, default=1.0, help="feedback noise std on the angles [deg] (Fig. 8b)")
+    p = sub.add_parser("sweep", help="Table 4: settling error over many set points")
+    _common(p, "sweep")
+    p.add_argument("--feedback", choices=("truth", "ekf"), default="truth")
+    p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None)
+    p.add_argument("--band", type=float, default=1.0, help="a run stops once within +-band %% of its step ...")
+    p.add_argument("--tail", type=float, default=2.0, help="... for this many seconds")
+    p = sub.add_parser("helix", help="seed eq. 16 under current, Fig. 9-10")
+    _common(p, "helix")
+    p.add_argument("--radius", type=float, default=10.0)
+    p.add_argument("--depth-per-rad", type=float, default=0.2)
+    p.add_argument("--turns", type=float, default=1.0)
+    p.add_argument("--speed", type=float, default=0.5)
+    p.add_argument("--displacement", type=float, default=10.0)
+    p.add_argument("--current", type=float, nargs=3, default=None, help="N E D current [m/s] (overrides)")
+    return ap
+
+
+COMMANDS = {"linearize": linearize.run, "tune": tune.run, "step": steps.run, "sweep": sweep.run, "helix": helix.run}
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    if args.workers < 1:
+        print("rov-lab: --workers must be >= 1", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    try:
+        data = COMMANDS[args.command](args)
+    except (ValueError, FileNotFoundError, RuntimeError) as e:
+        print(f"rov-lab {args.command}: {e}", file=sys.stderr)
+        return 1
+    if args.command in ("linearize", "tune"):
+        write_json(args.json, data)
+    if not args.quiet:
+        print(f"rov-lab {args.command}: report in {args.out}/report.md ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

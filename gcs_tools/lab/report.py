@@ -1,0 +1,102 @@
+"""What every lab command shares: the Markdown report with PNG plots, the JSON file, a progress bar, and
+spreading independent runs over worker processes."""
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
+
+DEFAULT_SEED = 1
+
+
+class Report:
+    """A Markdown report in `out/report.md` with figures saved next to it as PNG."""
+
+    def __init__(self, out: str | Path, title: str) -> None:
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.lines = [f"# {title}", ""]
+
+    def text(self, *paragraphs: str) -> None:
+        for p in paragraphs:
+            self.lines += [p, ""]
+
+    def heading(self, text: str, level: int = 2) -> None:
+        self.lines += ["#" * level + " " + text, ""]
+
+    def table(self, header: Sequence[str], rows: Iterable[Sequence[str]]) -> None:
+        self.lines.append("| " + " | ".join(header) + " |")
+        self.lines.append("|" + "---|" * len(header))
+        self.lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+        self.lines.append("")
+
+    def figure(self, fig, name: str, caption: str) -> Path:
+        path = self.out / f"{name}.png"
+        fig.savefig(path, dpi=90, bbox_inches="tight")
+        plt.close(fig)
+        self.lines += [f"![{caption}]({path.name})", "", f"*{caption}*", ""]
+        return path
+
+    def write(self) -> Path:
+        path = self.out / "report.md"
+        path.write_text("\n".join(self.lines))
+        return path
+
+
+def finite_json(value):
+    """inf / nan are not JSON: write them as null (the Markdown tables show 'inf')."""
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json(path: str | Path | None, data: dict) -> None:
+    if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(finite_json(data), indent=2, sort_keys=True))
+
+
+def progress(done: int, total: int, label: str, stream=None) -> None:
+    """A one-line progress bar on stderr: label [#####.....] done/total."""
+    stream = stream or sys.stderr
+    width = 30
+    filled = int(width * done / max(total, 1))
+    stream.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+    if done >= total:
+        stream.write("\n")
+    stream.flush()
+
+
+def run_all(fn: Callable, jobs: Sequence, workers: int = 1, label: str = "runs", quiet: bool = False) -> list:
+    """fn(job) for every job, in order, over `workers` processes (1: in this process); results in job order.
+
+    Each job carries its own seed, so the results do not depend on the number of workers."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    results = []
+    if not quiet:
+        progress(0, len(jobs), label)
+    if workers == 1 or len(jobs) <= 1:
+        for job in jobs:
+            results.append(fn(job))
+            if not quiet:
+                progress(len(results), len(jobs), label)
+        return results
+    with multiprocessing.get_context("fork").Pool(min(workers, len(jobs))) as pool:
+        for result in pool.imap(fn, jobs, chunksize=1):
+            results.append(result)
+            if not quiet:
+                progress(len(results), len(jobs), label)
+    return results

@@ -1,0 +1,137 @@
+"""`rov-lab step`: the seed's Table 3, the combined attitude step of Fig. 8a and the noisy feedback of Fig. 8b.
+
+One run (`step_run`): a LabVehicle (sim.sitl_lab) at 5 m with the EKF aligned, the `active` DOFs' controllers
+holding the start for `pre_s`, then a step `delta` [m, rad] on some DOFs, recorded for `seconds` on the true
+motion. Table 3: one DOF at a time with the other five controllers off, as the seed did (section 3). Fig. 8a:
+(roll, pitch, yaw) = (10, 10, -10) deg with all six on, and with none (the "not activated" curve). Fig. 8b:
+the same step with Gaussian noise on the controller's feedback at the three angles and at all six channels.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs_tools.lab.metrics import step_info
+from gcs_tools.lab.report import Report, run_all, write_json
+from gcs_tools.lab.seed import DOFS, FIG8A_OVERSHOOT_PCT, FIG8A_STEP_DEG, FIG8B_DIFF_PCT, TABLE3, TARGETS, fmt
+from sim.sitl_lab import LabVehicle
+
+STEP_M, STEP_DEG = 1.0, 10.0
+KEYS = ("rise_time_s", "peak", "peak_time_s", "overshoot_pct", "settling_time_s", "steady_error_pct")
+
+
+def delta_for(dofs_deg: dict) -> np.ndarray:
+    """{dof: size} (m or deg) -> the 6-vector step [m, rad]."""
+    delta = np.zeros(6)
+    for d, size in dofs_deg.items():
+        k = DOFS.index(d)
+        delta[k] = size if k < 3 else math.radians(size)
+    return delta
+
+
+def step_run(job: dict) -> dict:
+    """One step experiment (module docstring). job keys: vehicle, params, seed, dof (a DOF name, or `steps`:
+    {dof: size m or deg}), active (DOF names), feedback, noise_std (6) [m, rad], pre_s, seconds."""
+    steps = job.get("steps") or {job["dof"]: STEP_M if DOFS.index(job["dof"]) < 3 else STEP_DEG}
+    delta = delta_for(steps)
+    v = LabVehicle(job.get("vehicle", "bluerov2_heavy"), seed=job.get("seed", 1), params=job.get("params"),
+                   feedback=job.get("feedback", "ekf"), noise_std=job.get("noise_std"),
+                   depth=job.get("depth", 5.0), seafloor_depth=job.get("seafloor_depth", 50.0))
+    start = np.asarray(v.feedback().eta, dtype=float).copy()
+    start[3:5] = 0.0                                  # level
+    active = tuple(job.get("active", DOFS))
+    if active:
+        v.hold(start, active)
+    v.run(job.get("pre_s", 5.0))
+    initial = v.plant.eta
+    v.hold(start + delta, active)
+    rec = v.run(job.get("seconds", 15.0), until=job.get("until"))
+    t = rec["t"] - rec["t"][0]
+    infos, ys = {}, {}
+    for d in steps:
+        k = DOFS.index(d)
+        y = rec["eta"][:, k]
+        if k == 5:
+            y = initial[5] + np.unwrap(y - initial[5])
+        infos[d] = step_info(t, y, initial[k], start[k] + delta[k]).as_dict()
+        ys[d] = (y - initial[k]) / (start[k] + delta[k] - initial[k])
+    first = next(iter(steps))
+    return {"t": t, "y": ys[first], "ys": ys, "info": infos[first], "infos": infos}
+
+
+def jobs_for(args) -> dict:
+    base = dict(vehicle=str(args.vehicle), params=args.params, seed=args.seed, feedback=args.feedback)
+    att = dict(FIG8A_STEP_DEG)
+    noise = np.array([args.noise_m] * 3 + [math.radians(args.noise_deg)] * 3)
+    jobs = {f"table3_{d}": dict(base, dof=d, active=(d,)) for d in DOFS}
+    jobs["fig8a_on"] = dict(base, steps=att, active=DOFS)
+    jobs["fig8a_off"] = dict(base, steps=att, active=())
+    jobs["fig8b_3"] = dict(base, steps=att, active=DOFS, noise_std=np.where(np.arange(6) >= 3, noise, 0.0))
+    jobs["fig8b_6"] = dict(base, steps=att, active=DOFS, noise_std=noise)
+    return jobs
+
+
+def run(args) -> dict:
+    jobs = jobs_for(args)
+    results = dict(zip(jobs, run_all(step_run, list(jobs.values()), args.workers, "step", args.quiet)))
+    data = {d: results[f"table3_{d}"]["info"] for d in DOFS}
+    data["fig8a"] = {"on": results["fig8a_on"]["infos"], "off": results["fig8a_off"]["infos"]}
+    data["fig8b"] = {"3": results["fig8b_3"]["infos"], "6": results["fig8b_6"]["infos"]}
+    diff = {d: abs(results["fig8b_3"]["ys"][d][-200:].mean() - results["fig8b_6"]["ys"][d][-200:].mean()) * 100
+            for d in FIG8A_STEP_DEG}
+    data["fig8b"]["final_difference_pct"] = diff
+    data["settings"] = {"feedback": args.feedback, "noise_m": args.noise_m, "noise_deg": args.noise_deg,
+                        "seed": args.seed, "step_m": STEP_M, "step_deg": STEP_DEG}
+    _report(args, data, results)
+    write_json(args.json, data)
+    return data
+
+
+def _report(args, data, results) -> None:
+    import matplotlib.pyplot as plt
+    rep = Report(args.out, "Step responses (seed Table 3, Fig. 8)")
+    rep.text(__doc__.split("\n", 1)[1].strip(),
+             f"Feedback: {args.feedback}; steps {STEP_M:g} m and {STEP_DEG:g} deg; seed {args.seed}; figures on "
+             "the true motion (metrics.step_info: rise 10-90 %, settling 5 % band, peak normalised to the step). "
+             "The seed's Table 3 is shown as printed (its 'settling time (ms)' row is seconds).")
+    rep.heading("Table 3: each DOF alone (ours / seed / target)")
+    rows = []
+    for key in KEYS:
+        rows.append([key] + [f"{fmt(data[d][key])} / {fmt(TABLE3.get(key, {}).get(d, '-'))}"
+                             f" / {fmt(TARGETS.get(key, '-'))}" for d in DOFS])
+    rep.table(["figure", *DOFS], rows)
+    rep.heading("Fig. 8a: attitude step (roll 10, pitch 10, yaw -10 deg), all controllers on")
+    rep.table(["angle", "overshoot % (ours)", "overshoot % (seed)", "rise s", "settling s", "steady error %",
+               "steady error % without control"],
+              [[d, fmt(data["fig8a"]["on"][d]["overshoot_pct"]), fmt(FIG8A_OVERSHOOT_PCT[d]),
+                fmt(data["fig8a"]["on"][d]["rise_time_s"]), fmt(data["fig8a"]["on"][d]["settling_time_s"]),
+                fmt(data["fig8a"]["on"][d]["steady_error_pct"]), fmt(data["fig8a"]["off"][d]["steady_error_pct"])]
+               for d in FIG8A_STEP_DEG])
+    rep.heading("Fig. 8b: the same step with noisy feedback")
+    rep.text(f"Gaussian white noise on the controller's feedback: {args.noise_m:g} m on x, y, z and "
+             f"{args.noise_deg:g} deg on the angles, a fresh draw every control tick (seeded).")
+    rep.table(["angle", "steady error % (3 noisy)", "steady error % (6 noisy)", "final difference % (ours)",
+               "difference % (seed)"],
+              [[d, fmt(data["fig8b"]["3"][d]["steady_error_pct"]), fmt(data["fig8b"]["6"][d]["steady_error_pct"]),
+                fmt(data["fig8b"]["final_difference_pct"][d]), f"< {FIG8B_DIFF_PCT:g}"] for d in FIG8A_STEP_DEG])
+    fig, axes = plt.subplots(2, 3, figsize=(11, 6))
+    for ax, d in zip(axes.flat, DOFS):
+        r = results[f"table3_{d}"]
+        ax.plot(r["t"], r["y"])
+        ax.axhline(1.0, color="k", lw=0.5)
+        ax.set_title(f"{d} alone")
+        ax.grid(alpha=0.3)
+    rep.figure(fig, "table3_steps", "Table 3: normalised step of each DOF with the other controllers off")
+    for name, keys, title in (("fig8a", ("fig8a_on", "fig8a_off"), "Fig. 8a: controllers on / off"),
+                              ("fig8b", ("fig8b_3", "fig8b_6"), "Fig. 8b: 3 / 6 noisy channels")):
+        fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
+        for ax, d in zip(axes, FIG8A_STEP_DEG):
+            for key in keys:
+                r = results[key]
+                ax.plot(r["t"], np.degrees(r["ys"][d] * math.radians(FIG8A_STEP_DEG[d])), label=key)
+            ax.set_title(f"{d} [deg]")
+            ax.grid(alpha=0.3)
+        axes[0].legend()
+        rep.figure(fig, name, title)
+    rep.write()

@@ -1,0 +1,206 @@
+"""`rov-lab tune`: PID gains per DOF on the linearised model, verified on the nonlinear plant with the EKF.
+
+Method (least effort that meets the specs with a margin, at pidtune's phase margin):
+  per DOF the loop is the linear model of linearize.py, G_k = b / ((s^2 + d s + c)(T s + 1)(s / w_s + 1)),
+  with the thruster lag T and the control loop's sample-and-hold as a lag of one period 1 / w_s. The
+  controller is the autopilot's own structure (CTL_STRUCTURE; autopilot/control/controller.py), whose loops
+  output accelerations scaled by the nominal inertia M_kk and cancel c when CTL_RESTORE is on:
+      cascade:  tau = M (P + I / s) (Kp (r - x) - s x) - c_n x      single:  tau = M ((P + I / s)(r - x) - D s x)
+  The gains (in log space) minimise, by Nelder-Mead (scipy.optimize.minimize),
+      J = (w_c / w_ref)^2 + 100 sum_i max(0, m_i / (margin * target_i) - 1)^2 + 100 max(0, 1 - PM / PM_min)^2
+  where m_i are the linear step's rise, settling, steady error and overshoot (metrics.step_info), w_c the
+  gain crossover frequency, PM its phase margin. The first term asks for the slowest loop (least thrust and
+  noise) that still meets every target with `margin` (default 0.5: half the allowed rise and settling time,
+  because on the vehicle a 1 m step saturates the thrusters and the speed limit); PM_min = 60 deg is what
+  MATLAB's pidtune aims for by default (it picks a crossover from the plant and then places the PID zeros
+  for 60 deg). So the result is close to pidtune's design philosophy with the crossover chosen by the specs.
+  x and y share PSC_POSXY_P / PSC_VELXY_* and are tuned together (the worse DOF's cost counts).
+Verification: each DOF stepped on the nonlinear plant with the EKF in the loop and all six controllers on
+(sim.sitl_lab.LabVehicle), 1 m or 10 deg, figures on the true motion.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize
+import scipy.signal
+
+from gcs_tools.lab import linearize as lz
+from gcs_tools.lab.metrics import step_info
+from gcs_tools.lab.report import Report, run_all, write_json
+from gcs_tools.lab.seed import DOFS, TARGETS, fmt
+from gcs_tools.lab.steps import step_run
+from sim.sitl_lab import controller_nominal
+
+# Parameter names per DOF group: cascade (outer P, inner P, inner I), single loop (P, I, D).
+GROUPS = {"xy": ("x", "y"), "z": ("z",), "roll": ("roll",), "pitch": ("pitch",), "yaw": ("yaw",)}
+CASCADE_NAMES = {"xy": ("PSC_POSXY_P", "PSC_VELXY_P", "PSC_VELXY_I"), "z": ("PSC_POSZ_P", "PSC_VELZ_P", "PSC_VELZ_I"),
+                 "roll": ("ATC_ANG_RLL_P", "ATC_RAT_RLL_P", "ATC_RAT_RLL_I"),
+                 "pitch": ("ATC_ANG_PIT_P", "ATC_RAT_PIT_P", "ATC_RAT_PIT_I"),
+                 "yaw": ("ATC_ANG_YAW_P", "ATC_RAT_YAW_P", "ATC_RAT_YAW_I")}
+_AXIS = {"x": "X", "y": "Y", "z": "Z", "roll": "RLL", "pitch": "PIT", "yaw": "YAW"}
+SINGLE_NAMES = {g: tuple(f"CTL_{_AXIS[dofs[0]]}_{k}" for k in "PID") for g, dofs in GROUPS.items()}
+PM_MIN_DEG = 60.0
+T_END = 20.0
+
+
+def loop(model: dict, gains, structure: int, M: float, restore: bool, loop_hz: float):
+    """(closed-loop r -> x, open loop L) as (num, den) polynomials for one DOF (module docstring)."""
+    b, d, c = model["b"], model["d"], model["c"]
+    # Plant tau -> x: b / den_g, den_g = (s^2 + d s + c)(T s + 1)(s / w_s + 1).
+    den_g = np.polymul(np.polymul([1.0, d, c], [model["lag"], 1.0]), [1.0 / loop_hz, 1.0])
+    c_n = c / b if restore else 0.0                       # the controller's g(eta) cancellation [N m / rad]
+    if structure == 1:
+        kp, p, i = gains
+        ctrl_fb = np.polysub(M * np.polymul([p, i], [1.0, kp]), [c_n, 0.0])    # s * (feedback law on x)
+        ctrl_r = M * kp * np.array([p, i])                                      # s * (law on r)
+    else:
+        p, i, dd = gains
+        ctrl_fb = np.polysub(M * np.array([dd, p, i]), [c_n, 0.0])
+        ctrl_r = M * np.array([p, i])
+    den_cl = np.polyadd(np.polymul([1.0, 0.0], den_g), b * ctrl_fb)
+    return (b * ctrl_r, den_cl), (b * ctrl_fb, np.polymul([1.0, 0.0], den_g))
+
+
+def margins(L) -> tuple[float, float]:
+    """Gain crossover frequency [rad/s] (the last |L| = 1 crossing) and phase margin [deg] of L = num / den."""
+    w = np.logspace(-2, 2.5, 400)
+    _, h = scipy.signal.freqs(L[0], L[1], worN=w)
+    mag = np.abs(h)
+    above = np.flatnonzero(mag >= 1.0)
+    if len(above) == 0 or above[-1] == len(w) - 1:
+        return (math.nan, -180.0)
+    k = above[-1]
+    phase = np.unwrap(np.angle(h))
+    pm = 180.0 + math.degrees(phase[k]) % 360.0 - (360.0 if math.degrees(phase[k]) % 360.0 > 180.0 else 0.0)
+    return float(w[k]), float(pm)
+
+
+def linear_step(model, gains, structure, M, restore, loop_hz):
+    """Step metrics of the linear closed loop, its crossover and phase margin."""
+    cl, L = loop(model, gains, structure, M, restore, loop_hz)
+    t = np.linspace(0.0, T_END, 801)
+    if np.any(np.real(np.roots(cl[1])) >= 0):
+        return None, math.nan, -180.0, t, None
+    t, y = scipy.signal.step(cl, T=t)
+    wc, pm = margins(L)
+    return step_info(t, y, 0.0, 1.0), wc, pm, t, y
+
+
+def cost(log_gains, models, structure, Ms, restore, loop_hz, targets, margin, w_ref) -> float:
+    gains = np.exp(log_gains)
+    worst = 0.0
+    for model, M in zip(models, Ms):
+        info, wc, pm, _, _ = linear_step(model, gains, structure, M, restore, loop_hz)
+        if info is None or not math.isfinite(wc):
+            return 1e6
+        m = info.as_dict()
+        j = (wc / w_ref) ** 2 + 100.0 * max(0.0, 1.0 - pm / PM_MIN_DEG) ** 2
+        for key, target in targets.items():
+            limit = target * (margin if key in ("rise_time_s", "settling_time_s") else 1.0)
+            j += 100.0 * max(0.0, min(m[key], 1e3) / limit - 1.0) ** 2
+        worst = max(worst, j)
+    return worst
+
+
+def tune(vehicle="bluerov2_heavy", params=None, targets=None, margin: float = 0.5, depth: float = 5.0) -> dict:
+    """Tuned gains per group {group: {name: value}} with their linear-model metrics."""
+    targets = dict(TARGETS, **(targets or {}))
+    lin = lz.linearize(vehicle, depth=depth)
+    models = lz.dof_models(lin)
+    nominal = controller_nominal(vehicle, params)
+    structure, names = nominal["structure"], (CASCADE_NAMES if nominal["structure"] == 1 else SINGLE_NAMES)
+    out = {}
+    for group, dofs in GROUPS.items():
+        ks = [DOFS.index(d) for d in dofs]
+        if any(DOFS[k] in nominal["uncontrollable"] for k in ks):
+            continue
+        ms = [dict(models[d], lag=lin["thruster_lag_s"]) for d in dofs]
+        Ms = [float(nominal["M_diag"][k]) for k in ks]
+        start = np.log([max(nominal["params"][n], 1e-3) for n in names[group]])
+        w_ref = 2.0 / (margin * targets["rise_time_s"])        # a 2nd-order loop with that rise: w ~ 2 / rise
+        res = scipy.optimize.minimize(cost, start, args=(ms, structure, Ms, nominal["restore"], nominal["loop_hz"],
+                                                         targets, margin, w_ref),
+                                      method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-6, "maxiter": 300})
+        gains = [float(f"{g:.3g}") for g in np.exp(res.x)]
+        lin_metrics = {}
+        for d, model, M in zip(dofs, ms, Ms):
+            info, wc, pm, t, y = linear_step(model, gains, structure, M, nominal["restore"], nominal["loop_hz"])
+            lin_metrics[d] = dict(info.as_dict(), crossover_rad_s=wc, phase_margin_deg=pm, t=t, y=y,
+                                  meets=info.meets(targets["rise_time_s"], targets["settling_time_s"],
+                                                   targets["steady_error_pct"], targets["overshoot_pct"]))
+        out[group] = {"gains": dict(zip(names[group], gains)), "linear": lin_metrics, "cost": float(res.fun)}
+    return {"structure": structure, "groups": out, "targets": targets, "margin": margin}
+
+
+def write_parm(path: str | Path, result: dict, vehicle: str) -> Path:
+    """A .parm with only the tuned gains (load it over the defaults: rov-vehicle --params FILE)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = [f"# PID gains tuned by `rov-lab tune` for {vehicle} (CTL_STRUCTURE {result['structure']}) on the",
+             "# linearised plant; see docs/lab.md. Load over the defaults."]
+    for g in result["groups"].values():
+        lines += [f"{name:<16} {value:.6g}" for name, value in g["gains"].items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run(args) -> dict:
+    targets = {k: v for k, v in (("rise_time_s", args.rise), ("settling_time_s", args.settle),
+                                 ("steady_error_pct", args.steady), ("overshoot_pct", args.overshoot)) if v is not None}
+    vehicle = str(args.vehicle)
+    result = tune(vehicle, args.params, targets, margin=args.margin)
+    parm = write_parm(args.parm or f"params/tuned_{Path(vehicle).stem}.parm", result, vehicle)
+    jobs = [dict(vehicle=vehicle, params=str(parm), seed=args.seed, dof=d, active=DOFS, feedback="ekf")
+            for g in result["groups"] for d in GROUPS[g]]
+    verified = dict(zip([j["dof"] for j in jobs], run_all(step_run, jobs, args.workers, "verify", args.quiet)))
+    tg = result["targets"]
+    data = {"structure": result["structure"], "parm": str(parm), "targets": tg, "margin": result["margin"],
+            "gains": {}, "linear": {}, "nonlinear": {}}
+    for group, g in result["groups"].items():
+        for d in GROUPS[group]:
+            data["gains"][d] = g["gains"]
+            lm = g["linear"][d]
+            data["linear"][d] = {k: v for k, v in lm.items() if k not in ("t", "y")}
+            info = verified[d]["info"]
+            data["nonlinear"][d] = dict(info, meets=bool(
+                info["rise_time_s"] <= tg["rise_time_s"] and info["settling_time_s"] <= tg["settling_time_s"]
+                and info["steady_error_pct"] <= tg["steady_error_pct"] and info["overshoot_pct"] <= tg["overshoot_pct"]))
+    _report(args.out, data, result, verified, vehicle)
+    return data
+
+
+def _report(out, data, result, verified, vehicle) -> None:
+    import matplotlib.pyplot as plt
+    rep = Report(out, f"PID tuning for {vehicle} (CTL_STRUCTURE {data['structure']})")
+    rep.text(__doc__.split("Method", 1)[1].split("Verification")[0].join(["Method", ""]).replace("\n  ", "\n"),
+             f"Written: `{data['parm']}`. Targets (seed section 2.3): " +
+             ", ".join(f"{k} {v:g}" for k, v in data["targets"].items()) + f"; margin {data['margin']:g}.")
+    rep.heading("Gains")
+    rep.table(["group", "gains", "cost"], [[g, ", ".join(f"{n} = {v:g}" for n, v in r["gains"].items()),
+                                            fmt(r["cost"])] for g, r in result["groups"].items()])
+    keys = ("rise_time_s", "settling_time_s", "overshoot_pct", "steady_error_pct")
+    rep.heading("Step figures: linear model | nonlinear plant with EKF | target")
+    rows = []
+    for d in data["linear"]:
+        lm, nm = data["linear"][d], data["nonlinear"][d]
+        rows.append([d] + [f"{fmt(lm[k])} / {fmt(nm[k])} / {fmt(data['targets'][k])}" for k in keys]
+                    + [fmt(lm["crossover_rad_s"]), fmt(lm["phase_margin_deg"]), str(lm["meets"]), str(nm["meets"])])
+    rep.table(["DOF", *keys, "w_c [rad/s]", "PM [deg]", "linear meets", "nonlinear meets"], rows)
+    fig, axes = plt.subplots(2, 3, figsize=(11, 6))
+    for ax, d in zip(axes.flat, DOFS):
+        for group, r in result["groups"].items():
+            if d in r["linear"]:
+                ax.plot(r["linear"][d]["t"], r["linear"][d]["y"], label="linear")
+        if d in verified:
+            v = verified[d]
+            ax.plot(v["t"], v["y"], label="nonlinear + EKF")
+        ax.set_title(d)
+        ax.set_xlim(0, 15)
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend()
+    rep.figure(fig, "tune_steps", "Normalised unit steps: linear model and nonlinear plant (EKF in the loop)")
+    rep.write()
+
