@@ -254,6 +254,22 @@ class Autopilot:
         self._set_guided("position", position_ned=p, velocity_ned=v, yaw=yaw, yaw_rate=yaw_rate)
         return Result(True)
 
+    def set_depth_target(self, z: float) -> Result:
+        """Depth target [m, NED down] for ALT_HOLD (ArduSub takes SET_POSITION_TARGET_GLOBAL_INT with only the
+        altitude there, which BlueOS and rov-gcs send); in GUIDED the same as a position target at the present
+        horizontal position."""
+        if not math.isfinite(z):
+            return Result(False, "depth must be finite")
+        if z < -self.params["SURFACE_DEPTH"] / 100.0 - 1e-6:
+            return Result(False, "target depth is above the surface")
+        if self.mode.number == 2:
+            self._modes[2].depth.reset(float(z))
+            return Result(True)
+        if self.mode.number == 4:
+            p = self.estimator.estimate.position_ned
+            return self.set_guided_position((p[0], p[1], z), yaw=float(self.estimator.estimate.euler[2]))
+        return Result(False, "depth targets need ALT_HOLD or GUIDED")
+
     def set_guided_velocity(self, velocity_ned, yaw: float | None = None, yaw_rate: float | None = None) -> Result:
         """GUIDED velocity target [m/s NED]; stops after 3 s without a new one (ArduSub)."""
         v = np.asarray(velocity_ned, dtype=float)

@@ -89,3 +89,14 @@ def test_estimate_tracks_truth_in_closed_loop():
     assert np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1))) < 0.5       # horizontal position
     assert math.degrees(np.sqrt(np.mean(wrap(err[:, 5]) ** 2))) < 2.0     # heading
     assert np.linalg.norm(v.truth.eta[:3] - [3.0, 2.0, 6.0]) < 0.3
+
+
+def test_alt_hold_takes_a_depth_target():
+    v = aligned_vehicle(depth=2.0)
+    arm_in(v, "ALT_HOLD")
+    assert not v.autopilot.set_depth_target(-1.0).ok              # above the surface: refused
+    assert not v.autopilot.set_depth_target(float("nan")).ok
+    assert v.autopilot.set_depth_target(4.0).ok
+    v.run(20.0)
+    assert abs(v.truth.eta[2] - 4.0) < 0.1
+    assert v.mode == "ALT_HOLD"
