@@ -1,11 +1,13 @@
 """rov-vehicle: run a simulated ROV with its autopilot, ready for a ground station.
 
 Simulated time drives everything; wall time only paces it (`--speedup`). The MAVLink endpoint and the
-Zenoh publisher are polled once per control tick, so they see simulated time too.
+Zenoh publisher are polled once per control tick, so they see simulated time too; between ticks, while the
+loop would sleep, the endpoint answers what arrives at the current simulated time.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import math
 import signal
@@ -120,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     log.info("vehicle %s running at %s real time", vehicle.model.name,
              "max" if math.isinf(args.speedup) else f"{args.speedup:g}x")
     try:
-        run_paced(vehicle, args.speedup, args.duration, stop)
+        run_paced(vehicle, args.speedup, args.duration, stop, endpoint=endpoint)
     except Exception:
         log.exception("vehicle loop failed at t=%.3f s", vehicle.t)
         return 1
@@ -134,19 +136,33 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def run_paced(vehicle, speedup: float, duration: float, stop: dict) -> None:
-    """Step the vehicle so simulated time runs `speedup` times faster than wall time (inf: as fast as possible)."""
+def run_paced(vehicle, speedup: float, duration: float, stop: dict, endpoint=None, lock=None) -> None:
+    """Step the vehicle so simulated time runs `speedup` times faster than wall time (inf: as fast as possible).
+
+    endpoint: a MavlinkEndpoint (or None); while the loop is ahead of wall time it waits on the endpoint's
+    sockets and answers what arrives at the current simulated time, so a command is acknowledged within
+    a wake-up instead of at the next batch of steps. lock: held around stepping and answering (a test
+    thread reading the vehicle meanwhile); None for none.
+    """
+    lock = lock if lock is not None else contextlib.nullcontext()
     wall0, sim0 = time.monotonic(), vehicle.t
     while not stop["now"] and vehicle.t - sim0 < duration:
-        for _ in range(10):                       # a few plant steps between clock checks
-            vehicle.step()
-        if math.isfinite(speedup):
-            ahead = (vehicle.t - sim0) / speedup - (time.monotonic() - wall0)
-            if ahead > 0:
+        with lock:
+            for _ in range(10):                   # a few plant steps between clock checks
+                vehicle.step()
+        if not math.isfinite(speedup):
+            continue
+        ahead = (vehicle.t - sim0) / speedup - (time.monotonic() - wall0)
+        if ahead < -1.0:                          # fell behind by more than 1 s: do not try to catch up
+            wall0 = time.monotonic() - (vehicle.t - sim0) / speedup
+        while ahead > 0 and not stop["now"]:
+            if endpoint is None:
                 time.sleep(ahead)
-            elif ahead < -1.0:                    # fell behind by more than 1 s: do not try to catch up
-                wall0 = time.monotonic() - (vehicle.t - sim0) / speedup
-
+                break
+            if endpoint.wait(ahead):
+                with lock:
+                    endpoint.poll(vehicle.time_s)
+            ahead = (vehicle.t - sim0) / speedup - (time.monotonic() - wall0)
 
 if __name__ == "__main__":
     sys.exit(main())

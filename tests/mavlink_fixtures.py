@@ -5,6 +5,7 @@ Imported by tests/test_mavlink_*.py (tests/conftest.py belongs to the lead).
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 from contextlib import contextmanager
@@ -14,6 +15,7 @@ from pymavlink import mavutil
 
 from autopilot.mavlink import MavlinkEndpoint
 from sim.sitl import SimulatedVehicle
+from sim.sitl_main import run_paced
 
 GCS_SYSID = 255
 
@@ -28,8 +30,7 @@ class RunningVehicle:
         self.vehicle.tick_hooks.append(lambda v: self.endpoint.poll(v.time_s))
         self.speedup = speedup
         self.lock = threading.Lock()
-        self.tick_wall_s: list[float] = []
-        self._stop = threading.Event()
+        self._stop = {"now": False}
         self._thread = threading.Thread(target=self._run, daemon=True)
         self.error: BaseException | None = None
 
@@ -38,16 +39,8 @@ class RunningVehicle:
 
     def _run(self) -> None:
         try:
-            wall0, sim0 = time.monotonic(), self.vehicle.t
-            while not self._stop.is_set():
-                with self.lock:
-                    for _ in range(10):
-                        self.vehicle.step()
-                ahead = (self.vehicle.t - sim0) / self.speedup - (time.monotonic() - wall0)
-                if ahead > 0:
-                    time.sleep(ahead)
-                elif ahead < -1.0:
-                    wall0 = time.monotonic() - (self.vehicle.t - sim0) / self.speedup
+            # rov-vehicle's own pacing loop: the endpoint answers between control ticks too.
+            run_paced(self.vehicle, self.speedup, math.inf, self._stop, endpoint=self.endpoint, lock=self.lock)
         except BaseException as exc:  # noqa: BLE001 - reported by stop()
             self.error = exc
 
@@ -56,7 +49,7 @@ class RunningVehicle:
         return self
 
     def stop(self) -> None:
-        self._stop.set()
+        self._stop["now"] = True
         self._thread.join(timeout=10)
         self.endpoint.close()
         if self.error is not None:

@@ -3,10 +3,12 @@ parameters, missions and MAVFTP.
 
     endpoint = MavlinkEndpoint(host, ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"])
     each control tick:  endpoint.poll(host.time_s)
+    while the loop would sleep:  if endpoint.wait(timeout): endpoint.poll(host.time_s)
 
 `host` offers `autopilot` (replaced on reboot), `time_s` (simulated seconds since boot) and `reboot()`.
 `poll(t)` never blocks and does bounded work: at most RECEIVE_BUDGET frames per link, PARAMS_PER_POLL
-parameter values, and the telemetry that fell due at simulated time t. Anything a client sends that is
+parameter values, and the telemetry that fell due at simulated time t. `wait(timeout)` lets a paced host
+answer a ground station between control ticks (at the current simulated time) instead of sleeping. Anything a client sends that is
 malformed, aimed at another system, unsigned (when signing is on), out of range or NaN is dropped or
 refused with an answer saying why; it never raises into the control loop and never changes state.
 
@@ -16,6 +18,7 @@ COMMAND_INT is answered by COMMAND_ACK, with a STATUSTEXT giving the reason of a
 """
 from __future__ import annotations
 
+import select
 import time
 from collections.abc import Iterable
 
@@ -129,6 +132,24 @@ class MavlinkEndpoint:
             self._adopt(self.host.autopilot)
             t = self.host.time_s
         self._send_outgoing(t)
+
+    def wait(self, timeout: float) -> bool:
+        """Block up to timeout [s, wall time] until some link has bytes to read; True if one has.
+
+        Changes nothing: the caller then polls at its current simulated time, so a paced host answers a
+        command within a select() wake-up rather than at the next control tick (simulated time stays the
+        only clock of what is sent). Frames a flood left in a TCP parser beyond the poll budget are taken
+        by the next tick's poll.
+        """
+        sockets = [s for link in self.links for s in link.sockets()]
+        if not sockets:
+            time.sleep(max(0.0, timeout))
+            return False
+        try:
+            readable, _, _ = select.select(sockets, [], [], max(0.0, timeout))
+        except (OSError, ValueError):      # a socket closed under us (peer dropped): just poll
+            return True
+        return bool(readable)
 
     def close(self) -> None:
         for link in self.links:

@@ -260,6 +260,10 @@ class Link:
         for peer in self.peers:
             peer.send(msg)
 
+    def sockets(self) -> list:
+        """The sockets a reader may select() on to learn that receive() has something to read."""
+        raise NotImplementedError
+
     def _transmit(self, peer: Peer, buf: bytes) -> None:
         raise NotImplementedError
 
@@ -330,6 +334,9 @@ class _UdpLink(Link):
 
     def _expire(self) -> None:
         pass
+
+    def sockets(self) -> list:
+        return [self.sock]
 
     def close(self) -> None:
         self.sock.close()
@@ -467,6 +474,9 @@ class TcpInLink(Link):
             if peer.parser.buf_len() > 0:
                 taken += self._parse(peer, b"", budget - taken, out)
         return out
+
+    def sockets(self) -> list:
+        return [self.sock, *self._conn.values()]
 
     def close(self) -> None:
         for peer in list(self.peers):
