@@ -25,6 +25,7 @@ from autopilot import hal
 from autopilot.autopilot import Autopilot, Result
 from autopilot.params import Params, registry
 from sim import Plant, load_vehicle
+from sim.kinematics import quat_from_euler
 from sim.sensors import samples as sim_samples
 
 # FRAME_CONFIG the autopilot should use for each shipped vehicle (ArduPilot SITL keeps such defaults per model).
@@ -168,7 +169,7 @@ class SimulatedVehicle:
         """GUIDED targets: position [m NED] (+ velocity feed-forward), or velocity only [m/s NED], or attitude
         (roll, pitch, yaw) [rad] with thrust in [0, 1] (0.5 holds depth)."""
         if attitude is not None:
-            q = _quat_from_euler(*attitude)
+            q = quat_from_euler(*attitude)
             return self.autopilot.set_guided_attitude(q, thrust)
         if position is not None:
             return self.autopilot.set_guided_position(position, yaw=yaw, velocity_ned=velocity)
@@ -203,15 +204,6 @@ class SimulatedVehicle:
     @property
     def mission(self):
         return self.autopilot.mission
-
-
-def _quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """zyx Euler angles [rad] to a unit quaternion [w, x, y, z] body->NED (Fossen 2021 eq. 2.xx)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
 
 
 # Every sim sample class must have its HAL twin: fail at import rather than mid-flight.
