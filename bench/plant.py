@@ -1,5 +1,8 @@
 """Plant speed: us per RK4 step (one Heavy), real-time factor with sensors, batch vehicle-steps/s.
 
+Also where a step with sensors goes: the truth snapshot, the sensor suite, and a 1 ms step (sensors
+due on one step in five, so the snapshot is skipped on the others).
+
 Run: .venv/bin/python bench/plant.py   (figures vary with machine load; best of several repeats shown)
 Goals (issue 2): <= 10 us per RK4 step, >= 1e6 vehicle-steps/s for a batch of 1000 on one core.
 """
@@ -82,6 +85,26 @@ def main() -> None:
     s_full = best_of(with_sensors, 3)
     rtf = full_steps * DEFAULT_DT / s_full
 
+    def snapshots():
+        for _ in range(full_steps):
+            full.truth()
+    us_truth = best_of(snapshots, 3) / full_steps * 1e6
+
+    suite, tv, battery = full.sensors, full._fill_truth().tolist(), full.battery
+
+    def suite_only():             # the sensors alone on the same (frozen) truth, clock advancing
+        for _ in range(full_steps):
+            tv[0] += DEFAULT_DT
+            suite.update_vector(tv, battery, False)
+    us_suite = best_of(suite_only, 3) / full_steps * 1e6
+    full.reset(eta=[0, 0, 10, 0, 0, 0])
+
+    def fine_steps():
+        for _ in range(full_steps):
+            full.step(0.001, u)
+            full.sensor_samples()
+    us_fine = best_of(fine_steps, 3) / full_steps * 1e6
+
     n = 1000
     batch = BatchPlant(vehicle, n, current=(0.3, 0.0, 0.0))
     batch.reset(eta=[0, 0, 10, 0, 0, 0])
@@ -100,6 +123,9 @@ def main() -> None:
     print(f"RK4 step, numpy reference model (sim/kinetics.py): {us_reference:6.0f} us")
     print(f"plant + sensors + battery at dt = {DEFAULT_DT} s:       {s_full / full_steps * 1e6:6.1f} us/step, "
           f"real-time factor {rtf:.0f}x")
+    print(f"  of which the sensor suite (IMU every step):    {us_suite:6.1f} us/step")
+    print(f"truth() snapshot (public TrueState):               {us_truth:6.2f} us")
+    print(f"plant + sensors + battery at dt = 0.001 s:         {us_fine:6.1f} us/step (sensors due on 1 step in 5)")
     print(f"batch of {n}: {vps:.3g} vehicle-steps/s (goal >= 1e6)")
 
 

@@ -65,3 +65,17 @@ def fill(x, u, vc, p, t, seafloor, work, xdot, out) -> None:
     for k in range(n):
         out[THRUST + k] = x[13 + k]
     _rk4.thruster_currents(x, p, out[THRUST + n:THRUST + 2 * n])
+
+
+@njit(cache=True)
+def step_and_fill(x, u, vc, p, dt, seafloor, work, xdot, u_held, t_next, out) -> float:
+    """rk4_step (sim/_rk4.py) then fill at t_next, in one call: for a plant whose water current does
+    not change between steps (no variation), so the snapshot sees the current the step used.
+    u_held receives u. Returns the thrusters' total current [A], or -1.0 (x untouched) on bad dt or u."""
+    total = _rk4.rk4_step(x, u, vc, p, dt, work)
+    if total < 0.0:
+        return total
+    for i in range(u.shape[0]):
+        u_held[i] = u[i]
+    fill(x, u, vc, p, t_next, seafloor, work, xdot, out)
+    return total

@@ -106,17 +106,28 @@ class Plant:
         u = np.asarray(u, dtype=np.float64)
         if u.shape != (self._n,):
             raise ValueError(f"Plant.step: u must have {self._n} commands, got shape {u.shape}")
-        total_a = _rk4.rk4_step(self._x, u, self._current.velocity_ned, self._p, float(dt), self._work)
+        suite, current = self.sensors, self._current
+        t_next = self._t + dt
+        # The common case in one compiled call: the step, then the truth vector the sensors read. Only
+        # for a steady current: a varying one changes between the two and the snapshot must see the new.
+        fused = suite is not None and current.variation is None and suite.is_due(t_next, self.leaking)
+        if fused:
+            total_a = _snapshot.step_and_fill(self._x, u, current.velocity_ned, self._p, float(dt), self._floor,
+                                              self._work, self._xdot, self._u, t_next, self._tv)
+        else:
+            total_a = _rk4.rk4_step(self._x, u, current.velocity_ned, self._p, float(dt), self._work)
         if total_a < 0.0:
             raise ValueError(f"Plant.step: dt must be finite and > 0 and u finite, got dt={dt!r}, u={u.tolist()}")
-        self._u[:] = u
-        self._t += dt
-        self._current.step(dt)
-        suite = self.sensors
-        if suite is not None:
-            self.battery.step(dt, total_a)
-            if suite.is_due(self._t, self.leaking):      # one comparison when no sensor falls due
-                self._pending.extend(suite.update_vector(self._fill_truth().tolist(), self.battery, self.leaking))
+        if not fused:
+            self._u[:] = u
+        self._t = t_next
+        current.step(dt)
+        if suite is None:
+            return
+        self.battery.step(dt, total_a)
+        if fused or suite.is_due(t_next, self.leaking):      # one comparison when no sensor falls due
+            tv = self._tv if fused else self._fill_truth()
+            self._pending.extend(suite.update_vector(tv.tolist(), self.battery, self.leaking))
 
     def sensor_samples(self) -> list:
         """The sensor samples that fell due since the last call, in time order (and forget them)."""

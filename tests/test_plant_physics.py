@@ -342,6 +342,19 @@ def test_same_seed_same_run_different_seed_different_run():
     assert not np.array_equal(a[0], c[0]) and a[1] != c[1]
 
 
+def test_steady_and_zero_variation_currents_give_the_same_run():
+    """A steady current steps and snapshots in one compiled call, a varying one in two (the current
+    changes in between); with zero variation both must give the same states and sensor streams."""
+    def trace(variation):
+        plant = Plant(HEAVY, seed=5, current=(0.2, -0.1, 0.05), current_variation=variation, seafloor_depth=20.0)
+        plant.reset(eta=[0, 0, 5, 0.1, -0.2, 1.0])
+        states = run(plant, np.linspace(-0.6, 0.6, 8), 1.0, lambda p: p.state_vector)
+        return states, [(type(s).__name__, repr(s)) for s in plant.sensor_samples()]
+    (xa, sa), (xb, sb) = trace(None), trace((0.0, 5.0))
+    np.testing.assert_array_equal(xa, xb)
+    assert sa == sb and len(sa) > 250
+
+
 def test_sensors_battery_and_leak_are_wired_in():
     plant = Plant(HEAVY, seed=3, seafloor_depth=30.0)
     plant.reset(eta=[0, 0, 10, 0, 0, 0])
