@@ -106,7 +106,9 @@ def sys_status(ap, t):
         enabled |= M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
     if ap.armed:
         enabled |= M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    health = SENSORS_PRESENT
+    # ArduPilot reports a geofence that has not failed as healthy even when absent (GCS_MAVLINK::
+    # update_sensor_status_flags); without the bit MAVProxy announces "fence breach".
+    health = SENSORS_PRESENT | M.MAV_SYS_STATUS_GEOFENCE
     for bits, kind in ((M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL, "ImuSample"),
                        (M.MAV_SYS_STATUS_SENSOR_3D_MAG, "MagSample"),
                        (M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, "PressureSample"),
