@@ -12,16 +12,15 @@ as one sample at a time), leaving only the truth-dependent sums to Python per sa
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from ..truth import NU, NU_DOT, QUAT, T
-
-assert NU == QUAT + 4 and NU_DOT == NU + 6   # _measure unpacks them in one slice
 from .config import ImuConfig
 from .noise import Sensor, discrete_std, random_walk_step_std
 from .samples import ImuSample
+
+assert NU == QUAT + 4 and NU_DOT == NU + 6   # _measure unpacks q, nu and nu_dot in one slice
 
 
 def ned_to_body(qw: float, qx: float, qy: float, qz: float, a: float, b: float, c: float) -> tuple[float, float, float]:
