@@ -12,7 +12,6 @@ as one sample at a time), leaving only the truth-dependent sums to Python per sa
 """
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..truth import NU, NU_DOT, QUAT, T
