@@ -31,7 +31,7 @@ from gcs_tools.lab import linearize as lz
 from gcs_tools.lab.metrics import step_info
 from gcs_tools.lab.report import Report, run_all, write_json
 from gcs_tools.lab.seed import DOFS, TARGETS, fmt
-from gcs_tools.lab.steps import step_run
+from gcs_tools.lab.steps import STEP_DEG, STEP_M, step_run
 from sim.sitl_lab import controller_nominal
 
 # Parameter names per DOF group: cascade (outer P, inner P, inner I), single loop (P, I, D).
@@ -78,22 +78,58 @@ def margins(L) -> tuple[float, float]:
     return float(w[k]), float(pm)
 
 
-def linear_step(model, gains, structure, M, restore, loop_hz):
-    """Step metrics of the linear closed loop, its crossover and phase margin."""
+def limited_step(model, gains, structure, M, restore, limits, step: float, dt: float = 0.01):
+    """(t, y) of a `step` [m, rad] on the linear plant with the controller's limits: its speed (rate) limit
+    on the outer loop's output and the DOF's thrust capability on tau, the integrator held while tau
+    saturates (a stand-in for the autopilot's back-calculation), and the quadratic drag dq |v| v (zero in the
+    linearisation at rest, but what the integrator must carry while cruising at the speed limit). Semi-implicit
+    Euler at dt [s], thruster lag exact; y normalised to the step. The linear maths alone ignores all three,
+    which a 1 m step meets."""
+    b, d, c, lag, dq = model["b"], model["d"], model["c"], model["lag"], model.get("dq", 0.0)
+    v_max, tau_max = limits
+    c_n = c / b if restore else 0.0
+    n = int(round(T_END / dt)) + 1
+    y = np.empty(n)
+    x = v = f = integ = 0.0
+    alpha = 1.0 - math.exp(-dt / lag)
+    for j in range(n):
+        y[j] = x
+        if structure == 1:
+            kp, p, i = gains
+            e = max(-v_max, min(v_max, kp * (step - x))) - v
+            a_pd = p * e
+        else:
+            p, i, dd = gains
+            e = step - x
+            a_pd = p * e - dd * v
+        tau = M * (a_pd + integ) + c_n * x        # + the controller's g(eta) cancellation
+        if abs(tau) < tau_max:
+            integ += i * e * dt
+        tau = max(-tau_max, min(tau_max, tau))
+        f += alpha * (tau - f)
+        v += dt * (b * f - d * v - dq * abs(v) * v - c * x)    # x'' = b tau - d x' - c x (dof_models) - drag
+        x += dt * v
+    return np.arange(n) * dt, y / step
+
+
+def linear_step(model, gains, structure, M, restore, loop_hz, limits=None, step=1.0):
+    """Step metrics of the closed loop (with the limits if given), its crossover and phase margin."""
     cl, L = loop(model, gains, structure, M, restore, loop_hz)
-    t = np.linspace(0.0, T_END, 801)
     if np.any(np.real(np.roots(cl[1])) >= 0):
-        return None, math.nan, -180.0, t, None
-    t, y = scipy.signal.step(cl, T=t)
+        return None, math.nan, -180.0, None, None
+    if limits is None:
+        t, y = scipy.signal.step(cl, T=np.linspace(0.0, T_END, 801))
+    else:
+        t, y = limited_step(model, gains, structure, M, restore, limits, step)
     wc, pm = margins(L)
     return step_info(t, y, 0.0, 1.0), wc, pm, t, y
 
 
-def cost(log_gains, models, structure, Ms, restore, loop_hz, targets, margin, w_ref) -> float:
+def cost(log_gains, models, structure, Ms, restore, loop_hz, targets, margin, w_ref, limits, steps) -> float:
     gains = np.exp(log_gains)
     worst = 0.0
-    for model, M in zip(models, Ms):
-        info, wc, pm, _, _ = linear_step(model, gains, structure, M, restore, loop_hz)
+    for model, M, lim, size in zip(models, Ms, limits, steps):
+        info, wc, pm, _, _ = linear_step(model, gains, structure, M, restore, loop_hz, lim, size)
         if info is None or not math.isfinite(wc):
             return 1e6
         m = info.as_dict()
@@ -105,8 +141,9 @@ def cost(log_gains, models, structure, Ms, restore, loop_hz, targets, margin, w_
     return worst
 
 
-def tune(vehicle="bluerov2_heavy", params=None, targets=None, margin: float = 0.5, depth: float = 5.0) -> dict:
-    """Tuned gains per group {group: {name: value}} with their linear-model metrics."""
+def tune(vehicle="bluerov2_heavy", params=None, targets=None, margin: float = 0.5, depth: float = 5.0,
+         groups=tuple(GROUPS)) -> dict:
+    """Tuned gains per group (of GROUPS: "xy", "z", "roll", "pitch", "yaw") with their linear-model metrics."""
     targets = dict(TARGETS, **(targets or {}))
     lin = lz.linearize(vehicle, depth=depth)
     models = lz.dof_models(lin)
@@ -114,25 +151,44 @@ def tune(vehicle="bluerov2_heavy", params=None, targets=None, margin: float = 0.
     structure, names = nominal["structure"], (CASCADE_NAMES if nominal["structure"] == 1 else SINGLE_NAMES)
     out = {}
     for group, dofs in GROUPS.items():
+        if group not in groups:
+            continue
         ks = [DOFS.index(d) for d in dofs]
         if any(DOFS[k] in nominal["uncontrollable"] for k in ks):
             continue
-        ms = [dict(models[d], lag=lin["thruster_lag_s"]) for d in dofs]
+        ms = [dict(models[d], lag=lin["thruster_lag_s"],
+                   dq=float(np.linalg.solve(lin["model"].M, np.diag(lin["model"].D_quad))[DOFS.index(d), DOFS.index(d)]))
+              for d in dofs]
         Ms = [float(nominal["M_diag"][k]) for k in ks]
         start = np.log([max(nominal["params"][n], 1e-3) for n in names[group]])
         w_ref = 2.0 / (margin * targets["rise_time_s"])        # a 2nd-order loop with that rise: w ~ 2 / rise
+        limits = [_limits(nominal, k) for k in ks]
+        sizes = [STEP_M if k < 3 else math.radians(STEP_DEG) for k in ks]
         res = scipy.optimize.minimize(cost, start, args=(ms, structure, Ms, nominal["restore"], nominal["loop_hz"],
-                                                         targets, margin, w_ref),
+                                                         targets, margin, w_ref, limits, sizes),
                                       method="Nelder-Mead", options={"xatol": 1e-3, "fatol": 1e-6, "maxiter": 300})
         gains = [float(f"{g:.3g}") for g in np.exp(res.x)]
         lin_metrics = {}
-        for d, model, M in zip(dofs, ms, Ms):
-            info, wc, pm, t, y = linear_step(model, gains, structure, M, nominal["restore"], nominal["loop_hz"])
+        for d, model, M, lim, size in zip(dofs, ms, Ms, limits, sizes):
+            info, wc, pm, t, y = linear_step(model, gains, structure, M, nominal["restore"], nominal["loop_hz"],
+                                             lim, size)
             lin_metrics[d] = dict(info.as_dict(), crossover_rad_s=wc, phase_margin_deg=pm, t=t, y=y,
                                   meets=info.meets(targets["rise_time_s"], targets["settling_time_s"],
                                                    targets["steady_error_pct"], targets["overshoot_pct"]))
         out[group] = {"gains": dict(zip(names[group], gains)), "linear": lin_metrics, "cost": float(res.fun)}
     return {"structure": structure, "groups": out, "targets": targets, "margin": margin}
+
+
+def _limits(nominal: dict, k: int) -> tuple[float, float]:
+    """(speed or rate limit of the outer loop [m/s, rad/s], thrust capability [N, N m]) of DOF k."""
+    p = nominal["params"]
+    if nominal["structure"] != 1:
+        v_max = math.inf
+    elif k < 3:
+        v_max = (p["CTL_VELZ_MAX"] if k == 2 else p["CTL_VELXY_MAX"]) or math.inf
+    else:
+        v_max = math.radians(p[("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")[k - 3]]) or math.inf
+    return v_max, float(nominal["axis_limits"][k])
 
 
 def write_parm(path: str | Path, result: dict, vehicle: str) -> Path:

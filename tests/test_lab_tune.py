@@ -1,0 +1,47 @@
+"""rov-lab tune: gains that meet the seed's targets on the linear model, and the committed tuning on the plant."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gcs_tools.lab.seed import TARGETS
+from gcs_tools.lab.steps import step_run
+from gcs_tools.lab.tune import tune
+
+TUNED = str(Path(__file__).resolve().parents[1] / "params" / "tuned_bluerov2_heavy.parm")
+
+
+def _meets(info: dict) -> bool:
+    return all(info[k] <= v for k, v in TARGETS.items())
+
+
+def test_tuned_gains_meet_the_targets_on_the_linear_model():
+    result = tune("bluerov2_heavy")
+    assert set(result["groups"]) == {"xy", "z", "roll", "pitch", "yaw"}
+    for group in result["groups"].values():
+        for d, m in group["linear"].items():
+            assert _meets(m), (d, m)
+            assert m["phase_margin_deg"] > 30.0, (d, m["phase_margin_deg"])   # soft 60 deg aim; a stability floor
+            assert all(v > 0 for v in group["gains"].values())
+
+
+def test_tighter_targets_give_a_faster_loop():
+    loose = tune("bluerov2_heavy", groups=("yaw",))["groups"]["yaw"]["linear"]["yaw"]
+    tight = tune("bluerov2_heavy", targets={"rise_time_s": 1.0, "settling_time_s": 2.5},
+                 groups=("yaw",))["groups"]["yaw"]["linear"]["yaw"]
+    assert tight["rise_time_s"] < loose["rise_time_s"]
+    assert tight["crossover_rad_s"] > loose["crossover_rad_s"]
+
+
+@pytest.mark.parametrize("dof", ["z", "roll", "pitch", "yaw"])
+def test_committed_tuning_meets_the_targets_on_the_nonlinear_plant_with_the_ekf(dof):
+    info = step_run(dict(dof=dof, params=TUNED, feedback="ekf", seed=1, seconds=12.0))["info"]
+    assert _meets(info), info
+
+
+@pytest.mark.parametrize("dof", ["x", "y"])
+def test_committed_tuning_meets_the_targets_on_the_nonlinear_plant_with_true_feedback(dof):
+    """x and y with the EKF do not settle within 5 s (position estimate wanders a few cm; docs/lab.md)."""
+    info = step_run(dict(dof=dof, params=TUNED, feedback="truth", seed=1, seconds=12.0))["info"]
+    assert _meets(info), info
