@@ -97,6 +97,7 @@ def _report(args, data, by_dof) -> None:
     for ax in axes:
         ax.set_ylabel("settling error [%]")
         ax.grid(alpha=0.3)
-        ax.legend()
+        if ax.lines:
+            ax.legend()
     rep.figure(fig, "sweep", "Settling error per set point")
     rep.write()
