@@ -77,6 +77,7 @@ class StreamScheduler:
         self._defaults = {k: v for k, v in default_intervals().items() if k in self.supported}
         self._interval: dict[int, float] = dict(self._defaults)
         self._next: dict[int, float] = {mid: 0.0 for mid in self._interval}
+        self._earliest = 0.0      # no due time is before this (a lower bound), so most polls return at once
         self._last_t = 0.0
 
     def interval_us(self, msg_id: int) -> int:
@@ -106,6 +107,7 @@ class StreamScheduler:
             return False
         self._interval[msg_id] = interval
         self._next[msg_id] = t
+        self._earliest = min(self._earliest, t)
         return True
 
     def set_group_rate(self, stream_id: int, rate_hz: float, start: bool, t: float) -> bool:
@@ -131,8 +133,12 @@ class StreamScheduler:
         if t < self._last_t:
             for mid in self._next:
                 self._next[mid] = t
+            self._earliest = t
         self._last_t = t
+        if t < self._earliest:
+            return []
         out = []
+        earliest = math.inf
         for mid, next_t in self._next.items():
             if t >= next_t:
                 out.append(mid)
@@ -141,4 +147,7 @@ class StreamScheduler:
                 if next_t <= t:        # fell behind by more than one interval: skip, do not burst
                     next_t = t + interval
                 self._next[mid] = next_t
+            if next_t < earliest:
+                earliest = next_t
+        self._earliest = earliest
         return out

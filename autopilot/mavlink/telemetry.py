@@ -151,13 +151,14 @@ def local_position_ned(ap, t):
 def global_position_int(ap, t):
     est = ap.estimate
     p = est.position_ned
-    if not np.all(np.isfinite(p)):
+    x, y, z = p.tolist()
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         return None
     lat, lon, alt_m = ap.origin.int_from_ned(p)
-    v = est.velocity_ned * 100.0
+    vx, vy, vz = est.velocity_ned.tolist()
     return M.MAVLink_global_position_int_message(
-        boot_ms(t), lat, lon, int(round(alt_m * 1000.0)), int(round(-p[2] * 1000.0)),
-        int(round(v[0])), int(round(v[1])), int(round(v[2])), _cdeg(est.euler[2]))
+        boot_ms(t), lat, lon, int(round(alt_m * 1000.0)), int(round(-z * 1000.0)),
+        int(round(vx * 100.0)), int(round(vy * 100.0)), int(round(vz * 100.0)), _cdeg(float(est.euler[2])))
 
 
 def vfr_hud(ap, t):
@@ -179,17 +180,28 @@ def scaled_pressure2(ap, t):
                                               int(round(s.temperature_c * 100.0)), 0)
 
 
+def _int16(v: float) -> int:
+    return int(max(-32768, min(32767, round(v)))) if math.isfinite(v) else 0
+
+
+_imu_cache: list = [None, None, None]     # (imu sample, mag sample, fields): RAW_IMU and SCALED_IMU share one
+
+
 def _imu_fields(ap):
     samples = _samples(ap)
     imu = samples.get("ImuSample")
     if imu is None:
         return None
-    acc = np.asarray(imu.accel) / G0 * 1000.0           # milli-g
-    gyro = np.asarray(imu.gyro) * 1000.0                # mrad/s
     mag_sample = samples.get("MagSample")
-    mag = np.asarray(mag_sample.field) * 1000.0 if mag_sample is not None else np.zeros(3)   # mgauss
-    clip = lambda v: int(max(-32768, min(32767, round(_finite(v)))))  # noqa: E731
-    return imu, [clip(v) for v in (*acc, *gyro, *mag)]
+    if _imu_cache[0] is imu and _imu_cache[1] is mag_sample:
+        return imu, _imu_cache[2]
+    acc = [a / G0 * 1000.0 for a in np.asarray(imu.accel, float).tolist()]          # milli-g
+    gyro = [w * 1000.0 for w in np.asarray(imu.gyro, float).tolist()]              # mrad/s
+    mag = [b * 1000.0 for b in np.asarray(mag_sample.field, float).tolist()] if mag_sample is not None \
+        else [0.0, 0.0, 0.0]                                                          # mgauss
+    fields = [_int16(v) for v in (*acc, *gyro, *mag)]
+    _imu_cache[:] = [imu, mag_sample, fields]
+    return imu, fields
 
 
 def raw_imu(ap, t):
@@ -210,7 +222,8 @@ def scaled_imu(ap, t):
 
 def servo_output_raw(ap, t):
     cmd = ap.last_command
-    pwm = [hal.pwm_from_command(float(u) if cmd.armed else 0.0) for u in cmd.u[:16]]
+    u = cmd.u[:16].tolist()
+    pwm = [hal.pwm_from_command(x) for x in u] if cmd.armed else [hal.pwm_from_command(0.0)] * len(u)
     pwm += [0] * (16 - len(pwm))
     return M.MAVLink_servo_output_raw_message(boot_us(t) & 0xFFFFFFFF, 0, *pwm)
 
@@ -286,9 +299,13 @@ def nav_controller_output(ap, t):
         alt_error, 0.0, 0.0)
 
 
-def _vec(sp, name):
+_NAN3 = (math.nan, math.nan, math.nan)
+
+
+def _vec(sp, name) -> list[float]:
+    """A set-point field as three floats (nan = not controlled)."""
     v = getattr(sp, name, None)
-    return np.full(3, np.nan) if v is None else np.asarray(v, float)
+    return list(_NAN3) if v is None else np.asarray(v, float).tolist()
 
 
 def position_target_local_ned(ap, t):
@@ -307,15 +324,14 @@ def position_target_local_ned(ap, t):
         mask |= 1 << 10
     mask |= 1 << 11          # no yaw-rate target reported
     return M.MAVLink_position_target_local_ned_message(
-        boot_ms(t), M.MAV_FRAME_LOCAL_NED, mask, *(_finite(x) for x in p), *(_finite(x) for x in v),
-        *(_finite(x) for x in a), _finite(att[2]), 0.0)
+        boot_ms(t), M.MAV_FRAME_LOCAL_NED, mask, *[_finite(x) for x in p + v + a], _finite(att[2]), 0.0)
 
 
 def attitude_target(ap, t):
     sp = ap.position_target
     att = _vec(sp, "attitude")
-    est = ap.estimate
-    roll, pitch, yaw = (_finite(att[i], est.euler[i]) for i in range(3))
+    euler = ap.estimate.euler.tolist()
+    roll, pitch, yaw = (_finite(att[i], euler[i]) for i in range(3))
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp_ = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
