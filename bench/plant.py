@@ -88,7 +88,7 @@ def main() -> None:
     def snapshots():
         for _ in range(full_steps):
             full.truth()
-    us_truth = best_of(snapshots, 3) / full_steps * 1e6
+    us_truth = best_of(snapshots, 5) / full_steps * 1e6
 
     suite, tv, battery = full.sensors, full._fill_truth().tolist(), full.battery
 
@@ -96,7 +96,7 @@ def main() -> None:
         for _ in range(full_steps):
             tv[0] += DEFAULT_DT
             suite.update_vector(tv, battery, False)
-    us_suite = best_of(suite_only, 3) / full_steps * 1e6
+    us_suite = best_of(suite_only, 5) / full_steps * 1e6
     full.reset(eta=[0, 0, 10, 0, 0, 0])
 
     def fine_steps():
