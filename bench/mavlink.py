@@ -90,7 +90,8 @@ def main() -> int:
     print(f"parameter list: {n_got}/{n_params} values in {t_params * 1e3:.1f} ms")
     achieved = stream_rate()
     print(f"ATTITUDE requested 25.00 Hz, achieved {achieved:.2f} Hz ({(achieved / 25.0 - 1) * 100:+.2f} %)")
-    real_time_factor(sim_seconds=2.0, with_endpoint=False)          # warm-up
+    real_time_factor(sim_seconds=2.0, with_endpoint=True)           # warm-up, both ways
+    real_time_factor(sim_seconds=2.0, with_endpoint=False)
     rtf_on, rtf_off = 0.0, 0.0
     for _ in range(3):
         rtf_on = max(rtf_on, real_time_factor(with_endpoint=True))
