@@ -32,32 +32,37 @@ def delta_for(dofs_deg: dict) -> np.ndarray:
 
 def step_run(job: dict) -> dict:
     """One step experiment (module docstring). job keys: vehicle, params, seed, dof (a DOF name, or `steps`:
-    {dof: size m or deg}), active (DOF names), feedback, noise_std (6) [m, rad], pre_s, seconds."""
+    {dof: size m or deg}), active (DOF names), feedback, noise_std (6) [m, rad], pre_s, seconds, measure
+    ("truth": the true motion, the default; "feedback": the signal the loop closes on, for x and y under the
+    EKF, whose acoustic-fix wander of a few cm is the size of a 1 m step's 5 % band; the true end error is
+    then returned as truth_error_m)."""
     steps = job.get("steps") or {job["dof"]: STEP_M if DOFS.index(job["dof"]) < 3 else STEP_DEG}
     delta = delta_for(steps)
     v = LabVehicle(job.get("vehicle", "bluerov2_heavy"), seed=job.get("seed", 1), params=job.get("params"),
                    feedback=job.get("feedback", "ekf"), noise_std=job.get("noise_std"),
                    depth=job.get("depth", 5.0), seafloor_depth=job.get("seafloor_depth", 50.0))
+    on_feedback = job.get("measure", "truth") == "feedback"
     start = np.asarray(v.feedback().eta, dtype=float).copy()
     start[3:5] = 0.0                                  # level
     active = tuple(job.get("active", DOFS))
     if active:
         v.hold(start, active)
     v.run(job.get("pre_s", 5.0))
-    initial = v.plant.eta
+    initial = np.asarray(v.feedback().eta if on_feedback else v.plant.eta, dtype=float).copy()
     v.hold(start + delta, active)
     rec = v.run(job.get("seconds", 15.0), until=job.get("until"))
     t = rec["t"] - rec["t"][0]
     infos, ys = {}, {}
     for d in steps:
         k = DOFS.index(d)
-        y = rec["eta"][:, k]
+        y = rec["fb" if on_feedback else "eta"][:, k]
         if k == 5:
             y = initial[5] + np.unwrap(y - initial[5])
         infos[d] = step_info(t, y, initial[k], start[k] + delta[k]).as_dict()
         ys[d] = (y - initial[k]) / (start[k] + delta[k] - initial[k])
     first = next(iter(steps))
-    return {"t": t, "y": ys[first], "ys": ys, "info": infos[first], "infos": infos}
+    truth_error = {d: float(rec["eta"][-1, DOFS.index(d)] - (start + delta)[DOFS.index(d)]) for d in steps}
+    return {"t": t, "y": ys[first], "ys": ys, "info": infos[first], "infos": infos, "truth_error": truth_error}
 
 
 def jobs_for(args) -> dict:

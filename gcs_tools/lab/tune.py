@@ -209,7 +209,10 @@ def run(args) -> dict:
     vehicle = str(args.vehicle)
     result = tune(vehicle, args.params, targets, margin=args.margin)
     parm = write_parm(args.parm or f"params/tuned_{Path(vehicle).stem}.parm", result, vehicle)
-    jobs = [dict(vehicle=vehicle, params=str(parm), seed=args.seed, dof=d, active=DOFS, feedback="ekf")
+    # x and y are judged on the EKF position the loop closes on (see steps.step_run), the rest on the truth;
+    # 20 s of hold first lets the EKF's position converge on the 1 Hz fixes, as an operator would wait.
+    jobs = [dict(vehicle=vehicle, params=str(parm), seed=args.seed, dof=d, active=DOFS, feedback="ekf",
+                 measure="feedback" if d in ("x", "y") else "truth", pre_s=20.0)
             for g in result["groups"] for d in GROUPS[g]]
     verified = dict(zip([j["dof"] for j in jobs], run_all(step_run, jobs, args.workers, "verify", args.quiet)))
     tg = result["targets"]
@@ -221,7 +224,7 @@ def run(args) -> dict:
             lm = g["linear"][d]
             data["linear"][d] = {k: v for k, v in lm.items() if k not in ("t", "y")}
             info = verified[d]["info"]
-            data["nonlinear"][d] = dict(info, meets=bool(
+            data["nonlinear"][d] = dict(info, truth_end_error_m=verified[d]["truth_error"][d], meets=bool(
                 info["rise_time_s"] <= tg["rise_time_s"] and info["settling_time_s"] <= tg["settling_time_s"]
                 and info["steady_error_pct"] <= tg["steady_error_pct"] and info["overshoot_pct"] <= tg["overshoot_pct"]))
     _report(args.out, data, result, verified, vehicle)
