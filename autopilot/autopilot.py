@@ -177,7 +177,7 @@ class Autopilot:
         if self.armed:
             return Result(True, "already armed")
         if not force and self.params["ARMING_CHECK"] != 0:
-            reason = self._prearm_failure()
+            reason = self.prearm_failure()
             if reason:
                 self.event(f"PreArm: {reason}", severity=2, kind="arming")
                 return Result(False, f"PreArm: {reason}")
@@ -187,7 +187,8 @@ class Autopilot:
         self.event("Arming motors", severity=6, kind="arming")
         return Result(True)
 
-    def _prearm_failure(self) -> str:
+    def prearm_failure(self) -> str:
+        """Why arming would be refused now ("" when the pre-arm checks pass); SYS_STATUS reports it too."""
         est = self.estimator.estimate
         if not est.attitude_ok:
             return "EKF attitude is not ready"

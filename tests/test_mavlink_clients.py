@@ -233,6 +233,7 @@ def test_mavsdk_connects_fills_telemetry_and_arms_and_disarms():
             assert abs(att.roll_deg) < 5 and abs(att.pitch_deg) < 5 and att.timestamp_us > 0
             assert battery.voltage_v == pytest.approx(voltage, abs=0.1) and 0 < battery.remaining_percent <= 100
             assert tel.armed() is False
+            _wait_until(lambda: tel.health().is_armable, 5, "MAVSDK is_armable (SYS_STATUS pre-arm check)")
 
             action.arm()                                   # raises ActionError unless ACCEPTED
             _wait_until(lambda: tel.armed() and v.armed, 5, "armed, seen by MAVSDK and the vehicle")

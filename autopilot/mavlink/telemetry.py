@@ -43,7 +43,7 @@ SENSORS_PRESENT = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_
                    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
                    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
                    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-                   | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY)
+                   | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY | M.MAV_SYS_STATUS_PREARM_CHECK)
 DEPTH_MODES = frozenset({2, 3, 4, 7, 9, 16})    # modes with depth (and position) control on
 SENSOR_STALE_S = 1.0
 
@@ -109,6 +109,8 @@ def sys_status(ap, t):
     # ArduPilot reports a geofence that has not failed as healthy even when absent (GCS_MAVLINK::
     # update_sensor_status_flags); without the bit MAVProxy announces "fence breach".
     health = SENSORS_PRESENT | M.MAV_SYS_STATUS_GEOFENCE
+    if ap.prearm_failure():       # ArduPilot: PREARM_CHECK healthy when arming would pass (MAVSDK is_armable)
+        health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
     for bits, kind in ((M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL, "ImuSample"),
                        (M.MAV_SYS_STATUS_SENSOR_3D_MAG, "MagSample"),
                        (M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, "PressureSample"),
