@@ -27,6 +27,7 @@ M = mavlink
 INT16_MAX = 32767
 
 POS_IGNORE = 0b111
+Z_IGNORE = 0b100
 VEL_IGNORE = 0b111 << 3
 YAW_IGNORE = 1 << 10
 YAW_RATE_IGNORE = 1 << 11
@@ -73,6 +74,9 @@ def _apply_target(ap, mask: int, position, velocity, yaw: float, yaw_rate: float
     if yaw_target is not None and yaw_relative and math.isfinite(yaw_target):
         yaw_target = yaw_target + float(ap.estimate.euler[2])
     rate_target = None if mask & YAW_RATE_IGNORE else float(yaw_rate)
+    if ap.mode.number == 2 and not mask & Z_IGNORE:
+        # ALT_HOLD takes the target's depth (ArduSub does; BlueOS and rov-gcs send depth this way).
+        return ap.set_depth_target(float(position[2]))
     if use_pos:
         return ap.set_guided_position(position, yaw=yaw_target, velocity_ned=velocity if use_vel else None,
                                       yaw_rate=rate_target)
@@ -104,14 +108,16 @@ def set_position_target_global_int(ap, msg):
         return Refused(f"SET_POSITION_TARGET_GLOBAL_INT frame {frame} is not supported")
     velocity = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
     position = np.full(3, np.nan)
-    if (msg.type_mask & POS_IGNORE) == 0:
+    if not msg.type_mask & Z_IGNORE:
         if not math.isfinite(msg.alt):
             return Refused("target altitude must be finite")
         alt_amsl = msg.alt + (ap.origin.alt_m if frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT else 0.0)
-        try:
-            position = ap.origin.ned_from_int(msg.lat_int, msg.lon_int, alt_amsl)
-        except ValueError as exc:
-            return Refused(str(exc))
+        position[2] = ap.origin.alt_m - alt_amsl                  # depth: the origin's altitude is the surface
+        if (msg.type_mask & POS_IGNORE) == 0:
+            try:
+                position = ap.origin.ned_from_int(msg.lat_int, msg.lon_int, alt_amsl)
+            except ValueError as exc:
+                return Refused(str(exc))
     return _apply_target(ap, msg.type_mask, position, velocity, msg.yaw, msg.yaw_rate, yaw_relative=False)
 
 
