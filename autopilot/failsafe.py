@@ -52,6 +52,23 @@ class Inputs:
     battery_used_mah: float
 
 
+# What each failsafe does per its enable parameter's value (built once: check() runs every control tick).
+GCS_ACTIONS = {1: Action("gcs", "warn", "GCS Failsafe"),
+               2: Action("gcs", "disarm", "GCS Failsafe: disarming"),
+               3: Action("gcs", "mode", "GCS Failsafe: holding depth", mode="ALT_HOLD"),
+               4: Action("gcs", "mode", "GCS Failsafe: surfacing", mode="SURFACE")}
+PILOT_ACTIONS = {1: Action("pilot", "warn", "Lost manual control"),
+                 2: Action("pilot", "disarm", "Lost manual control: disarming")}
+EKF_ACTIONS = {1: Action("ekf", "warn", "EKF Failsafe"),
+               2: Action("ekf", "disarm", "EKF Failsafe: disarming")}
+LEAK_ACTIONS = {1: Action("leak", "warn", "Leak Detected", severity=1),
+                2: Action("leak", "mode", "Leak Detected: surfacing", mode="SURFACE", severity=1)}
+DEPTH_TO_MANUAL = Action("depth", "mode", "Depth sensor error: switching to MANUAL", mode="MANUAL")
+DEPTH_WARN = Action("depth", "warn", "Depth sensor error", severity=4)
+POSITION_FALLBACK = {m: Action("position", "mode", f"Position estimate lost: switching to {m}", mode=m)
+                     for m in ("ALT_HOLD", "MANUAL")}
+
+
 class Failsafes:
     """The set of failsafe checks. `check(inputs) -> list[Action]`; `active` names the ones triggered now."""
 
@@ -95,61 +112,46 @@ class Failsafes:
         # Triggers only while armed; once triggered it stays until the GCS is heard again (ArduSub).
         lost = (enable > 0 and seen and (x.armed or self.active["gcs"])
                 and (x.t - x.last_gcs_t) > p["FS_GCS_TIMEOUT"])
-        if lost and not self.active["gcs"]:
-            action = {1: Action("gcs", "warn", "GCS Failsafe"),
-                      2: Action("gcs", "disarm", "GCS Failsafe: disarming"),
-                      3: Action("gcs", "mode", "GCS Failsafe: holding depth", mode="ALT_HOLD"),
-                      4: Action("gcs", "mode", "GCS Failsafe: surfacing", mode="SURFACE")}.get(int(enable))
-            self._edge("gcs", True, action, "", actions)
-        elif not lost:
-            self._edge("gcs", False, None, "GCS Failsafe Cleared", actions)
+        self._edge("gcs", lost, GCS_ACTIONS.get(int(enable)), "GCS Failsafe Cleared", actions)
 
     def _pilot(self, x: Inputs, p, actions: list[Action]) -> None:
         enable = p["FS_PILOT_INPUT"]
         seen = x.last_pilot_t > -math.inf
         lost = (enable > 0 and seen and (x.armed or self.active["pilot"])
                 and (x.t - x.last_pilot_t) > p["FS_PILOT_TIMEOUT"])
-        action = {1: Action("pilot", "warn", "Lost manual control"),
-                  2: Action("pilot", "disarm", "Lost manual control: disarming")}.get(int(enable))
-        self._edge("pilot", lost, action, "Manual control regained", actions)
+        self._edge("pilot", lost, PILOT_ACTIONS.get(int(enable)), "Manual control regained", actions)
 
     def _ekf(self, x: Inputs, p, actions: list[Action]) -> None:
         if x.ekf_healthy:
             self._ekf_bad_since = math.inf
         elif self._ekf_bad_since == math.inf:
             self._ekf_bad_since = x.t
-        bad = p["FS_EKF_ACTION"] > 0 and x.t - self._ekf_bad_since >= EKF_BAD_FOR_S
-        action = {1: Action("ekf", "warn", "EKF Failsafe"),
-                  2: Action("ekf", "disarm", "EKF Failsafe: disarming")}.get(int(p["FS_EKF_ACTION"]))
-        self._edge("ekf", bad, action, "EKF Failsafe Cleared", actions)
+        act = int(p["FS_EKF_ACTION"])
+        bad = act > 0 and x.t - self._ekf_bad_since >= EKF_BAD_FOR_S
+        self._edge("ekf", bad, EKF_ACTIONS.get(act), "EKF Failsafe Cleared", actions)
 
     def _depth(self, x: Inputs, actions: list[Action]) -> None:
         # The clock starts at boot, so a sensor gets DEPTH_SENSOR_TIMEOUT_S to deliver its first sample.
         lost = (x.t - x.last_pressure_t) > DEPTH_SENSOR_TIMEOUT_S or (not x.depth_ok and x.t > DEPTH_SENSOR_TIMEOUT_S)
         if lost and x.mode_needs_depth:
             # Every tick while a depth mode runs without depth (ArduSub failsafe_sensors_check): MANUAL.
-            actions.append(Action("depth", "mode", "Depth sensor error: switching to MANUAL", mode="MANUAL"))
+            actions.append(DEPTH_TO_MANUAL)
             self.active["depth"] = True
         else:
-            self._edge("depth", lost, Action("depth", "warn", "Depth sensor error", severity=4),
-                       "Depth sensor recovered", actions)
+            self._edge("depth", lost, DEPTH_WARN, "Depth sensor recovered", actions)
 
     def _position(self, x: Inputs, actions: list[Action]) -> None:
         lost = x.mode_needs_position and not x.horiz_pos_ok
-        fallback = "ALT_HOLD" if x.depth_ok else "MANUAL"
         if lost:
             # Every tick while in a position mode without position: the mode must not keep flying blind.
-            actions.append(Action("position", "mode", f"Position estimate lost: switching to {fallback}",
-                                  mode=fallback))
+            actions.append(POSITION_FALLBACK["ALT_HOLD" if x.depth_ok else "MANUAL"])
             self.active["position"] = True
         elif self.active["position"] and x.horiz_pos_ok:
             self._edge("position", False, None, "Position estimate recovered", actions)
 
     def _leak(self, x: Inputs, p, actions: list[Action]) -> None:
         enable = int(p["FS_LEAK_ENABLE"])
-        action = {1: Action("leak", "warn", "Leak Detected", severity=1),
-                  2: Action("leak", "mode", "Leak Detected: surfacing", mode="SURFACE", severity=1)}.get(enable)
-        self._edge("leak", x.leak and enable > 0, action, "Leak cleared", actions)
+        self._edge("leak", x.leak and enable > 0, LEAK_ACTIONS.get(enable), "Leak cleared", actions)
 
     def _battery(self, x: Inputs, p, actions: list[Action]) -> None:
         low_v = p["BATT_LOW_VOLT"] > 0 and not math.isnan(x.battery_v) and x.battery_v < p["BATT_LOW_VOLT"]
@@ -160,12 +162,11 @@ class Failsafes:
         capacity, reserve = p["BATT_CAPACITY"], p["BATT_LOW_MAH"]
         low_mah = reserve > 0 and capacity > 0 and (capacity - x.battery_used_mah) < reserve
         low = (x.t - self._batt_low_since >= BATT_LOW_FOR_S) or low_mah
-        act = int(p["BATT_FS_LOW_ACT"])     # ArduSub's FS_BATT_ENABLE under its current name
-        text = f"Battery failsafe: {x.battery_v:.1f} V, {x.battery_used_mah:.0f} mAh used"
-        action = {2: Action("battery", "disarm", text + ": disarming"),
-                  3: Action("battery", "mode", text + ": surfacing", mode="SURFACE")}.get(
-            act, Action("battery", "warn", text))
         # A battery failsafe never clears by itself (ArduPilot latches it).
         if low and not self.active["battery"]:
             self.active["battery"] = True
-            actions.append(action)
+            act = int(p["BATT_FS_LOW_ACT"])     # ArduSub's FS_BATT_ENABLE under its current name
+            text = f"Battery failsafe: {x.battery_v:.1f} V, {x.battery_used_mah:.0f} mAh used"
+            actions.append({2: Action("battery", "disarm", text + ": disarming"),
+                            3: Action("battery", "mode", text + ": surfacing", mode="SURFACE")}.get(
+                act, Action("battery", "warn", text)))

@@ -58,8 +58,9 @@ class Guided(Mode):
             self.heading.reset(psi)
         else:
             psi, r = self.heading.update(ctx, 0.0)
+        v = np.asarray(velocity, float)
         return Setpoint(position_ned=np.asarray(position, float).copy(),
-                        velocity_ned=np.nan_to_num(np.asarray(velocity, float)),
+                        velocity_ned=np.where(np.isnan(v), 0.0, v),
                         attitude=np.array([0.0, 0.0, psi]), rates=np.array([0.0, 0.0, r]))
 
     def _attitude(self, ctx) -> Setpoint:
