@@ -260,9 +260,12 @@ def battery_status(ap, t):
 
 
 def home_position(ap, t):
-    o = ap.origin
-    return M.MAVLink_home_position_message(int(round(o.lat_deg * 1e7)), int(round(o.lon_deg * 1e7)),
-                                           int(round(o.alt_m * 1000.0)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+    # ap.home, not the NED origin: DO_SET_HOME moves home while the local frame stays put (ArduPilot
+    # likewise keeps the EKF origin and the home location apart); x, y, z is home in that local frame.
+    lat, lon, alt = ap.home
+    x, y, z = ap.origin.ned_from_geo(lat, lon, alt).tolist()
+    return M.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                           int(round(alt * 1000.0)), x, y, z, [1.0, 0.0, 0.0, 0.0],
                                            0.0, 0.0, 0.0, boot_us(t))
 
 
