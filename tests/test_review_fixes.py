@@ -19,3 +19,18 @@ def test_home_position_reports_the_home_set_by_the_mission():
     msg = telemetry.home_position(ap, 1.0)
     assert msg.latitude == round(north_east[0] * 1e7) and msg.longitude == round(north_east[1] * 1e7)
     assert (msg.x, msg.y, msg.z) == pytest.approx((10.0, -5.0, 0.0), abs=0.02)
+
+
+def test_auto_refuses_a_mission_without_navigation_items_and_keeps_flying():
+    from autopilot.mission import MissionItem
+    from tests.sitl_helpers import aligned_vehicle, arm_in
+    v = aligned_vehicle(depth=3.0, align_s=8.0)
+    home = MissionItem(seq=0, frame=0, command=16, x=0.0, y=0.0, z=0.0)
+    speed_only = MissionItem(seq=1, frame=1, command=178, param1=0.0, param2=1.0, param3=-1.0)   # DO_CHANGE_SPEED
+    v.mission.set_items([home, speed_only])
+    arm_in(v, "ALT_HOLD")
+    r = v.set_mode("AUTO")
+    assert not r.ok and "navigation" in r.reason
+    assert v.mode == "ALT_HOLD"
+    v.run(0.5)                            # the control loop must not meet a half-entered AUTO
+    assert v.mode == "ALT_HOLD" and v.armed

@@ -19,7 +19,9 @@ class Auto(Mode):
         reason = super().entry_check(ctx)
         if reason is None and len(ctx.mission.mission) <= 1:
             return "AUTO requires a mission"
-        return reason
+        # Every reason the runner's start() would raise for, refused here: enter() must not fail half-way
+        # (the mode is already switched then, and the control loop would meet a runner that never started).
+        return reason or ctx.mission.mission.flyable_reason()
 
     def enter(self, ctx: ModeContext) -> None:
         ctx.mission.start(ctx.t, ctx.estimate)
