@@ -34,3 +34,19 @@ def test_auto_refuses_a_mission_without_navigation_items_and_keeps_flying():
     assert v.mode == "ALT_HOLD"
     v.run(0.5)                            # the control loop must not meet a half-entered AUTO
     assert v.mode == "ALT_HOLD" and v.armed
+
+
+def test_condition_yaw_command_turns_the_vehicle_in_auto():
+    import math
+    from autopilot.mission import MissionItem
+    from tests.sitl_helpers import aligned_vehicle, arm_in
+    v = aligned_vehicle(depth=3.0, align_s=8.0)
+    p = v.estimate.position_ned
+    v.mission.set_items([MissionItem.waypoint_ned(0, 0.0, 0.0, 0.0),
+                         MissionItem.waypoint_ned(1, p[0], p[1], 3.0, hold_s=60.0, radius_m=0.5)])
+    arm_in(v, "ALT_HOLD")
+    assert v.autopilot.mission_start().ok and v.mode == "AUTO"
+    v.run(2.0)
+    assert v.autopilot.condition_yaw(90.0, 45.0, 1, False).ok       # ACCEPTED, so it must act
+    v.run(6.0)
+    assert abs(math.degrees(v.truth.eta[5]) - 90.0) < 5.0

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from autopilot.control.setpoint import Setpoint
-from autopilot.modes.base import Mode, ModeContext
+from autopilot.modes.base import HeadingHold, Mode, ModeContext
 
 
 class Auto(Mode):
@@ -14,6 +14,10 @@ class Auto(Mode):
     name = "AUTO"
     requires_depth = True
     requires_position = True
+
+    def __init__(self) -> None:
+        self.heading = HeadingHold()     # slews to a MAV_CMD_CONDITION_YAW sent as a command
+        self._override = None
 
     def entry_check(self, ctx: ModeContext) -> str | None:
         reason = super().entry_check(ctx)
@@ -26,12 +30,22 @@ class Auto(Mode):
     def enter(self, ctx: ModeContext) -> None:
         ctx.mission.start(ctx.t, ctx.estimate)
         self.yaw = ctx.estimate.euler[2]
+        self._override = None
 
     def update(self, ctx: ModeContext) -> Setpoint:
         ref = ctx.mission.update(ctx.t, ctx.estimate)
-        if not math.isnan(ref.yaw):
-            self.yaw = ref.yaw
-        yaw_rate = 0.0 if math.isnan(ref.yaw_rate) else ref.yaw_rate
+        if ctx.yaw_override is not None:
+            # CONDITION_YAW sent as a command (ArduSub set_auto_yaw_look_at_heading): it owns the heading,
+            # slewing from the one commanded last tick at its rate, until the mode changes (the autopilot
+            # clears the override then).
+            if ctx.yaw_override is not self._override:
+                self._override = ctx.yaw_override
+                self.heading.reset(self.yaw)
+            self.yaw, yaw_rate = self.heading.update(ctx, 0.0)
+        else:
+            if not math.isnan(ref.yaw):
+                self.yaw = ref.yaw
+            yaw_rate = 0.0 if math.isnan(ref.yaw_rate) else ref.yaw_rate
         return Setpoint(position_ned=np.asarray(ref.position_ned, float).copy(),
                         velocity_ned=np.asarray(ref.velocity_ned, float).copy(),
                         accel_ned=np.asarray(ref.accel_ned, float).copy(),
