@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from itertools import islice
 from dataclasses import dataclass
 
 import numpy as np
@@ -381,7 +382,11 @@ class Autopilot:
 
     def events_since(self, cursor: int) -> tuple[list[hal.Event], int]:
         """Events newer than cursor and the new cursor; each listener keeps its own cursor (0 to start)."""
-        fresh = [ev for n, ev in self._events if n > cursor]
+        newer = self._event_count - cursor
+        if newer <= 0:                       # the common case, every tick: nothing new
+            return [], self._event_count
+        fresh = [ev for _, ev in islice(reversed(self._events), min(newer, len(self._events)))]
+        fresh.reverse()
         return fresh, self._event_count
 
     def drain_events(self) -> list[hal.Event]:

@@ -144,10 +144,10 @@ def real_time_factor(seconds: float) -> None:
         vehicle = SimulatedVehicle(seed=0)
         close = None
         if label == "with telemetry":
-            with socket.socket() as s:
+            with socket.socket() as s:          # a free port, released before zenoh binds it
                 s.bind(("127.0.0.1", 0))
-                close = attach_telemetry(vehicle, listen=[f"tcp/127.0.0.1:{s.getsockname()[1]}"], connect=[],
-                                         config_file=None)
+                port = s.getsockname()[1]
+            close = attach_telemetry(vehicle, listen=[f"tcp/127.0.0.1:{port}"], connect=[], config_file=None)
         try:
             vehicle.run(1.0)  # warm up (numba, first samples)
             start = time.perf_counter()

@@ -2,6 +2,10 @@
 
 This is bridge code: it is the one place that sees both the plant's truth and the autopilot's insides,
 so it lives beside sim/sitl.py. The publisher rate-limits each topic on simulated time.
+
+A topic nobody subscribes to is not even assembled: which topics have subscribers is asked of zenoh
+every MATCH_REFRESH_S of simulated time, so a new subscriber starts receiving within that (events are
+always published). With nobody listening the telemetry then costs almost nothing at --speedup max.
 """
 from __future__ import annotations
 
@@ -16,6 +20,8 @@ from autopilot.telemetry.topics import DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
 
 # Failsafe names of autopilot/failsafe.py for each status.failsafe bit of the telemetry schema.
 _FAILSAFE_SOURCES = {"gcs": "gcs", "ekf": "ekf", "depth_sensor": "depth", "leak": "leak", "battery": "battery"}
+MATCH_REFRESH_S = 0.5
+_TICK_TOPICS = ("truth", "estimate", *(f"control/{dof}" for dof in DOFS), "control/tau", "thrusters", "status")
 _SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro, *s.accel, s.dt)),
                   hal.MagSample: ("sensors/mag", lambda s: tuple(s.field)),
                   hal.PressureSample: ("sensors/pressure", lambda s: (s.pressure_pa, s.temperature_c)),
@@ -32,38 +38,59 @@ class VehicleTelemetry:
         self.vehicle = vehicle
         self.pub = publisher
         self._event_cursor = 0
+        self._wanted: set[str] = set()
+        self._wanted_until = -math.inf
+
+    def _refresh(self, t: float) -> None:
+        """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S)."""
+        if not self._wanted_until - MATCH_REFRESH_S <= t < self._wanted_until:
+            has = self.pub.has_subscribers
+            self._wanted = {name for name in (*_TICK_TOPICS, *(v[0] for v in _SENSOR_TOPICS.values())) if has(name)}
+            self._wanted_until = t + MATCH_REFRESH_S
 
     def on_sample(self, vehicle, sample) -> None:
         topic, values = _SENSOR_TOPICS[type(sample)]
-        self.pub.publish(topic, sample.t, values(sample))
+        if topic in self._wanted:
+            self.pub.publish(topic, sample.t, values(sample))
 
     def on_tick(self, vehicle) -> None:
         t = vehicle.time_s
-        ap = vehicle.autopilot
-        truth = vehicle.truth
-        pub = self.pub
-        pub.publish("truth", t, (*truth.eta, *truth.nu, *truth.nu_dot, *truth.current_ned))
-        est = ap.estimate
-        flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
-        pub.publish("estimate", t, (*est.eta, *est.nu, *est.gyro_bias, *est.accel_bias, *est.position_std,
-                                    *est.velocity_std, *est.attitude_std, est.velocity_test_ratio,
-                                    est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags))
-        out = ap.controller.outputs
-        for k, dof in enumerate(DOFS):
-            setpoint = out.target[k]
-            pub.publish(f"control/{dof}", t, (setpoint, est.eta[k], out.error[k], out.p[k], out.i[k], out.d[k],
-                                              out.ff[k], ap.tau[k]))
-        pub.publish("control/tau", t, (*ap.tau, *ap.allocator.delivered))
-        pub.publish("thrusters", t, (*ap.last_command.u, *truth.thrust_n, *truth.current_a))
-        bits = sum(1 << i for i, name in enumerate(FAILSAFE_BITS) if ap.failsafes.active[_FAILSAFE_SOURCES[name]])
-        capacity_ah = ap.params["BATT_CAPACITY"] / 1000.0
-        remaining = (100.0 * max(0.0, 1.0 - ap.battery.consumed_ah / capacity_ah)
-                     if capacity_ah > 0 and math.isfinite(ap.battery.voltage_v) else math.nan)
-        pub.publish("status", t, (ap.mode.number, float(ap.armed), ap.system_status, bits, ap.battery.voltage_v,
-                                  ap.battery.current_a, remaining))
+        self._refresh(t)
+        wanted, pub, ap = self._wanted, self.pub, vehicle.autopilot
+        if wanted:
+            self._publish_state(t, vehicle, ap, wanted, pub)
         events, self._event_cursor = ap.events_since(self._event_cursor)
         for ev in events:
             pub.publish_event(ev.t, ev.severity, ev.text)
+
+    @staticmethod
+    def _publish_state(t, vehicle, ap, wanted, pub) -> None:
+        truth = vehicle.truth
+        if "truth" in wanted:
+            pub.publish("truth", t, (*truth.eta, *truth.nu, *truth.nu_dot, *truth.current_ned))
+        est = ap.estimate
+        if "estimate" in wanted:
+            flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
+            pub.publish("estimate", t, (*est.eta, *est.nu, *est.gyro_bias, *est.accel_bias, *est.position_std,
+                                        *est.velocity_std, *est.attitude_std, est.velocity_test_ratio,
+                                        est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags))
+        if any(f"control/{dof}" in wanted for dof in DOFS):
+            out = ap.controller.outputs
+            for k, dof in enumerate(DOFS):
+                pub.publish(f"control/{dof}", t, (out.target[k], est.eta[k], out.error[k], out.p[k], out.i[k],
+                                                  out.d[k], out.ff[k], ap.tau[k]))
+        if "control/tau" in wanted:
+            pub.publish("control/tau", t, (*ap.tau, *ap.allocator.delivered))
+        if "thrusters" in wanted:
+            pub.publish("thrusters", t, (*ap.last_command.u, *truth.thrust_n, *truth.current_a))
+        if "status" in wanted:
+            bits = sum(1 << i for i, name in enumerate(FAILSAFE_BITS)
+                       if ap.failsafes.active[_FAILSAFE_SOURCES[name]])
+            capacity_ah = ap.params["BATT_CAPACITY"] / 1000.0
+            remaining = (100.0 * max(0.0, 1.0 - ap.battery.consumed_ah / capacity_ah)
+                         if capacity_ah > 0 and math.isfinite(ap.battery.voltage_v) else math.nan)
+            pub.publish("status", t, (ap.mode.number, float(ap.armed), ap.system_status, bits,
+                                      ap.battery.voltage_v, ap.battery.current_a, remaining))
 
     def reboot(self) -> None:
         """The autopilot was replaced: its event counter starts again."""

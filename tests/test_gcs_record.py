@@ -40,6 +40,7 @@ def flight(tmp_path_factory):
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             time.sleep(1.5)                        # the recorder's session is up before the flight
             v.set_mode("GUIDED")
+            time.sleep(2.0)                        # GUIDED long enough to be recorded by a slow-starting recorder
             v.arm()
             helix = v.helix(radius=RADIUS, depth_per_turn=DEPTH_PER_TURN, turns=1, speed=0.3)
             v.wait_mission_complete(timeout=60)
