@@ -112,6 +112,8 @@ class Autopilot:
     def update(self, t: float) -> hal.ThrusterCommand:
         """Run one control tick at time t [s] and return the thruster commands."""
         dt = 1.0 / self.params["SCHED_LOOP_RATE"] if math.isnan(self._last_update_t) else t - self._last_update_t
+        if not dt > 0.0:
+            return self.last_command          # the same instant twice (or time going back): nothing new to do
         self._last_update_t = t
         self.t = t
         self.estimator.predict_to(t)
@@ -154,7 +156,13 @@ class Autopilot:
             if action.kind == "mode":
                 if self.mode.name != action.mode:
                     self.event(action.text, severity=action.severity, kind="failsafe")
-                    self._set_mode_now(action.mode, ctx)
+                    reason = self._modes[mode_class(action.mode).number].entry_check(ctx)
+                    if reason and self.armed:
+                        # ArduSub's failsafes disarm when their mode cannot be entered (failsafe_gcs_check).
+                        self.event(f"{action.mode} unavailable ({reason}): disarming", severity=2, kind="failsafe")
+                        self._disarm_now()
+                    elif not reason:
+                        self._set_mode_now(action.mode, ctx)
                 continue
             self.event(action.text, severity=action.severity, kind="failsafe")
             if action.kind == "disarm" and self.armed:

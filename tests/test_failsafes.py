@@ -86,3 +86,14 @@ def test_unknown_mode_refused():
     r = v.set_mode("WARP")
     assert not r.ok and "Unknown mode" in r.reason
     assert v.mode == "MANUAL"
+
+
+def test_gcs_failsafe_disarms_when_its_mode_cannot_be_entered():
+    """ArduSub's failsafe_gcs_check: depth hold without a depth sensor is impossible, so it disarms."""
+    v = aligned_vehicle(param_values={"FS_GCS_ENABLE": 3, "FS_GCS_TIMEOUT": 2.0})
+    arm_in(v, "STABILIZE")
+    v.gcs_heartbeat()
+    v.plant.sensors["pressure"].inject("stop")
+    v.run(3.0)
+    assert not v.armed and v.mode == "STABILIZE"
+    assert any("ALT_HOLD unavailable" in t for t in texts(v))

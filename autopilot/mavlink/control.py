@@ -92,6 +92,10 @@ def set_position_target_local_ned(ap, msg):
     est = ap.estimate
     position = np.array([msg.x, msg.y, msg.z], dtype=float)
     velocity = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+    if not (np.all(np.isfinite(position)) or msg.type_mask & POS_IGNORE == POS_IGNORE):
+        return Refused("position target must be finite")
+    if not (np.all(np.isfinite(velocity)) or msg.type_mask & VEL_IGNORE == VEL_IGNORE):
+        return Refused("velocity target must be finite")
     if frame in BODY_FRAMES:
         yaw = float(est.euler[2])
         position = _rotate_yaw(position, yaw)

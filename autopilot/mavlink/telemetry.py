@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from autopilot import hal
+from autopilot.estimator.quaternion import quat_from_euler
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 M = mavlink
@@ -166,7 +167,7 @@ def global_position_int(ap, t):
 def vfr_hud(ap, t):
     est = ap.estimate
     speed = float(math.hypot(est.velocity_ned[0], est.velocity_ned[1]))
-    heading = int(math.degrees(est.euler[2])) % 360
+    heading = int(round(math.degrees(est.euler[2]))) % 360
     # ArduSub reports motors.get_throttle(); ours: the largest thruster command, percent.
     u = ap.last_command.u
     throttle = int(round(100.0 * float(np.max(np.abs(u))))) if ap.last_command.armed and len(u) else 0
@@ -337,11 +338,7 @@ def attitude_target(ap, t):
     att = _vec(sp, "attitude")
     euler = ap.estimate.euler.tolist()
     roll, pitch, yaw = (_finite(att[i], euler[i]) for i in range(3))
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp_ = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    q = [cr * cp * cy + sr * sp_ * sy, sr * cp * cy - cr * sp_ * sy,
-         cr * sp_ * cy + sr * cp * sy, cr * cp * sy - sr * sp_ * cy]
+    q = list(quat_from_euler(roll, pitch, yaw))
     rates = _vec(sp, "rates")
     mask = 0
     for i, bit in enumerate((1, 2, 4)):

@@ -50,7 +50,7 @@ PARAMS: tuple[ParamDef, ...] = (
     # --- GCS failsafe (ArduSub Parameters.cpp, config.h FS_GCS_TIMEOUT_S 5.0, defines.h) ---
     ParamDef("FS_GCS_ENABLE", INT8, 2, 0, 4, "",
              "Action when the GCS heartbeat is lost for FS_GCS_TIMEOUT (only once a GCS has been seen, "
-             "and while armed). Depth hold means POSHOLD when the position is known, else ALT_HOLD.",
+             "and while armed). Depth hold is ALT_HOLD; if the mode cannot be entered the vehicle disarms (ArduSub).",
              values=_FS_GCS_VALUES),
     ParamDef("FS_GCS_TIMEOUT", REAL32, 5.0, 0.1, 120.0, "s",
              "Time without a GCS heartbeat before the GCS failsafe acts (simulated time)."),
