@@ -74,6 +74,15 @@ def _wrap_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
     return np.array([wrap_pi(float(z[0]) - float(hx[0]))])
 
 
+class _ErrorStateEKF(ExtendedKalmanFilter):
+    """filterpy's EKF with the state prediction left out: the error state x is zero at every prediction
+    (each update's x is injected into the nominal state and x reset to zero), so filterpy's x = F x + B u
+    would only compute zeros, two numpy products per prediction. P's algebra is filterpy's, unchanged."""
+
+    def predict_x(self, u=0) -> None:
+        pass
+
+
 class _Gate:
     """Bookkeeping for one aiding sensor: last test ratio, rejections, last fusion and the rejection streak."""
 
@@ -98,8 +107,10 @@ class Estimator:
 
     def __init__(self, params) -> None:
         self._params = params
-        self._kf = ExtendedKalmanFilter(dim_x=N_STATES, dim_z=1)
+        self._kf = _ErrorStateEKF(dim_x=N_STATES, dim_z=1)
         self._F = np.eye(N_STATES)
+        self._F_dv_dba = self._F[3:6, 12:15]   # views of the blocks rewritten every prediction
+        self._F_dth_dbg = self._F[6:9, 9:12]
         self._Q = np.zeros((N_STATES, N_STATES))
         self._Q_diag = self._Q.ravel()[::N_STATES + 1]   # a writable view of Q's diagonal
         self._P_tmp = np.empty((N_STATES, N_STATES))
@@ -350,8 +361,8 @@ class Estimator:
         F = self._F
         F[0, 3] = F[1, 4] = F[2, 5] = dt
         F[3, 7], F[3, 8], F[4, 6], F[4, 8], F[5, 6], F[5, 7] = fz, -fy, -fz, fx, fy, -fx   # -S(R f dt)
-        np.multiply(R, -dt, out=F[3:6, 12:15])
-        F[6:9, 9:12] = F[3:6, 12:15]
+        np.multiply(R, -dt, out=self._F_dv_dba)
+        np.multiply(R, -dt, out=self._F_dth_dbg)
         np.multiply(self._q_rate, dt, out=self._Q_diag)
         kf = self._kf
         kf.F = F
@@ -568,35 +579,44 @@ class Estimator:
         return {k: g.rejected for k, g in self._gates.items()}
 
     def _build_estimate(self) -> Estimate:
-        std = np.sqrt(np.diagonal(self._kf.P))
-        q = np.array(self._q)
-        R = self._R_nb
+        # One fresh buffer for the state and one for the sigmas, handed out as slices: building eleven
+        # small arrays one by one cost about three times as much, 50 times a second. Each snapshot still
+        # owns its data (the buffers are new), and the slices do not overlap.
+        std = np.sqrt(self._kf.P.ravel()[::N_STATES + 1])
+        s = std.tolist()
+        px, py, pz, vx, vy, vz, _, _, _, bgx, bgy, bgz, bax, bay, baz = self._nom.tolist()
+        gx, gy, gz = self._gyro.tolist()
+        q = self._q
+        roll, pitch, yaw = euler_from_quat(q)
+        buf = np.array((px, py, pz, vx, vy, vz, q[0], q[1], q[2], q[3], roll, pitch, yaw,
+                        gx - bgx, gy - bgy, gz - bgz, bgx, bgy, bgz, bax, bay, baz))
         gates = self._gates
+        dvl, pos, depth, mag = gates["dvl"], gates["position"], gates["depth"], gates["mag"]
         t = self.t
         ok = self.aligned
-        att_ok = ok and std[6] < _TILT_STD_OK and std[7] < _TILT_STD_OK and std[8] < _YAW_STD_OK
-        aided_t = max(gates["dvl"].last_fused_t, gates["position"].last_fused_t)
-        aided = ok and t - aided_t <= self._pos_tmo
+        att_ok = ok and s[6] < _TILT_STD_OK and s[7] < _TILT_STD_OK and s[8] < _YAW_STD_OK
+        aided = ok and t - max(dvl.last_fused_t, pos.last_fused_t) <= self._pos_tmo
         return Estimate(
             t=t,
-            position_ned=self._p.copy(),
-            velocity_ned=self._v.copy(),
-            velocity_body=R.T @ self._v,
-            quaternion=q,
-            euler=np.array(euler_from_quat(self._q)),
-            omega_body=np.asarray(self._gyro, dtype=float) - self._bg,
-            gyro_bias=self._bg.copy(),
-            accel_bias=self._ba.copy(),
-            position_std=std[_P].copy(),
-            velocity_std=std[_V].copy(),
-            attitude_std=std[_TH].copy(),
-            attitude_ok=bool(att_ok),
-            velocity_ok=bool(aided and std[3:6].max() < _VEL_STD_OK),
-            depth_ok=bool(ok and t - gates["depth"].last_fused_t <= self._hgt_tmo),
-            horiz_pos_ok=bool(aided and max(std[0], std[1]) < self._pos_std_max),
-            velocity_test_ratio=gates["dvl"].ratio,
-            position_test_ratio=gates["position"].ratio,
-            height_test_ratio=gates["depth"].ratio,
-            mag_test_ratio=gates["mag"].ratio,
-            rejected=self.rejected,
+            position_ned=buf[0:3],
+            velocity_ned=buf[3:6],
+            velocity_body=self._R_nb.T @ self._v,   # numpy's sum order, kept: the controller sees the same bits
+            quaternion=buf[6:10],
+            euler=buf[10:13],
+            omega_body=buf[13:16],
+            gyro_bias=buf[16:19],
+            accel_bias=buf[19:22],
+            position_std=std[_P],
+            velocity_std=std[_V],
+            attitude_std=std[_TH],
+            attitude_ok=att_ok,
+            velocity_ok=aided and max(s[3], s[4], s[5]) < _VEL_STD_OK,
+            depth_ok=ok and t - depth.last_fused_t <= self._hgt_tmo,
+            horiz_pos_ok=aided and max(s[0], s[1]) < self._pos_std_max,
+            velocity_test_ratio=dvl.ratio,
+            position_test_ratio=pos.ratio,
+            height_test_ratio=depth.ratio,
+            mag_test_ratio=mag.ratio,
+            rejected={"dvl": dvl.rejected, "position": pos.rejected, "depth": depth.rejected,
+                      "mag": mag.rejected},
         )
