@@ -66,6 +66,7 @@ class Autopilot:
         self.t = 0.0
         self._last_update_t = math.nan
         self.pilot = hal.PilotInput(t=-math.inf)
+        self._centred = self.pilot               # the centred sticks that stand in for stale ones
         self.last_gcs_t = -math.inf
         self.last_sample_t: dict[str, float] = {}
         self.last_samples: dict[str, hal.SensorSample] = {}   # latest of each kind (RAW_IMU, SCALED_PRESSURE2)
@@ -136,7 +137,10 @@ class Autopilot:
     def _context(self, t: float, dt: float) -> ModeContext:
         pilot = self.pilot
         if t - pilot.t > self.params["FS_PILOT_TIMEOUT"]:
-            pilot = hal.PilotInput(t=pilot.t)         # stale sticks are centred sticks
+            # Stale sticks are centred sticks; PilotInput is frozen, so one centred copy serves every tick.
+            if self._centred.t != pilot.t:
+                self._centred = hal.PilotInput(t=pilot.t)
+            pilot = self._centred
         return ModeContext(t=t, dt=dt, estimate=self.estimator.estimate, pilot=pilot, params=self.params,
                            guided=self.guided, mission=self.runner, yaw_override=self.yaw_override)
 

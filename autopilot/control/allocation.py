@@ -98,7 +98,9 @@ class Allocator:
         """P = (Q^1/2 B)^+ Q^1/2: least wrench error in the Q norm, then least thrust norm."""
         sq = np.sqrt(q)
         self.P = np.linalg.pinv(sq[:, None] * self.B, rcond=_RANK_TOL) * sq[None, :]
-        self._P_rows = [tuple(row) for row in self.P.tolist()]
+        # The rows split by wrench group as plain floats, for allocate()'s two passes.
+        self._P_lin_rows = [tuple(row[:3]) for row in self.P.tolist()]
+        self._P_rot_rows = [tuple(row[3:]) for row in self.P.tolist()]
         self.axis_limits = np.array([self._axis_limit(k) for k in range(6)])
 
     def _axis_limit(self, k: int) -> float:
@@ -115,11 +117,14 @@ class Allocator:
 
         Plain Python floats on purpose: for n = 8 they beat numpy's per-call overhead several times over.
         """
-        X, Y, Z, K, M, N = (float(v) for v in tau) if len(tau) == 6 else self._bad(tau)
+        if type(tau) is np.ndarray and tau.shape == (6,):
+            X, Y, Z, K, M, N = tau.tolist()          # the controller's output: one conversion, not six
+        else:
+            X, Y, Z, K, M, N = (float(v) for v in tau) if len(tau) == 6 else self._bad(tau)
         if not math.isfinite(X + Y + Z + K + M + N):
             self._bad(tau)
-        f_rot = [p3 * K + p4 * M + p5 * N for (_, _, _, p3, p4, p5) in self._P_rows]
-        f_lin = [p0 * X + p1 * Y + p2 * Z for (p0, p1, p2, _, _, _) in self._P_rows]
+        f_rot = [p3 * K + p4 * M + p5 * N for (p3, p4, p5) in self._P_rot_rows]
+        f_lin = [p0 * X + p1 * Y + p2 * Z for (p0, p1, p2) in self._P_lin_rows]
         # Attitude alone: s_rot = 1 / max(1, max_i d_i / limit_i) (the ray-in-box of _scale_limit, f0 = 0).
         worst = 1.0
         for d, hi, lo in zip(f_rot, self._hi_list, self._lo_list):

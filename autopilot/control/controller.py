@@ -23,10 +23,12 @@ import numpy as np
 
 from autopilot.control.allocation import DOF_NAMES
 from autopilot.control.pid import PID
+from autopilot.control.setpoint import _NAN6
 
 _TRANS_AXES = ("X", "Y", "Z")
 _ROT_AXES = ("RLL", "PIT", "YAW")
 _ROT_RATE_MAX = ("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 def _wrap_pi(a: float) -> float:
@@ -127,10 +129,14 @@ class Controller:
             a, b, c = v
             return (r00 * a + r10 * b + r20 * c, r01 * a + r11 * b + r21 * c, r02 * a + r12 * b + r22 * c)
 
+        # Per-tick state and constants as locals: in this hot path an attribute lookup costs as much as the
+        # arithmetic it feeds.
         tau = [0.0] * 6
-        target, error, ffs = self._target, self._error, self._ff
+        target, error, ffs, active, free = self._target, self._error, self._ff, self._active, self._free
+        M, D_lin, D_quad, ff_damp = self._M, self._D_lin, self._D_quad, self.ff_damp
         cascade = self.structure == 1
-        phi, theta, psi = estimate.euler.tolist()
+        eul = estimate.euler.tolist()
+        phi, theta, psi = eul
 
         # --- translation: NED errors, body-frame loops ---
         pos, vel, acc = setpoint.position_ned.tolist(), setpoint.velocity_ned.tolist(), setpoint.accel_ned.tolist()
@@ -151,9 +157,11 @@ class Controller:
             a_ref[j] = acc[j] if acc[j] == acc[j] else 0.0
             v_meas[j] = v_ned[j]
             v_cmd[j] = self.kp_pos[j] * e_n[j] + v_ref[j]
-        e_b, a_b = to_body(e_n), to_body(a_ref)
-        v_ref_b = to_body(v_ref)
         if held_any:
+            e_b = to_body(e_n)
+            # A plain hold has no feed-forward: zero vectors need no rotating (the common case).
+            a_b = to_body(a_ref) if any(a_ref) else _ZERO3
+            v_ref_b = to_body(v_ref) if any(v_ref) else _ZERO3
             if cascade:
                 h = math.hypot(v_cmd[0], v_cmd[1])
                 if h > self.vel_xy_max:
@@ -163,26 +171,25 @@ class Controller:
                 v_cmd_b, v_meas_b = to_body(v_cmd), to_body(v_meas)
             else:
                 rate_b = to_body([v_meas[j] - v_ref[j] for j in range(3)])
-            g_b = self._restoring_lin(phi, theta) if self.restore else (0.0, 0.0, 0.0)
+            g_b = self._restoring_lin(phi, theta) if self.restore else _ZERO3
         for k in range(3):
-            pid = pids[k]
-            if not held_any or self._free[k]:
-                self._active[k] = False
+            if not held_any or free[k]:
+                active[k] = False
                 error[k] = 0.0
                 continue
-            if not self._active[k]:
+            if not active[k]:
                 self._activate(k, 0.0)
             error[k] = e_b[k]
             if cascade:
-                a = pid.update_from(v_cmd_b[k], v_meas_b[k], dt, a_b[k])
+                a = pids[k].update_from(v_cmd_b[k], v_meas_b[k], dt, a_b[k])
             else:
-                a = pid.update(e_b[k], rate_b[k], dt, a_b[k])
+                a = pids[k].update(e_b[k], rate_b[k], dt, a_b[k])
             ff = g_b[k]
-            if self.ff_damp:
+            if ff_damp:
                 vr = v_ref_b[k]
-                ff += self._D_lin[k] * vr + self._D_quad[k] * abs(vr) * vr
-            ffs[k] = ff + self._M[k] * a_b[k]
-            tau[k] = self._M[k] * a + ff
+                ff += D_lin[k] * vr + D_quad[k] * abs(vr) * vr
+            ffs[k] = ff + M[k] * a_b[k]
+            tau[k] = M[k] * a + ff
 
         # --- rotation: Euler errors mapped to body axes, body-rate loops ---
         att, rates = setpoint.attitude.tolist(), setpoint.rates.tolist()
@@ -190,7 +197,7 @@ class Controller:
         e_eu, w_ref, held = [0.0] * 3, [0.0] * 3, [False] * 3
         for j in range(3):
             if att[j] == att[j]:
-                e_eu[j] = _wrap_pi(att[j] - (phi, theta, psi)[j])
+                e_eu[j] = _wrap_pi(att[j] - eul[j])
                 target[3 + j] = att[j]
             elif rates[j] == rates[j]:
                 target[3 + j] = rates[j]
@@ -203,36 +210,36 @@ class Controller:
         # T(phi, theta)^-1, Fossen 2021 eq. 2.41: Euler-rate-like errors -> body axes.
         e_rot = (e_eu[0] - sth * e_eu[2], cphi * e_eu[1] + cth * sphi * e_eu[2],
                  -sphi * e_eu[1] + cth * cphi * e_eu[2])
-        g_rot = (self._restoring_rot(sphi, cphi, sth, cth) if self.restore else (0.0, 0.0, 0.0))
+        g_rot = (self._restoring_rot(sphi, cphi, sth, cth) if self.restore else _ZERO3)
         for j in range(3):
             k = 3 + j
-            pid = pids[k]
-            if not held[j] or self._free[k]:
-                self._active[k] = False
+            if not held[j] or free[k]:
+                active[k] = False
                 error[k] = 0.0
                 continue
-            if not self._active[k]:
+            if not active[k]:
                 self._activate(k, omega[j])
             error[k] = e_rot[j]
             if cascade:
                 lim = self.rate_max[j]
                 w_cmd = max(-lim, min(lim, self.kp_ang[j] * e_rot[j] + w_ref[j]))
-                a = pid.update_from(w_cmd, omega[j], dt)
+                a = pids[k].update_from(w_cmd, omega[j], dt)
             else:
-                a = pid.update(e_rot[j], omega[j] - w_ref[j], dt)
+                a = pids[k].update(e_rot[j], omega[j] - w_ref[j], dt)
             ff = g_rot[j]
-            if self.ff_damp:
+            if ff_damp:
                 wr = w_ref[j]
-                ff += self._D_lin[k] * wr + self._D_quad[k] * abs(wr) * wr
+                ff += D_lin[k] * wr + D_quad[k] * abs(wr) * wr
             ffs[k] = ff
-            tau[k] = self._M[k] * a + ff
+            tau[k] = M[k] * a + ff
 
         # --- manual axes: the pilot's share of the frame's capability ---
-        manual = setpoint.manual.tolist()
-        for k in range(6):
-            m = manual[k]
-            if m == m:
-                tau[k] += m * self._limits[k]
+        manual = setpoint.manual
+        if manual is not _NAN6:              # the shared "no manual axis" default: nothing to add
+            limits = self._limits
+            for k, m in enumerate(manual.tolist()):
+                if m == m:
+                    tau[k] += m * limits[k]
         if not math.isfinite(sum(tau)):
             raise ValueError("controller output is not finite: check the estimate and the set-point")
         self._tau = tuple(tau)

@@ -78,29 +78,32 @@ class PID:
         """
         if not dt > 0.0:
             raise ValueError(f"PID dt must be > 0 s, got {dt}")
-        if self.d_filter_hz > 0.0:
+        # Locals rather than repeated attribute reads and writes: this runs six times per control tick.
+        fc = self.d_filter_hz
+        if fc > 0.0:
             # First-order low-pass, AC_PID / LowPassFilter form: alpha = dt / (dt + 1 / (2 pi fc)).
-            alpha = dt / (dt + 1.0 / (2.0 * math.pi * self.d_filter_hz))
-            self.rate_filtered += alpha * (rate - self.rate_filtered)
+            alpha = dt / (dt + 1.0 / (2.0 * math.pi * fc))
+            rate_filtered = self.rate_filtered + alpha * (rate - self.rate_filtered)
         else:
-            self.rate_filtered = rate
-        if self.imax > 0.0 and self.ki > 0.0:
-            integ = self.integrator + self.ki * error * dt
-            self.integrator = min(self.imax, max(-self.imax, integ))
+            rate_filtered = rate
+        imax, ki = self.imax, self.ki
+        if imax > 0.0 and ki > 0.0:
+            integrator = min(imax, max(-imax, self.integrator + ki * error * dt))
         else:
-            self.integrator = 0.0
-        self.error = error
-        self.p = self.kp * error
-        self.i = self.integrator
-        self.d = -self.kd * self.rate_filtered
-        self.ff = ff
-        total = self.p + self.i + self.d + ff
+            integrator = 0.0
+        p = self.kp * error
+        d = -self.kd * rate_filtered
+        total = p + integrator + d + ff
         limit = self.output_max
-        self.output = limit if total > limit else (-limit if total < -limit else total)
+        output = limit if total > limit else (-limit if total < -limit else total)
+        self.rate_filtered = rate_filtered
+        self.integrator = self.i = integrator
+        self.error, self.p, self.d, self.ff = error, p, d, ff
+        self.output = output
         self.last_dt = dt
-        if total != self.output:
-            self._back_calculate(self.output - total, dt)
-        return self.output
+        if total != output:
+            self._back_calculate(output - total, dt)
+        return output
 
     def update_from(self, target: float, measurement: float, dt: float, ff: float = 0.0) -> float:
         """One step from a target and a measurement, differentiating the measurement itself."""

@@ -40,16 +40,21 @@ class Setpoint:
     manual: np.ndarray = field(default_factory=lambda: _NAN6)
 
     def __post_init__(self) -> None:
+        # Runs once per control tick: the shared all-nan defaults are valid by construction and skipped, and
+        # the checks work on plain floats (tolist) because numpy's per-call cost dominates for 3 elements.
         for name, n in _FIELDS:
             value = getattr(self, name)
+            if value is _NAN3 or value is _NAN6:
+                continue
             if type(value) is not np.ndarray or value.dtype != np.float64:
                 value = np.array(value, dtype=float).reshape(-1)
                 setattr(self, name, value)
             if value.shape != (n,):
                 raise ValueError(f"Setpoint.{name} needs {n} numbers (nan = not controlled), got {value.size}")
-            if any(math.isinf(x) for x in value.tolist()):
+            xs = value.tolist()
+            if math.inf in xs or -math.inf in xs:
                 raise ValueError(f"Setpoint.{name} must be finite or nan, got {value}")
-        if any(abs(x) > 1.0 for x in self.manual.tolist()):     # nan compares False: free axes pass
+        if self.manual is not _NAN6 and any(abs(x) > 1.0 for x in self.manual.tolist()):   # nan passes: free axis
             raise ValueError(f"Setpoint.manual must lie in [-1, 1], got {self.manual}")
 
     @classmethod

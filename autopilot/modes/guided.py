@@ -58,9 +58,9 @@ class Guided(Mode):
             self.heading.reset(psi)
         else:
             psi, r = self.heading.update(ctx, 0.0)
-        v = np.asarray(velocity, float)
-        return Setpoint(position_ned=np.asarray(position, float).copy(),
-                        velocity_ned=np.where(np.isnan(v), 0.0, v),
+        # nan velocity components mean "no feed-forward": 0. Plain floats: np.where costs ~10x more for 3 numbers.
+        v = [0.0 if math.isnan(x) else x for x in np.asarray(velocity, float).tolist()]
+        return Setpoint(position_ned=np.asarray(position, float).copy(), velocity_ned=np.array(v),
                         attitude=np.array([0.0, 0.0, psi]), rates=np.array([0.0, 0.0, r]))
 
     def _attitude(self, ctx) -> Setpoint:
