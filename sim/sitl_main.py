@@ -104,8 +104,10 @@ def main(argv: list[str] | None = None) -> int:
         log.info("MAVLink on %s (sysid %d)", ", ".join(urls), vehicle.params["MAV_SYSID"])
         if not args.no_zenoh:
             from sim.sitl_telemetry import attach_telemetry
-            closers.append(attach_telemetry(vehicle, listen=args.zenoh_listen or ["tcp/127.0.0.1:7447"],
-                                            connect=args.zenoh_connect, config_file=args.zenoh_config))
+            listen = args.zenoh_listen or ["tcp/127.0.0.1:7447"]
+            closers.append(attach_telemetry(vehicle, listen=listen, connect=args.zenoh_connect,
+                                            config_file=args.zenoh_config))
+            log.info("Zenoh telemetry under rov/%d/ listening on %s", vehicle.params["MAV_SYSID"], ", ".join(listen))
     except (ValueError, OSError) as e:
         print(f"rov-vehicle: {e}", file=sys.stderr)
         for close in reversed(closers):
