@@ -69,6 +69,12 @@ _VAR_MAX = np.array([1e6] * 3 + [1e3] * 3 + [10.0] * 3 + [0.1] * 3 + [10.0] * 3)
 SENSORS = ("dvl", "position", "depth", "mag")
 
 
+def _all_finite(a: np.ndarray) -> bool:
+    """True if every element of the small float array a is finite. On 3-vectors, plain floats cost a
+    quarter of np.isfinite(a).all() (a ufunc, a temporary and a reduction), 60 readings a second."""
+    return all(map(math.isfinite, a.tolist()))
+
+
 def _wrap_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
     """Heading innovation wrapped to +-pi (filterpy's `residual` hook)."""
     return np.array([wrap_pi(float(z[0]) - float(hx[0]))])
@@ -213,18 +219,18 @@ class Estimator:
         elif kind is DvlSample:
             if sample.valid:   # no bottom lock: nothing to fuse
                 v = np.asarray(sample.velocity, dtype=float)
-                if v.shape != (3,) or not np.isfinite(v).all():
+                if v.shape != (3,) or not _all_finite(v):
                     raise ValueError(f"DVL velocity {sample.velocity!r} is not a finite 3-vector")
                 self._take("dvl", (float(sample.t), v))
         elif kind is PositionFix:
             ned = np.asarray(sample.position_ned, dtype=float)
             std = float(sample.std_m)
-            if ned.shape != (3,) or not np.isfinite(ned).all() or not std >= 0.0:
+            if ned.shape != (3,) or not _all_finite(ned) or not std >= 0.0:
                 raise ValueError(f"position fix {sample.position_ned!r} std {sample.std_m!r} is not valid")
             self._pending["position"] = (float(sample.t), ned, std)
         elif kind is MagSample:
             m = np.asarray(sample.field, dtype=float)
-            if m.shape != (3,) or not np.isfinite(m).all() or not (m[0] != 0.0 or m[1] != 0.0):
+            if m.shape != (3,) or not _all_finite(m) or not (m[0] != 0.0 or m[1] != 0.0):
                 raise ValueError(f"magnetic field {sample.field!r} is not a finite 3-vector")
             self._mag_field = m
             self._take("mag", (float(sample.t), m))
@@ -416,8 +422,11 @@ class Estimator:
         """Gate, then fuse through filterpy's EKF update and inject the error. True if fused."""
         kf = self._kf
         gate = self._gates[kind]
-        # EKF3's test ratio on the summed innovation variances: trace(H P H^T + R).
-        s_trace = float((H @ kf.P * H).sum()) + r_trace
+        # EKF3's test ratio on the summed innovation variances: trace(H P H^T + R). Depth, the most
+        # frequent, has H = e_2, for which the product is exactly P[2, 2] (the rest adds zeros).
+        P = kf.P
+        hph = P[2, 2] if H is self._H_depth else (H @ P * H).sum()
+        s_trace = float(hph) + r_trace
         ratio = float(innovation @ innovation) / (self._gate2[kind] * s_trace)
         gate.ratio = ratio
         self._estimate = None
