@@ -2,7 +2,9 @@
 
 Run: .venv/bin/python bench/ekf.py [--seconds 60]
 Feeds the analytic manoeuvre of tests/ekf_truth.py (200 Hz IMU, 25 Hz depth, 10 Hz DVL, 1 Hz fixes,
-50 Hz compass) and times each call; then the whole filter's cost per simulated second.
+50 Hz compass) and times each call; then the whole filter's cost per simulated second, on that
+manoeuvre and on the samples and control ticks recorded from a running GUIDED vehicle (sim.sitl), replayed
+into a fresh Estimator (best of 5, process CPU time, so other load on the machine matters less).
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from ekf_truth import Manoeuvre, SensorSet, default_params, make_samples  # noqa
 
 from autopilot.estimator import Estimator  # noqa: E402
 from autopilot.hal import ImuSample  # noqa: E402
+from sim.sitl import SimulatedVehicle  # noqa: E402
 
 
 def time_calls(fn, args_list, repeat=3) -> float:
@@ -29,6 +32,40 @@ def time_calls(fn, args_list, repeat=3) -> float:
             fn(*args)
         best = min(best, (time.perf_counter() - t0) / len(args_list))
     return best * 1e6
+
+
+def vehicle_replay(seconds: float, repeat: int = 5) -> None:
+    """The filter's cost on a real vehicle's data: record what the autopilot feeds its estimator
+    (handle and predict_to, in order), then replay it into fresh estimators."""
+
+    v = SimulatedVehicle(seed=0, current=(0.2, 0.0, 0.0), eta=[0, 0, 5, 0, 0, 0])
+    est = v.autopilot.estimator
+    calls = []
+    handle, predict_to = est.handle, est.predict_to
+
+    def recording_handle(sample):
+        calls.append(("handle", sample))
+        return handle(sample)
+
+    def recording_predict_to(t):
+        calls.append(("predict_to", t))
+        return predict_to(t)
+
+    est.handle, est.predict_to = recording_handle, recording_predict_to
+    v.run(5.0)
+    assert v.set_mode("GUIDED").ok and v.arm().ok
+    assert v.set_target(position=(5.0, 2.0, 6.0), yaw=0.5).ok
+    v.run(seconds - 5.0)
+    best = float("inf")
+    for _ in range(repeat):
+        fresh = Estimator(v.params)
+        t0 = time.process_time()
+        for name, arg in calls:
+            getattr(fresh, name)(arg)
+        best = min(best, time.process_time() - t0)
+    n_ticks = sum(name == "predict_to" for name, _ in calls)
+    print(f"vehicle replay: {best / seconds * 1e3:.2f} ms per simulated second "
+          f"({len(calls) - n_ticks} samples, {n_ticks} control ticks in {seconds:.0f} s, GUIDED)")
 
 
 def main() -> None:
@@ -105,6 +142,7 @@ def main() -> None:
         est._estimate = None
         est.estimate
     print(f"estimate snapshot:            {(time.perf_counter() - t1) / n * 1e6:6.1f} us")
+    vehicle_replay(args.seconds)
 
 
 if __name__ == "__main__":
