@@ -440,7 +440,8 @@ class Estimator:
         gate.streak = 0
         gate.last_fused_t = self.t
         self._H_cur, self._hx_cur = H, hx
-        kf.update(z, self._return_H, self._return_hx, R=R, residual=residual)
+        kf.R = R   # set, not passed: filterpy then uses it as is, without its np.isscalar(R) test
+        kf.update(z, self._return_H, self._return_hx, residual=residual)
         self._inject()
         return True
 
