@@ -1,7 +1,7 @@
 """The estimator's output: one immutable snapshot of the navigation state and its health.
 
-Frames: earth NED, body FRD; SI units, radians. Arrays are fresh copies owned by the snapshot
-and must not be mutated by readers.
+Frames: earth NED, body FRD; SI units, radians. Arrays are owned by the snapshot (non-overlapping
+slices of buffers made for it, never views of the filter's state) and must not be mutated by readers.
 """
 from __future__ import annotations
 
