@@ -23,6 +23,7 @@ from autopilot.geo import GeoOrigin
 from autopilot.mission import Mission, MissionRunner
 from autopilot.modes import MODE_CLASSES, GuidedTargets, ModeContext, mode_class
 from autopilot.modes.base import wrap_pi
+from autopilot.modes.surface import Surface
 from autopilot.estimator.quaternion import euler_from_quat
 
 # MAV_STATE numbers (common.xml)
@@ -122,6 +123,10 @@ class Autopilot:
             self.booted = True
         ctx = self._context(t, dt)
         self._apply(self.failsafes.check(self._failsafe_inputs(t)), ctx)
+        if self.mode.number == 9 and self.armed and Surface.surfaced(ctx):
+            # ArduSub's ModeSurface::run: at the surface, hand over to ALT_HOLD (ModeReason SURFACE_COMPLETE).
+            self.event("Surfaced: holding depth", severity=6, kind="mode")
+            self._set_mode_now("ALT_HOLD", ctx)
         setpoint = self.mode.update(ctx)
         self._mission_events()
         self.last_setpoint = setpoint

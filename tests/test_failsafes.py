@@ -47,6 +47,7 @@ def test_leak_surfaces():
     assert any("Leak" in t for t in texts(v))
     v.run(40.0)
     assert v.truth.eta[2] < 0.3
+    assert v.mode == "ALT_HOLD" and v.armed        # surfaced: ArduSub hands over to depth hold at the surface
 
 
 def test_depth_sensor_loss_falls_back_to_manual():

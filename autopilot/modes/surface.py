@@ -1,4 +1,5 @@
-"""SURFACE (ArduSub 9): climb to the surface at PILOT_SPEED_UP with attitude held level, then hold depth there.
+"""SURFACE (ArduSub 9): climb to the surface at PILOT_SPEED_UP with attitude held level; once there the autopilot
+hands over to ALT_HOLD, which holds that depth (ArduSub's ModeSurface::run, ModeReason SURFACE_COMPLETE).
 
 The surface is SURFACE_DEPTH (negative cm, ArduSub's default -10 cm). NAV_LAND in a mission and the
 surface failsafes end here.
