@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from itertools import islice
 from dataclasses import dataclass
+from itertools import islice
 
 import numpy as np
 
@@ -22,9 +22,9 @@ from autopilot.failsafe import Action, Failsafes, Inputs
 from autopilot.geo import GeoOrigin
 from autopilot.mission import Mission, MissionRunner
 from autopilot.modes import MODE_CLASSES, GuidedTargets, ModeContext, mode_class
+from autopilot.estimator.quaternion import euler_from_quat
 from autopilot.modes.base import wrap_pi
 from autopilot.modes.surface import Surface
-from autopilot.estimator.quaternion import euler_from_quat
 
 # MAV_STATE numbers (common.xml)
 MAV_STATE_BOOT, MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 1, 3, 4, 5
@@ -69,7 +69,6 @@ class Autopilot:
         self.pilot = hal.PilotInput(t=-math.inf)
         self._centred = self.pilot               # the centred sticks that stand in for stale ones
         self.last_gcs_t = -math.inf
-        self.last_sample_t: dict[str, float] = {}
         self.last_samples: dict[str, hal.SensorSample] = {}   # latest of each kind (RAW_IMU, SCALED_PRESSURE2)
         self.battery = hal.BatterySample(t=-math.inf, voltage_v=math.nan, current_a=0.0, consumed_ah=0.0)
         self.leak = False
@@ -88,9 +87,7 @@ class Autopilot:
     # ----- inputs -------------------------------------------------------------------------------
     def handle_sample(self, sample: hal.SensorSample) -> None:
         """Take one sensor sample (any HAL sample type) as it arrives."""
-        kind = type(sample).__name__
-        self.last_sample_t[kind] = sample.t
-        self.last_samples[kind] = sample
+        self.last_samples[type(sample).__name__] = sample
         if isinstance(sample, hal.BatterySample):
             self.battery = sample
         elif isinstance(sample, hal.LeakSample):
@@ -155,7 +152,7 @@ class Autopilot:
         ekf_healthy = est.attitude_ok and max(ratios) <= self.params["FS_EKF_THRESH"]
         return Inputs(t=t, armed=self.armed, mode_needs_depth=self.mode.requires_depth,
                       mode_needs_position=self.mode.requires_position, last_gcs_t=self.last_gcs_t,
-                      last_pilot_t=self.pilot.t, last_pressure_t=self.last_sample_t.get("PressureSample", 0.0),
+                      last_pilot_t=self.pilot.t, last_pressure_t=self._sample_t("PressureSample", 0.0),
                       ekf_healthy=ekf_healthy, horiz_pos_ok=est.horiz_pos_ok, depth_ok=est.depth_ok,
                       leak=self.leak, battery_v=self.battery.voltage_v,
                       battery_used_mah=self.battery.consumed_ah * 1000.0)
@@ -210,7 +207,7 @@ class Autopilot:
         est = self.estimator.estimate
         if not est.attitude_ok:
             return "EKF attitude is not ready"
-        if self.t - self.last_sample_t.get("PressureSample", -math.inf) > 1.0 or not est.depth_ok:
+        if self.sensor_age("PressureSample") > 1.0 or not est.depth_ok:
             return "depth sensor unhealthy"
         if self.leak:
             return "leak detected"
@@ -388,7 +385,11 @@ class Autopilot:
 
     def sensor_age(self, kind: str) -> float:
         """Seconds since the last sample of a HAL sample class name ("ImuSample", ...); inf if never."""
-        return self.t - self.last_sample_t.get(kind, -math.inf)
+        return self.t - self._sample_t(kind, -math.inf)
+
+    def _sample_t(self, kind: str, never: float) -> float:
+        sample = self.last_samples.get(kind)
+        return never if sample is None else sample.t
 
     # ----- events (STATUSTEXT) -------------------------------------------------------------------
     def event(self, text: str, severity: int = 6, kind: str = "info", **data) -> None:

@@ -6,6 +6,7 @@ Imported by tests/test_mavlink_*.py (tests/conftest.py belongs to the lead).
 from __future__ import annotations
 
 import math
+import socket
 import threading
 import time
 from contextlib import contextmanager
@@ -70,6 +71,10 @@ def running_vehicle(urls=("udpin:127.0.0.1:0",), speedup: float = 10.0, **kwargs
 def gcs(url: str, source_system: int = GCS_SYSID, **kwargs):
     """A pymavlink ground station; closed on exit."""
     conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=190, **kwargs)
+    if hasattr(conn, "port") and hasattr(conn.port, "setsockopt"):
+        # A test that pauses reading (sleeps) must not lose the reply it then waits for: at --speedup 10 the
+        # streams fill the default UDP receive buffer (~200 datagrams) in a fraction of a second.
+        conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 * 1024 * 1024)
     try:
         yield conn
     finally:

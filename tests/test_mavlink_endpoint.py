@@ -65,7 +65,7 @@ def test_every_mode_and_arming_with_refusal_reasons():
         assert command(conn, M.MAV_CMD_MISSION_START).result == M.MAV_RESULT_FAILED
         with rv.lock:
             rv.vehicle.plant.sensors["pressure"].inject("stop")
-        time.sleep(0.5)
+        assert wait_for(conn, "STATUSTEXT", lambda m: "Depth sensor error" in m.text)   # reading, not sleeping
         ack = command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert ack.result == M.MAV_RESULT_FAILED
         assert wait_for(conn, "STATUSTEXT", lambda m: m.text.startswith("PreArm"))
