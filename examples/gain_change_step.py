@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs_tools.client import DEFAULT_URL, GcsError, Vehicle
+from gcs_tools.lab.metrics import step_info
 
 
 def step_response(v: Vehicle, target: float, seconds: float) -> tuple[np.ndarray, np.ndarray]:
@@ -30,15 +31,6 @@ def step_response(v: Vehicle, target: float, seconds: float) -> tuple[np.ndarray
         ts.append(v.latest["ATTITUDE"].time_boot_ms / 1000.0 - t0)
         ds.append(-last.alt)
     return np.array(ts), np.array(ds)
-
-
-def figures(t: np.ndarray, y: np.ndarray, y0: float, y1: float) -> dict:
-    """Rise time 10-90 %, overshoot [%] and 2 % settling time of a step from y0 to y1."""
-    f = (y - y0) / (y1 - y0)
-    rise = t[np.argmax(f >= 0.9)] - t[np.argmax(f >= 0.1)] if f.max() >= 0.9 else float("nan")
-    outside = np.nonzero(np.abs(f - 1.0) > 0.02)[0]
-    settle = t[outside[-1] + 1] if len(outside) and outside[-1] + 1 < len(t) else (t[0] if not len(outside) else float("nan"))
-    return {"rise_s": float(rise), "overshoot_pct": float(max(0.0, f.max() - 1.0) * 100), "settling_s": float(settle)}
 
 
 def main() -> int:
@@ -67,9 +59,9 @@ def main() -> int:
     except GcsError as err:
         print(f"gain_change_step: {err}", file=sys.stderr)
         return 1
-    fig = figures(t, d, args.depth, args.depth + args.step)
-    print(f"step {args.depth:g} -> {args.depth + args.step:g} m: rise {fig['rise_s']:.1f} s, "
-          f"overshoot {fig['overshoot_pct']:.1f} %, settling {fig['settling_s']:.1f} s")
+    fig = step_info(t, d, args.depth, args.depth + args.step, settle_pct=2.0)
+    print(f"step {args.depth:g} -> {args.depth + args.step:g} m: rise {fig.rise_time_s:.1f} s, "
+          f"overshoot {fig.overshoot_pct:.1f} %, settling {fig.settling_time_s:.1f} s")
     return 0
 
 
