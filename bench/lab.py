@@ -30,11 +30,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         w = ["--workers", str(a.workers)]
         t = timed(["sweep", "--out", f"{tmp}/sweep", *w])
-        print(f"rov-lab sweep (6 axes, 159 runs, truth feedback): {t:6.1f} s wall  (goal < 60 s)")
+        print(f"rov-lab sweep (6 axes, 159 runs, EKF in the loop): {t:6.1f} s wall  (goal < 60 s)")
         t = timed(["helix", "--out", f"{tmp}/helix"])
         print(f"rov-lab helix (default: R 10 m, 1 turn, 0.5 m/s, EKF): {t:6.1f} s wall")
-        t = timed(["sweep", "--out", f"{tmp}/sweep_ekf", "--axes", "yaw", "--feedback", "ekf", *w])
-        print(f"rov-lab sweep --axes yaw --feedback ekf (36 runs):      {t:6.1f} s wall")
+        t = timed(["sweep", "--out", f"{tmp}/sweep_truth", "--feedback", "truth", *w])
+        print(f"rov-lab sweep --feedback truth (159 runs):           {t:6.1f} s wall")
 
 
 if __name__ == "__main__":

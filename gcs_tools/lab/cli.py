@@ -3,7 +3,7 @@
     rov-lab linearize [--vehicle V] [--depth M]
     rov-lab tune      [--rise S --settle S --steady PCT --overshoot PCT --margin F --parm FILE]
     rov-lab step      [--feedback ekf|truth --noise-m M --noise-deg DEG]
-    rov-lab sweep     [--feedback truth|ekf --axes x y ... --band PCT --tail S]
+    rov-lab sweep     [--feedback ekf|truth --axes x y ... --band PCT --tail S]
     rov-lab helix     [--radius M --depth-per-rad M --turns N --speed M/S --displacement M --current N E D]
 Every command: --json FILE, --out DIR (report.md + PNG), --workers N, --vehicle, --params FILE, --seed N, --quiet.
 """
@@ -48,7 +48,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--noise-deg", type=float, default=1.0, help="feedback noise std on the angles [deg] (Fig. 8b)")
     p = sub.add_parser("sweep", help="Table 4: settling error over many set points")
     _common(p, "sweep")
-    p.add_argument("--feedback", choices=("truth", "ekf"), default="truth")
+    p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
     p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None)
     p.add_argument("--band", type=float, default=1.0, help="a run stops once within +-band %% of its step ...")
     p.add_argument("--tail", type=float, default=2.0, help="... for this many seconds")

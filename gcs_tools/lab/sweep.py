@@ -5,9 +5,9 @@ Set points as the seed: -90..+90 deg in 5 deg steps for roll, pitch and yaw (0 i
 one moves; the seed does not say whether the others were on for Table 4) and stops once the response has stayed
 within +-`band` % of the step for `tail_s` (or after the time a run that long could need); the settling
 error is |mean of the last tail_s - target| in percent of the step (metrics.step_info's steady error).
-Feedback: by default the true state ("truth"): the real Controller and Allocator on the plant without
-sensors run ~10x faster than with the EKF, which is what makes 159 runs of up to 2 minutes of simulated
-time fit in a minute. `--feedback ekf` runs every set point with the EKF in the loop (the slow, full check).
+Feedback: by default the EKF's estimate, the autopilot as it flies (159 runs in about 45 s on 2 workers);
+`--feedback truth` runs the real Controller and Allocator on the true state of a sensorless plant, ~3x faster,
+to separate control from estimation.
 """
 from __future__ import annotations
 
