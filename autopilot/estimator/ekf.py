@@ -16,7 +16,8 @@ EK_PREDICT_HZ. Updates, each gated (EKF3 test ratio = innovation^2 / (gate^2 * i
 depth from pressure, DVL body velocity, delayed acoustic position fixes (north, east), and a
 magnetometer heading (EKF3's yaw fusion). A measurement waits for the next prediction and is fused
 against the state at that time (EKF3 likewise fuses the buffered sample nearest its fusion horizon);
-as in EKF3 a sensor is sampled at most every 50 ms, so a 50 Hz compass costs 17 updates a second.
+as in EKF3 (sensorIntervalMin_ms) a sensor is sampled at most every EK_*_INTV seconds (depth and compass
+0.1 s by default: a 50 Hz compass costs 10 updates a second, not 50).
 
 Delayed fixes: the filter keeps a short history of the displacement its predictions integrated. The
 innovation is formed against the position at the fix's time of validity t_fix (the present position
@@ -56,7 +57,7 @@ _INIT_DEPTH_STD = 1.0                 # [m]: before any pressure reading
 _ALIGN_MIN_IMU_S = 0.1                # [s] of accelerometer data averaged for roll and pitch
 _ALIGN_MAG_WAIT_S = 2.0               # [s] of IMU data to wait for a magnetometer before aligning without
 _HISTORY_S = 3.0                      # [s] of position history kept for delayed fixes
-_SENSOR_INTERVAL_MIN = 0.05 - 1e-6   # [s] EKF3 sensorIntervalMin_ms, less a rounding margin
+_INTERVAL_MARGIN = 1e-6              # [s] taken off each minimum fusion interval: sample times carry rounding
 _RESET_MIN_REJECTS = 3                # consecutive rejections (over a timeout) before a reset to the sensor
 # Health thresholds on one sigma.
 _TILT_STD_OK = math.radians(5.0)
@@ -158,6 +159,9 @@ class Estimator:
         self._hgt_tmo = float(p["EK_HGT_TMO"])
         self._gnd_press = float(p["BARO1_GND_PRESS"])
         self._pa_per_m = WATER_PA_PER_M * float(p["BARO_SPEC_GRAV"])
+        # Minimum time between fused readings per sensor (EKF3's sensorIntervalMin_ms, one figure per sensor).
+        self._min_interval = {kind: float(p[name]) - _INTERVAL_MARGIN for kind, name in
+                              (("depth", "EK_HGT_INTV"), ("dvl", "EK_DVL_INTV"), ("mag", "EK_YAW_INTV"))}
         self._declination = float(p["COMPASS_DEC"])
         self._cos_dec, self._sin_dec = math.cos(self._declination), math.sin(self._declination)
         n_hist = max(8, int(math.ceil(_HISTORY_S / self._predict_dt)) + 2)
@@ -240,10 +244,10 @@ class Estimator:
             raise TypeError(f"Estimator.handle: not a HAL sensor sample: {sample!r}")
 
     def _take(self, kind: str, item: tuple) -> None:
-        """Keep a reading for the next prediction. Like EKF3 (sensorIntervalMin_ms = 50), a sensor's
-        readings are taken at most every 50 ms; those arriving sooner are dropped, not queued."""
+        """Keep a reading for the next prediction. Like EKF3 (sensorIntervalMin_ms), a sensor's readings
+        are taken at most every EK_*_INTV seconds; those arriving sooner are dropped, not queued."""
         gate = self._gates[kind]
-        if item[0] - gate.taken_t >= _SENSOR_INTERVAL_MIN:
+        if item[0] - gate.taken_t >= self._min_interval[kind]:
             gate.taken_t = item[0]
             self._pending[kind] = item
 

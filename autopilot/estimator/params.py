@@ -37,6 +37,17 @@ PARAMS = (
              "Acoustic position fix horizontal noise, one sigma; the device's own accuracy is used when larger"),
     ParamDef("EK3_YAW_M_NSE", _R, 0.05, 0.01, 1.0, "rad",
              "Magnetometer heading (yaw) measurement noise, one sigma"),
+    # Fusion decimation: EKF3 takes a reading of each sensor at most every sensorIntervalMin_ms (50 ms); here it is
+    # a figure per sensor. Readings arriving sooner are dropped, not queued. Each fusion costs a filterpy update
+    # (~30 us). Measured (ALT_HOLD 60 s under 0.3 m/s current, seeds 1 and 2): depth and compass at 0.05 / 0.1 /
+    # 0.2 s give max depth errors 0.015 / 0.016 / 0.017 m and max heading errors 1.2 / 1.6 / 1.6 deg, closed-loop
+    # estimate RMS unchanged; 0.1 s halves their cost and keeps a margin on the 2 deg heading hold.
+    ParamDef("EK_HGT_INTV", _R, 0.1, 0.0, 1.0, "s",
+             "Depth (pressure) readings are fused at most this often; 0 fuses every reading"),
+    ParamDef("EK_DVL_INTV", _R, 0.05, 0.0, 1.0, "s",
+             "DVL velocity readings are fused at most this often; 0 fuses every reading"),
+    ParamDef("EK_YAW_INTV", _R, 0.1, 0.0, 1.0, "s",
+             "Magnetometer heading readings are fused at most this often; 0 fuses every reading"),
     # Innovation gates (EKF3: test ratio = innovation^2 / ((gate/100)^2 * innovation variance)).
     ParamDef("EK3_VEL_I_GATE", _I, 500, 100, 1000, "",
              "DVL velocity innovation gate in percent of one sigma (500 = 5 sigma)"),
