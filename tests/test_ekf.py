@@ -304,3 +304,39 @@ def test_params_are_valid_and_the_real_store_works():
     for _, s in make_samples(MAN, 3.0, SENSORS, seed=10):
         est.handle(s)
     assert est.aligned and np.isfinite(est.estimate.position_ned).all()
+
+
+# ----------------------------------------------------------------- IMU rates and fusion decimation
+@pytest.mark.parametrize("predict_hz", [50.0, 100.0])
+def test_imu_integrated_at_the_loop_rate_is_predicted_one_sample_at_a_time(predict_hz):
+    """A 50 Hz IMU (dt = 0.02 s, as a loop-rate integrated sample): each sample is one prediction over its own
+    dt, whether that equals the prediction period (50 Hz) or exceeds it (100 Hz), and accuracy holds."""
+    ss = dataclasses.replace(SENSORS, imu_hz=50.0)
+    est = Estimator(default_params(ss, EK_PREDICT_HZ=predict_hz))
+    fl = fly(est, MAN, make_samples(MAN, 60.0, ss, seed=1))
+    steps = np.diff(fl.t)
+    assert np.allclose(steps[steps < 0.1], 0.02)       # one prediction per sample, none split or merged
+    assert np.isclose(fl.t[-1], 60.0)
+    pos, vel = fl.rms("position", SETTLE), fl.rms("velocity", SETTLE)
+    att = np.degrees(fl.rms("attitude", SETTLE))
+    assert pos[2] < 0.01 and np.hypot(pos[0], pos[1]) < 0.25 and vel.max() < 0.02, (pos, vel)
+    assert att[0:2].max() < 0.15 and att[2] < 0.5, att
+    assert fl.inside_3sigma("attitude", SETTLE).min() > 0.95
+
+
+def test_fusion_interval_per_sensor_decimates_the_readings(samples):
+    """EK_YAW_INTV = 0.1 s takes every fifth 50 Hz compass reading; 0 takes each (one per 50 Hz prediction)."""
+    counts = {}
+    for interval in (0.0, 0.1):
+        est = Estimator(default_params(SENSORS, EK_YAW_INTV=interval))
+        fused = []
+        fuse_mag = est.fuse_mag
+        est.fuse_mag = lambda t, field: fused.append(t) or fuse_mag(t, field)
+        for _, s in samples:
+            if s.t > 20.0:
+                break
+            est.handle(s)
+        counts[interval] = len(fused)
+        assert est._gates["mag"].rejected == 0
+    assert 990 <= counts[0.0] <= 1000          # 20 s at 50 Hz, less the alignment
+    assert 195 <= counts[0.1] <= 200
