@@ -22,17 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control.allocation import DOF_NAMES
-from autopilot.control.pid import PID
+from autopilot.control.control_law import N_CFG, control_law
+from autopilot.control.pid import N_GAINS, N_STATE, PID
 from autopilot.control.setpoint import _NAN6
 
 _TRANS_AXES = ("X", "Y", "Z")
 _ROT_AXES = ("RLL", "PIT", "YAW")
 _ROT_RATE_MAX = ("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")
-_ZERO3 = (0.0, 0.0, 0.0)
-
-
-def _wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -55,25 +51,34 @@ class ControlOutputs:
 
 
 class Controller:
-    """Six-DOF controller over an Allocator's nominal frame; reads its gains from `params` (cached)."""
+    """Six-DOF controller over an Allocator's nominal frame; reads its gains from `params` (cached).
+
+    The arithmetic of update() is the numba kernel control_law.py; the PID gains and states of both structures
+    live in the arrays `_gains` (2, 6, N_GAINS) and `_states` (2, 6, N_STATE), and the PID objects in `single`
+    and `inner` are views on their rows, so PID terms read the same either way.
+    """
 
     def __init__(self, params, allocator):
         self.params = params
         self.allocator = allocator
         frame = allocator.frame
         self._M = frame.M_diag.tolist()
-        self._D_lin = frame.D_lin.tolist()
-        self._D_quad = frame.D_quad.tolist()
         self._W = frame.W
-        self._free = [name in allocator.uncontrollable for name in DOF_NAMES]
+        free = [float(name in allocator.uncontrollable) for name in DOF_NAMES]
         self._limits = allocator.axis_limits.tolist()
-        self.single = [PID() for _ in range(6)]
-        self.inner = [PID() for _ in range(6)]
-        self._active = [False] * 6
-        self._target = [math.nan] * 6
-        self._error = [0.0] * 6
-        self._ff = [0.0] * 6
+        self._frame6 = np.array([self._M, frame.D_lin.tolist(), frame.D_quad.tolist(), self._limits, free])
+        self._gains = np.zeros((2, 6, N_GAINS))
+        self._states = np.zeros((2, 6, N_STATE))
+        self.single = [PID(gains=self._gains[0, k], state=self._states[0, k]) for k in range(6)]
+        self.inner = [PID(gains=self._gains[1, k], state=self._states[1, k]) for k in range(6)]
+        self._rows = ((self._gains[0], self._states[0]), (self._gains[1], self._states[1]))
+        self._cfg = np.zeros(N_CFG)
+        self._active = np.zeros(6, dtype=bool)
+        self._target = np.full(6, math.nan)
+        self._error = np.zeros(6)
+        self._ff = np.zeros(6)
         self._tau = (0.0,) * 6
+        self._tau_array = np.zeros(6)      # the same, for the kernel's back-calculation
         self._load()
         self._dirty = False
         subscribe = getattr(params, "subscribe", None)
@@ -103,6 +108,8 @@ class Controller:
         self.vel_xy_max = p["CTL_VELXY_MAX"] or math.inf
         self.vel_z_max = p["CTL_VELZ_MAX"] or math.inf
         self.rate_max = tuple(math.radians(p[n]) or math.inf for n in _ROT_RATE_MAX)
+        self._cfg[:] = (self.structure, self.restore, self.ff_damp, self.net_weight, self.bg, self._W,
+                        self.vel_xy_max, self.vel_z_max, *self.kp_pos, *self.kp_ang, *self.rate_max)
 
     @property
     def pids(self) -> list[PID]:
@@ -117,162 +124,21 @@ class Controller:
         if self._dirty:
             self._dirty = False
             self._load()
-        pids = self.pids
-        self._anti_windup(pids)
-        qw, qx, qy, qz = estimate.quaternion.tolist()
-        # R(q) body -> NED, Fossen 2021 eq. 2.72.
-        r00 = 1 - 2 * (qy * qy + qz * qz); r01 = 2 * (qx * qy - qw * qz); r02 = 2 * (qx * qz + qw * qy)
-        r10 = 2 * (qx * qy + qw * qz); r11 = 1 - 2 * (qx * qx + qz * qz); r12 = 2 * (qy * qz - qw * qx)
-        r20 = 2 * (qx * qz - qw * qy); r21 = 2 * (qy * qz + qw * qx); r22 = 1 - 2 * (qx * qx + qy * qy)
-
-        def to_body(v):   # R^T v
-            a, b, c = v
-            return (r00 * a + r10 * b + r20 * c, r01 * a + r11 * b + r21 * c, r02 * a + r12 * b + r22 * c)
-
-        # Per-tick state and constants as locals: in this hot path an attribute lookup costs as much as the
-        # arithmetic it feeds.
-        tau = [0.0] * 6
-        target, error, ffs, active, free = self._target, self._error, self._ff, self._active, self._free
-        M, D_lin, D_quad, ff_damp = self._M, self._D_lin, self._D_quad, self.ff_damp
-        cascade = self.structure == 1
-        eul = estimate.euler.tolist()
-        phi, theta, psi = eul
-
-        # --- translation: NED errors, body-frame loops ---
-        pos, vel, acc = setpoint.position_ned.tolist(), setpoint.velocity_ned.tolist(), setpoint.accel_ned.tolist()
-        p_ned, v_ned = estimate.position_ned.tolist(), estimate.velocity_ned.tolist()
-        e_n, v_ref, a_ref, v_meas, v_cmd = [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3
-        held_any = False
-        for j in range(3):
-            if pos[j] == pos[j]:
-                e_n[j] = pos[j] - p_ned[j]
-                target[j] = pos[j]
-            elif vel[j] == vel[j]:
-                target[j] = vel[j]
-            else:
-                target[j] = math.nan
-                continue
-            held_any = True
-            v_ref[j] = vel[j] if vel[j] == vel[j] else 0.0
-            a_ref[j] = acc[j] if acc[j] == acc[j] else 0.0
-            v_meas[j] = v_ned[j]
-            v_cmd[j] = self.kp_pos[j] * e_n[j] + v_ref[j]
-        if held_any:
-            e_b = to_body(e_n)
-            # A plain hold has no feed-forward: zero vectors need no rotating (the common case).
-            a_b = to_body(a_ref) if any(a_ref) else _ZERO3
-            v_ref_b = to_body(v_ref) if any(v_ref) else _ZERO3
-            if cascade:
-                h = math.hypot(v_cmd[0], v_cmd[1])
-                if h > self.vel_xy_max:
-                    v_cmd[0] *= self.vel_xy_max / h
-                    v_cmd[1] *= self.vel_xy_max / h
-                v_cmd[2] = max(-self.vel_z_max, min(self.vel_z_max, v_cmd[2]))
-                v_cmd_b, v_meas_b = to_body(v_cmd), to_body(v_meas)
-            else:
-                rate_b = to_body([v_meas[j] - v_ref[j] for j in range(3)])
-            g_b = self._restoring_lin(phi, theta) if self.restore else _ZERO3
-        for k in range(3):
-            if not held_any or free[k]:
-                active[k] = False
-                error[k] = 0.0
-                continue
-            if not active[k]:
-                self._activate(k, 0.0)
-            error[k] = e_b[k]
-            if cascade:
-                a = pids[k].update_from(v_cmd_b[k], v_meas_b[k], dt, a_b[k])
-            else:
-                a = pids[k].update(e_b[k], rate_b[k], dt, a_b[k])
-            ff = g_b[k]
-            if ff_damp:
-                vr = v_ref_b[k]
-                ff += D_lin[k] * vr + D_quad[k] * abs(vr) * vr
-            ffs[k] = ff + M[k] * a_b[k]
-            tau[k] = M[k] * a + ff
-
-        # --- rotation: Euler errors mapped to body axes, body-rate loops ---
-        att, rates = setpoint.attitude.tolist(), setpoint.rates.tolist()
-        omega = estimate.omega_body.tolist()
-        e_eu, w_ref, held = [0.0] * 3, [0.0] * 3, [False] * 3
-        for j in range(3):
-            if att[j] == att[j]:
-                e_eu[j] = _wrap_pi(att[j] - eul[j])
-                target[3 + j] = att[j]
-            elif rates[j] == rates[j]:
-                target[3 + j] = rates[j]
-            else:
-                target[3 + j] = math.nan
-                continue
-            held[j] = True
-            w_ref[j] = rates[j] if rates[j] == rates[j] else 0.0
-        sphi, cphi, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-        # T(phi, theta)^-1, Fossen 2021 eq. 2.41: Euler-rate-like errors -> body axes.
-        e_rot = (e_eu[0] - sth * e_eu[2], cphi * e_eu[1] + cth * sphi * e_eu[2],
-                 -sphi * e_eu[1] + cth * cphi * e_eu[2])
-        g_rot = (self._restoring_rot(sphi, cphi, sth, cth) if self.restore else _ZERO3)
-        for j in range(3):
-            k = 3 + j
-            if not held[j] or free[k]:
-                active[k] = False
-                error[k] = 0.0
-                continue
-            if not active[k]:
-                self._activate(k, omega[j])
-            error[k] = e_rot[j]
-            if cascade:
-                lim = self.rate_max[j]
-                w_cmd = max(-lim, min(lim, self.kp_ang[j] * e_rot[j] + w_ref[j]))
-                a = pids[k].update_from(w_cmd, omega[j], dt)
-            else:
-                a = pids[k].update(e_rot[j], omega[j] - w_ref[j], dt)
-            ff = g_rot[j]
-            if ff_damp:
-                wr = w_ref[j]
-                ff += D_lin[k] * wr + D_quad[k] * abs(wr) * wr
-            ffs[k] = ff
-            tau[k] = M[k] * a + ff
-
-        # --- manual axes: the pilot's share of the frame's capability ---
-        manual = setpoint.manual
-        if manual is not _NAN6:              # the shared "no manual axis" default: nothing to add
-            limits = self._limits
-            for k, m in enumerate(manual.tolist()):
-                if m == m:
-                    tau[k] += m * limits[k]
-        if not math.isfinite(sum(tau)):
-            raise ValueError("controller output is not finite: check the estimate and the set-point")
-        self._tau = tuple(tau)
-        return np.array(tau)
-
-    def _restoring_lin(self, phi: float, theta: float) -> tuple[float, float, float]:
-        """First three rows of g(eta) with the nominal W - B (Fossen 2021 eq. 4.6) [N]."""
-        wb = self.net_weight
-        return (wb * math.sin(theta), -wb * math.cos(theta) * math.sin(phi),
-                -wb * math.cos(theta) * math.cos(phi))
-
-    def _restoring_rot(self, sphi, cphi, sth, cth) -> tuple[float, float, float]:
-        """Last three rows of g(eta) for r_G = 0, r_B = (0, 0, -BG): BG B (c th s phi, s th, 0) [N m]."""
-        bgb = self.bg * (self._W - self.net_weight)
-        return (bgb * cth * sphi, bgb * sth, 0.0)
-
-    def _activate(self, k: int, rate: float) -> None:
-        """A DOF becomes held: its PID starts from rest, with the D filter and differencing primed."""
-        self.pids[k].reset(output=0.0, rate=rate, measurement=None)
-        self._active[k] = True
-
-    def _anti_windup(self, pids) -> None:
-        """Back-calculation: the fraction of each DOF's last tau that the allocator delivered."""
+        gains, states = self._rows[self.structure]
         alloc = self.allocator
-        if alloc.requested != self._tau:
-            return          # the allocator did not see our last wrench (e.g. disarmed): nothing to learn
-        delivered = alloc.delivered.tolist()
-        for k in range(6):
-            t = self._tau[k]
-            if self._active[k] and abs(t) > 1e-9:
-                fraction = delivered[k] / t
-                if fraction < 1.0 - 1e-9:
-                    pids[k].saturated(fraction)
+        manual = setpoint.manual
+        # Back-calculate only if the allocator saw our last wrench (not e.g. while disarmed).
+        tau, finite = control_law(
+            float(dt), estimate.quaternion, estimate.euler, estimate.position_ned, estimate.velocity_ned,
+            estimate.omega_body, setpoint.position_ned, setpoint.velocity_ned, setpoint.accel_ned,
+            setpoint.attitude, setpoint.rates, manual, manual is not _NAN6,
+            self._cfg, self._frame6, gains, states, self._active, self._target, self._error, self._ff,
+            self._tau_array, alloc.delivered, alloc.requested == self._tau)
+        if not finite:
+            raise ValueError("controller output is not finite: check the estimate and the set-point")
+        self._tau = tau
+        self._tau_array = out = np.array(tau)
+        return out.copy()
 
     def reset(self, estimate=None) -> None:
         """Bumpless transfer on a mode change: running PIDs keep their output with the D filters at the
