@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import scipy.linalg
 
@@ -47,6 +48,64 @@ def _scale_limit(f0: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
     return 1.0 / worst if worst > 1.0 else 1.0
 
 
+_VEC = numba.types.Array(numba.float64, 1, "A", readonly=True)   # any layout: views and read-only arrays pass
+_MAT = numba.types.Array(numba.float64, 2, "A", readonly=True)
+_OUT = numba.types.Array(numba.float64, 1, "C")
+
+
+@numba.njit(numba.types.Tuple((_OUT, _OUT, _OUT, numba.float64, numba.float64))(
+    *(numba.float64,) * 6, _MAT, _MAT, _VEC, _VEC, _VEC, _VEC, numba.float64), cache=True)
+def _allocate(X, Y, Z, K, M, N, P, B, hi, lo, inv_fwd, inv_rev, d2):
+    """Wrench -> (u, thrust f [N], delivered wrench B f, s_lin, s_rot): the module docstring's steps 2 and 3.
+
+    P (n, 6) the weighted pseudo-inverse, B (6, n), hi / lo (n) the thrust limits [N], inv_fwd = 1 / forward,
+    inv_rev = -1 / reverse [1/N], d2 the dead band squared. Fresh output arrays: callers may keep them.
+    """
+    n = P.shape[0]
+    f_rot, f_lin, f, u = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        f_rot[i] = P[i, 3] * K + P[i, 4] * M + P[i, 5] * N
+        f_lin[i] = P[i, 0] * X + P[i, 1] * Y + P[i, 2] * Z
+    # Attitude alone: s_rot = 1 / max(1, max_i d_i / limit_i) (the ray-in-box of _scale_limit, f0 = 0).
+    worst = 1.0
+    for i in range(n):
+        d = f_rot[i]
+        r = d / hi[i] if d > 0.0 else d / lo[i]
+        if r > worst:
+            worst = r
+    s_rot = 1.0 / worst
+    if s_rot < 1.0:
+        for i in range(n):
+            f[i] = s_rot * f_rot[i]
+        s_lin = 0.0
+    else:
+        # Translation in the room attitude leaves (the 1e-12 N as in _scale_limit).
+        worst = 1.0
+        for i in range(n):
+            d, f0 = f_lin[i], f_rot[i]
+            r = d / (hi[i] - f0 + 1e-12) if d > 0.0 else d / (lo[i] - f0 - 1e-12)
+            if r > worst:
+                worst = r
+        s_lin = 1.0 / worst
+        for i in range(n):
+            f[i] = f_rot[i] + s_lin * f_lin[i]
+    # Invert the curve: u = sign(f) sqrt(d^2 + (1 - d^2) |f| / T_max), 0 for no thrust.
+    span = 1.0 - d2
+    for i in range(n):
+        x = f[i]
+        if x > 0.0:
+            u[i] = math.sqrt(d2 + span * min(1.0, x * inv_fwd[i]))
+        elif x < 0.0:
+            u[i] = -math.sqrt(d2 + span * min(1.0, x * inv_rev[i]))
+        else:
+            u[i] = 0.0
+    delivered = np.zeros(6)
+    for k in range(6):
+        for i in range(n):
+            delivered[k] += B[k, i] * f[i]
+    return u, f, delivered, s_lin, s_rot
+
+
 class Allocator:
     """Weighted pseudo-inverse allocation with attitude-first saturation for the frame FRAME_CONFIG names.
 
@@ -66,8 +125,7 @@ class Allocator:
         self._lo = -self.frame.max_reverse_n
         self._hi = self.frame.max_forward_n.copy()
         self._fwd, self._rev = self.frame.max_forward_n, self.frame.max_reverse_n
-        self._hi_list, self._lo_list = self._hi.tolist(), self._lo.tolist()
-        self._inv_fwd_list, self._inv_rev_list = (1.0 / self._fwd).tolist(), (-1.0 / self._rev).tolist()
+        self._inv_fwd, self._inv_rev = 1.0 / self._fwd, -1.0 / self._rev
 
         # Range and left null space of B: what wrenches are reachable at all.
         U, sv, _ = np.linalg.svd(B)
@@ -98,9 +156,6 @@ class Allocator:
         """P = (Q^1/2 B)^+ Q^1/2: least wrench error in the Q norm, then least thrust norm."""
         sq = np.sqrt(q)
         self.P = np.linalg.pinv(sq[:, None] * self.B, rcond=_RANK_TOL) * sq[None, :]
-        # The rows split by wrench group as plain floats, for allocate()'s two passes.
-        self._P_lin_rows = [tuple(row[:3]) for row in self.P.tolist()]
-        self._P_rot_rows = [tuple(row[3:]) for row in self.P.tolist()]
         self.axis_limits = np.array([self._axis_limit(k) for k in range(6)])
 
     def _axis_limit(self, k: int) -> float:
@@ -115,7 +170,7 @@ class Allocator:
     def allocate(self, tau) -> np.ndarray:
         """Body wrench [X, Y, Z, K, M, N] [N, N m] -> commands u (n) in [-1, 1]. Non-finite tau raises.
 
-        Plain Python floats on purpose: for n = 8 they beat numpy's per-call overhead several times over.
+        The arithmetic is the numba kernel _allocate (steps 2 and 3 of the module docstring).
         """
         if type(tau) is np.ndarray and tau.shape == (6,):
             X, Y, Z, K, M, N = tau.tolist()          # the controller's output: one conversion, not six
@@ -123,37 +178,12 @@ class Allocator:
             X, Y, Z, K, M, N = (float(v) for v in tau) if len(tau) == 6 else self._bad(tau)
         if not math.isfinite(X + Y + Z + K + M + N):
             self._bad(tau)
-        f_rot = [p3 * K + p4 * M + p5 * N for (p3, p4, p5) in self._P_rot_rows]
-        f_lin = [p0 * X + p1 * Y + p2 * Z for (p0, p1, p2) in self._P_lin_rows]
-        # Attitude alone: s_rot = 1 / max(1, max_i d_i / limit_i) (the ray-in-box of _scale_limit, f0 = 0).
-        worst = 1.0
-        for d, hi, lo in zip(f_rot, self._hi_list, self._lo_list):
-            r = d / hi if d > 0.0 else d / lo
-            if r > worst:
-                worst = r
-        s_rot = 1.0 / worst
-        if s_rot < 1.0:
-            f = [s_rot * d for d in f_rot]
-            s_lin = 0.0
-        else:
-            worst = 1.0
-            for d, f0, hi, lo in zip(f_lin, f_rot, self._hi_list, self._lo_list):
-                r = d / (hi - f0 + 1e-12) if d > 0.0 else d / (lo - f0 - 1e-12)
-                if r > worst:
-                    worst = r
-            s_lin = 1.0 / worst
-            f = [a + s_lin * b for a, b in zip(f_rot, f_lin)]
-        self.scale = (s_lin, s_rot)
         self.requested = (X, Y, Z, K, M, N)
-        # Invert the curve: u = sign(f) sqrt(d^2 + (1 - d^2) |f| / T_max), 0 for no thrust.
-        d2 = self.frame.deadband ** 2
-        span, sqrt = 1.0 - d2, math.sqrt
-        u = [sqrt(d2 + span * min(1.0, x * fw)) if x > 0.0 else
-             (-sqrt(d2 + span * min(1.0, x * rv)) if x < 0.0 else 0.0)
-             for x, fw, rv in zip(f, self._inv_fwd_list, self._inv_rev_list)]
-        self.thrust = np.array(f)
-        self.delivered = self.B @ self.thrust
-        return np.array(u)
+        u, self.thrust, self.delivered, s_lin, s_rot = _allocate(
+            X, Y, Z, K, M, N, self.P, self.B, self._hi, self._lo, self._inv_fwd, self._inv_rev,
+            self.frame.deadband ** 2)
+        self.scale = (s_lin, s_rot)
+        return u
 
     def _bad(self, tau):
         raise ValueError(f"tau must be 6 finite numbers [N, N m], got {tau!r}")
