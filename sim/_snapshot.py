@@ -1,7 +1,9 @@
 """Compiled truth snapshot: the plant state of sim/_rk4.py written out as the truth vector of sim/truth.py.
 
 One call fills [t, eta, q, nu, nu_dot, current, seafloor, thrust, current_a] (layout in sim/truth.py)
-without allocating, so the plant can afford a snapshot at every step the sensors fall due.
+without allocating, so the plant can afford a snapshot at every step the sensors fall due; on every
+step it also integrates the IMU's true angular rate and specific force (the IMU delivers their mean
+at its own, lower rate), so steps where no sensor falls due never leave compiled code.
 The maths is the one of sim/kinematics.py (euler_from_quat) and sim/plant.py (the floor's reaction),
 written out in scalars; tests compare the two.
 """
@@ -13,6 +15,29 @@ from numba import njit
 
 from sim import _rk4
 from sim.truth import CURRENT, ETA, NU, NU_DOT, QUAT, SEAFLOOR, THRUST, T
+
+
+@njit(cache=True)
+def body_accel(x, u, vc, p, work, xdot) -> None:
+    """xdot = the derivative of plant state x (sim/_rk4.derivative), with nu_dot (xdot[7:13]) as the
+    vehicle feels it: on the sea floor its reaction removes the push into it, so a vehicle resting
+    there reads no acceleration."""
+    _rk4.derivative(x, u, vc, p, xdot, work)
+    if x[2] >= p[_rk4.P_ZMAX]:
+        # k = R^T e_z, the NED down axis in body axes: the third row of R(q) (Fossen (2021) eq. 2.72)
+        qw, qx, qy, qz = x[3], x[4], x[5], x[6]
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        u_, v_, w_, pr, qr, rr = x[7], x[8], x[9], x[10], x[11], x[12]
+        a0 = xdot[7] + (qr * w_ - rr * v_)      # body acceleration nu_dot_1 + omega x nu_1
+        a1 = xdot[8] + (rr * u_ - pr * w_)
+        a2 = xdot[9] + (pr * v_ - qr * u_)
+        a_down = r20 * a0 + r21 * a1 + r22 * a2
+        if a_down > 0.0:
+            xdot[7] -= a_down * r20
+            xdot[8] -= a_down * r21
+            xdot[9] -= a_down * r22
 
 
 @njit(cache=True)
@@ -45,22 +70,11 @@ def fill(x, u, vc, p, t, seafloor, work, xdot, out) -> None:
     else:
         out[ETA + 3] = math.atan2(r21, r22)
         out[ETA + 5] = math.atan2(r10, r00)
-    # nu and nu_dot = M^-1 (...) from the kernel's own derivative
-    _rk4.derivative(x, u, vc, p, xdot, work)
+    # nu and nu_dot = M^-1 (...) from the kernel's own derivative, the floor's reaction removed
+    body_accel(x, u, vc, p, work, xdot)
     for i in range(6):
         out[NU + i] = x[7 + i]
         out[NU_DOT + i] = xdot[7 + i]
-    # on the sea floor its reaction removes the push into it: k = R^T e_z, the NED down axis in body axes
-    if x[2] >= p[_rk4.P_ZMAX]:
-        u_, v_, w_, pr, qr, rr = x[7], x[8], x[9], x[10], x[11], x[12]
-        a0 = xdot[7] + (qr * w_ - rr * v_)      # body acceleration nu_dot_1 + omega x nu_1
-        a1 = xdot[8] + (rr * u_ - pr * w_)
-        a2 = xdot[9] + (pr * v_ - qr * u_)
-        a_down = r20 * a0 + r21 * a1 + r22 * a2
-        if a_down > 0.0:
-            out[NU_DOT] -= a_down * r20
-            out[NU_DOT + 1] -= a_down * r21
-            out[NU_DOT + 2] -= a_down * r22
     out[SEAFLOOR] = seafloor
     for k in range(n):
         out[THRUST + k] = x[13 + k]
@@ -68,14 +82,39 @@ def fill(x, u, vc, p, t, seafloor, work, xdot, out) -> None:
 
 
 @njit(cache=True)
-def step_and_fill(x, u, vc, p, dt, seafloor, work, xdot, u_held, t_next, out) -> float:
-    """rk4_step (sim/_rk4.py) then fill at t_next, in one call: for a plant whose water current does
-    not change between steps (no variation), so the snapshot sees the current the step used.
-    u_held receives u. Returns the thrusters' total current [A], or -1.0 (x untouched) on bad dt or u."""
+def integrate_imu(x, xdot, g, dt, sums) -> None:
+    """sums += [omega dt (3), f dt (3), dt]: the IMU's delta-angle and delta-velocity over one step,
+    sampled at the step's end (rectangle rule, as a MEMS IMU sampling at the plant rate whose driver
+    accumulates, ArduPilot AP_InertialSensor). xdot: body_accel's output at state x; g [m/s^2].
+    Specific force f = v_dot + omega x v - R^T [0, 0, g] in body FRD (sim/sensors/imu.py)."""
+    qw, qx, qy, qz = x[3], x[4], x[5], x[6]
+    u_, v_, w_, pr, qr, rr = x[7], x[8], x[9], x[10], x[11], x[12]
+    # R^T [0, 0, g] = g times the third row of R(q), Fossen (2021) eq. 2.72
+    gx, gy, gz = 2.0 * g * (qx * qz - qw * qy), 2.0 * g * (qy * qz + qw * qx), g * (1.0 - 2.0 * (qx * qx + qy * qy))
+    sums[0] += pr * dt
+    sums[1] += qr * dt
+    sums[2] += rr * dt
+    sums[3] += (xdot[7] + qr * w_ - rr * v_ - gx) * dt
+    sums[4] += (xdot[8] + rr * u_ - pr * w_ - gy) * dt
+    sums[5] += (xdot[9] + pr * v_ - qr * u_ - gz) * dt
+    sums[6] += dt
+
+
+@njit(cache=True)
+def step_sense(x, u, vc, p, dt, work, xdot, u_held, g, imu_sums, snapshot, t_next, seafloor, out) -> float:
+    """One plant step with sensors, in one compiled call: rk4_step (sim/_rk4.py), the IMU's
+    integration over the step (integrate_imu into imu_sums, g [m/s^2]) and, when snapshot is true,
+    the truth vector at t_next into out (fill; only valid when the water current does not change
+    between steps, so the snapshot sees the current the step used). u_held receives u.
+    Returns the thrusters' total current [A], or -1.0 (x untouched) on bad dt or u."""
     total = _rk4.rk4_step(x, u, vc, p, dt, work)
     if total < 0.0:
         return total
     for i in range(u.shape[0]):
         u_held[i] = u[i]
-    fill(x, u, vc, p, t_next, seafloor, work, xdot, out)
+    if snapshot:
+        fill(x, u, vc, p, t_next, seafloor, work, xdot, out)     # leaves body_accel's xdot
+    else:
+        body_accel(x, u, vc, p, work, xdot)
+    integrate_imu(x, xdot, g, dt, imu_sums)
     return total

@@ -41,8 +41,9 @@ class Plant:
     and depth sensor measure the real gravity and water), False runs without sensors (and without
     battery or truth snapshots, for speed), or a SensorSuite. battery: None builds the default Battery.
 
-    Per step the plant fills the truth vector (sim/truth.py) only when a sensor falls due, with one
-    compiled call (sim/_snapshot.py), and hands it to the sensors as a list of floats.
+    Per step one compiled call (sim/_snapshot.py) steps the state, integrates the IMU's true rate and
+    specific force (the IMU delivers their mean at its rate) and, only when a sensor falls due, fills
+    the truth vector (sim/truth.py) that the plant hands to the sensors as a list of floats.
     """
 
     def __init__(self, vehicle, seed: int = 0, current=(0.0, 0.0, 0.0), current_variation=None,
@@ -77,6 +78,7 @@ class Plant:
             config = SensorConfig(g=vehicle.g, pressure=PressureConfig(rho=vehicle.rho))
             sensors = SensorSuite(config, seed=int(sensor_seq.generate_state(1)[0]))
         self.sensors = sensors or None
+        self._imu = None if self.sensors is None else self.sensors["imu"]   # its integration runs in step_sense
         self.reset()
 
     # ----- state ------------------------------------------------------------------------------
@@ -108,21 +110,22 @@ class Plant:
             raise ValueError(f"Plant.step: u must have {self._n} commands, got shape {u.shape}")
         suite, current = self.sensors, self._current
         t_next = self._t + dt
-        # The common case in one compiled call: the step, then the truth vector the sensors read. Only
-        # for a steady current: a varying one changes between the two and the snapshot must see the new.
-        fused = suite is not None and current.variation is None and suite.is_due(t_next, self.leaking)
-        if fused:
-            total_a = _snapshot.step_and_fill(self._x, u, current.velocity_ned, self._p, float(dt), self._floor,
-                                              self._work, self._xdot, self._u, t_next, self._tv)
-        else:
+        if suite is None:
             total_a = _rk4.rk4_step(self._x, u, current.velocity_ned, self._p, float(dt), self._work)
+        else:
+            # The common case in one compiled call: the step, the IMU's integration over it and, when a
+            # sensor falls due, the truth vector it reads. The snapshot is fused only for a steady current:
+            # a varying one changes between the two and the snapshot must see the new one.
+            fused = current.variation is None and suite.is_due(t_next, self.leaking)
+            total_a = _snapshot.step_sense(self._x, u, current.velocity_ned, self._p, float(dt), self._work,
+                                           self._xdot, self._u, self._imu.g, self._imu.sums, fused, t_next,
+                                           self._floor, self._tv)
         if total_a < 0.0:
             raise ValueError(f"Plant.step: dt must be finite and > 0 and u finite, got dt={dt!r}, u={u.tolist()}")
-        if not fused:
-            self._u[:] = u
         self._t = t_next
         current.step(dt)
         if suite is None:
+            self._u[:] = u
             return
         self.battery.step(dt, total_a)
         if fused or suite.is_due(t_next, self.leaking):      # one comparison when no sensor falls due

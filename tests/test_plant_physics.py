@@ -352,7 +352,7 @@ def test_steady_and_zero_variation_currents_give_the_same_run():
         return states, [(type(s).__name__, repr(s)) for s in plant.sensor_samples()]
     (xa, sa), (xb, sb) = trace(None), trace((0.0, 5.0))
     np.testing.assert_array_equal(xa, xb)
-    assert sa == sb and len(sa) > 250
+    assert sa == sb and len(sa) > 120
 
 
 def test_sensors_battery_and_leak_are_wired_in():
@@ -394,3 +394,30 @@ def test_default_sensors_measure_the_vehicles_water_and_gravity():
     # noise 20 Pa rms: the mean error resolves 2 Pa; 997 kg/m^3 at 9.80665 would be off by ~430 Pa
     assert abs(np.mean(excess - expected)) < 10.0
     assert plant.sensors["imu"].g == HEAVY.g == 9.82
+
+
+def test_imu_delivers_the_mean_of_the_true_rate_and_specific_force_over_its_period():
+    """The compiled step integrates omega and f = v_dot + omega x v - R^T g at every plant step; the IMU
+    (noise-free here) hands over their mean at 50 Hz on the 20 ms grid, with dt the period covered."""
+    from sim.sensors import ImuConfig, SensorConfig, SensorSuite
+    quiet = ImuConfig(gyro_noise_density=0.0, accel_noise_density=0.0, gyro_bias_random_walk=0.0,
+                      accel_bias_random_walk=0.0, gyro_turn_on_bias_std=0.0, accel_turn_on_bias_std=0.0)
+    plant = Plant(HEAVY, seed=1, sensors=SensorSuite(SensorConfig(g=HEAVY.g, imu=quiet)))
+    plant.reset(eta=[0, 0, 5, 0.2, -0.1, 0.5])
+    u = np.array([0.8, -0.5, 0.6, -0.7, 0.5, 0.4, -0.3, 0.6])    # turns, rolls and accelerates
+    omega, force = [], []
+    for _ in range(int(round(1.0 / DT))):
+        plant.step(DT, u)
+        tr = plant.truth()
+        R = rotation_from_quat(tr.quaternion)
+        omega.append(tr.nu[3:])
+        force.append(tr.nu_dot[:3] + np.cross(tr.nu[3:], tr.nu[:3]) - R.T @ (0.0, 0.0, HEAVY.g))
+    imu = [s for s in plant.sensor_samples() if type(s).__name__ == "ImuSample"]
+    assert len(imu) == 51                       # t = 0.005 (a short first period), then 0.02, 0.04, ..., 1.0
+    np.testing.assert_allclose([s.t for s in imu[1:]], 0.02 * np.arange(1, 51), atol=1e-9)
+    np.testing.assert_allclose([s.dt for s in imu], [0.005, 0.015] + [0.02] * 49, atol=1e-9)
+    ends = [int(round(s.t / DT)) for s in imu]                     # step index of each sample's end
+    for start, end, s in zip([0] + ends[:-1], ends, imu):
+        np.testing.assert_allclose(s.gyro, np.mean(omega[start:end], axis=0), atol=1e-12)
+        np.testing.assert_allclose(s.accel, np.mean(force[start:end], axis=0), atol=1e-9)
+    assert np.ptp([s.gyro[2] for s in imu]) > 0.1       # the motion is not trivial

@@ -80,6 +80,9 @@ def test_bad_input_is_refused():
         SensorSuite(config=ImuConfig())
     with pytest.raises(ValueError, match="ImuConfig.rate_hz"):
         ImuConfig(rate_hz=0.0)
+    for output in (60.0, 400.0):          # not a whole number of samples per output
+        with pytest.raises(ValueError, match="whole multiple"):
+            ImuConfig(output_rate_hz=output)
     with pytest.raises(ValueError, match="noise_std_pa"):
         PressureConfig(noise_std_pa=float("nan"))
     suite = SensorSuite()
@@ -102,7 +105,7 @@ def test_same_seed_gives_identical_streams_and_another_seed_does_not():
     a = run(SensorSuite(seed=7), 3.0, make=moving)
     b = run(SensorSuite(seed=7), 3.0, make=moving)
     c = run(SensorSuite(seed=8), 3.0, make=moving)
-    assert len(a) == len(b) > 800
+    assert len(a) == len(b) > 350          # 3 s of every stream: 150 IMU, 150 mag, 60 depth, ...
     assert all(ta == tb and same(x, y) for (ta, x), (tb, y) in zip(a, b))
     assert not same(of(a, samples.ImuSample)[0], of(c, samples.ImuSample)[0])
 
@@ -127,8 +130,8 @@ def test_calling_only_when_due_gives_the_stream_of_calling_every_step():
             got_gated += gated.update_vector(tv, battery, leaking)
         else:
             skipped += 1
-    assert skipped > 2000                            # 200 Hz IMU on a 1 kHz step: 4 in 5 skipped
-    assert len(got_every) == len(got_gated) > 800
+    assert skipped > 2000                            # 50 Hz IMU, 50 Hz mag on a 1 kHz step: most skipped
+    assert len(got_every) == len(got_gated) > 300
     assert all(same(a, b) for a, b in zip(got_every, got_gated))
     kinds = {type(s).__name__ for s in got_gated}
     assert kinds == {"ImuSample", "MagSample", "PressureSample", "DvlSample", "PositionFix", "BatterySample",
@@ -154,12 +157,13 @@ def test_truth_vector_round_trip_and_bad_sizes():
 def test_imu_white_noise_matches_the_configured_density():
     cfg = dataclasses.replace(ImuConfig(), gyro_bias_random_walk=0.0, accel_bias_random_walk=0.0)
     imu = of(run(SensorSuite(SensorConfig(g=G, imu=cfg), seed=1), 100.0), samples.ImuSample)
-    assert len(imu) == 20000 and imu[0].dt == pytest.approx(1 / 200)
+    assert len(imu) == 5000 and imu[0].dt == pytest.approx(1 / 50)
     gyro = np.array([s.gyro for s in imu])
     accel = np.array([s.accel for s in imu])
-    # discrete sigma = density * sqrt(rate): ICM-20602 4 mdps/sqrt(Hz) and 100 ug/sqrt(Hz) at 200 Hz
-    np.testing.assert_allclose(gyro.std(axis=0), math.radians(4e-3) * math.sqrt(200.0), rtol=0.1)
-    np.testing.assert_allclose(accel.std(axis=0), 100e-6 * 9.80665 * math.sqrt(200.0), rtol=0.1)
+    # a 50 Hz output is the mean of four 200 Hz samples: sigma = density * sqrt(200) / sqrt(4)
+    # = density * sqrt(output rate), ICM-20602 4 mdps/sqrt(Hz) and 100 ug/sqrt(Hz) at 50 Hz
+    np.testing.assert_allclose(gyro.std(axis=0), math.radians(4e-3) * math.sqrt(50.0), rtol=0.1)
+    np.testing.assert_allclose(accel.std(axis=0), 100e-6 * 9.80665 * math.sqrt(50.0), rtol=0.1)
 
 
 def test_imu_bias_random_walk_grows_with_the_configured_density():
@@ -170,9 +174,12 @@ def test_imu_bias_random_walk_grows_with_the_configured_density():
     gyro = np.array([s.gyro for s in imu]) / cfg.gyro_bias_random_walk
     accel = (np.array([s.accel for s in imu]) - (0, 0, -G)) / cfg.accel_bias_random_walk
     walks = np.hstack([gyro, accel])  # six independent walks, unit density
-    for lag in (1, 100):
+    k = cfg.samples_per_output
+    assert k == 4
+    for lag in (1, 25):
         steps = np.diff(walks[::lag], axis=0)
-        assert steps.std() == pytest.approx(math.sqrt(lag / 200.0), rel=0.1), lag
+        expected = math.sqrt((lag * k - (k * k - 1) / (3 * k)) / cfg.rate_hz)
+        assert steps.std() == pytest.approx(expected, rel=0.06), lag
 
 
 def test_turn_on_bias_differs_between_units_and_stays_put():
@@ -310,7 +317,7 @@ def test_position_noise_follows_range_with_a_floor():
 
 # --- rates ---------------------------------------------------------------------------------------
 def test_each_sensor_keeps_its_rate_even_when_not_a_multiple_of_the_step():
-    cfg = SensorConfig(pressure=PressureConfig(rate_hz=23.0), imu=ImuConfig(rate_hz=300.0))
+    cfg = SensorConfig(pressure=PressureConfig(rate_hz=23.0), imu=ImuConfig(rate_hz=300.0, output_rate_hz=300.0))
     got = run(SensorSuite(cfg), 10.0, seafloor=math.nan)
     counts = {kind: len(of(got, kind)) for kind in (samples.ImuSample, samples.MagSample, samples.PressureSample,
                                                     samples.LeakSample)}

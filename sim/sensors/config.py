@@ -41,8 +41,14 @@ class ImuConfig:
     IMU defaults (rotors_simulator gazebo_imu_plugin.h, ADIS16448 figures), a conservative choice
     for a consumer MEMS part. The accel turn-on bias is an estimate of what is left after the
     accelerometer calibration ArduPilot stores (INS_ACCOFFS); PX4 SITL uses 20 mg uncalibrated.
-    The sensor sits at the body origin (no lever arm) and does not see Earth's rotation."""
+    The sensor sits at the body origin (no lever arm) and does not see Earth's rotation.
+    It samples at rate_hz and delivers at output_rate_hz the MEAN of the k = rate_hz / output_rate_hz
+    samples of each period (sim/sensors/imu.py; the truth part is integrated at every plant step). Each
+    sample's white noise has std density * sqrt(rate_hz), so a delivered mean has density *
+    sqrt(output_rate_hz). 50 Hz is the default control loop (SCHED_LOOP_RATE) and EKF prediction rate
+    (EK_PREDICT_HZ): the EKF accumulated a faster stream to that rate anyway."""
     rate_hz: float = 200.0
+    output_rate_hz: float = 50.0
     gyro_noise_density: float = math.radians(4e-3)  # rad/s/sqrt(Hz) = 7.0e-5
     accel_noise_density: float = 100e-6 * STANDARD_GRAVITY  # m/s^2/sqrt(Hz) = 9.8e-4
     gyro_bias_random_walk: float = 2.0 * math.radians(4.0 / 3600.0)  # rad/s^2/sqrt(Hz) = 3.9e-5
@@ -55,7 +61,16 @@ class ImuConfig:
     accel_turn_on_bias_std: float = 0.02  # m/s^2 per axis (about 2 mg): estimate, see above
 
     def __post_init__(self) -> None:
-        _check_all(self, positive=("rate_hz",))
+        _check_all(self, positive=("rate_hz", "output_rate_hz"))
+        k = self.rate_hz / self.output_rate_hz
+        if k < 1.0 or abs(k - round(k)) > 1e-9 * k:
+            raise ValueError(f"ImuConfig: rate_hz ({self.rate_hz}) must be a whole multiple of output_rate_hz "
+                             f"({self.output_rate_hz}): each output is the mean of a whole number of samples")
+
+    @property
+    def samples_per_output(self) -> int:
+        """k: how many rate_hz samples each delivered mean covers."""
+        return int(round(self.rate_hz / self.output_rate_hz))
 
 
 @dataclass(frozen=True)
