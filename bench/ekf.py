@@ -56,16 +56,19 @@ def vehicle_replay(seconds: float, repeat: int = 5) -> None:
     assert v.set_mode("GUIDED").ok and v.arm().ok
     assert v.set_target(position=(5.0, 2.0, 6.0), yaw=0.5).ok
     v.run(seconds - 5.0)
-    best = float("inf")
-    for _ in range(repeat):
-        fresh = Estimator(v.params)
-        t0 = time.process_time()
-        for name, arg in calls:
-            getattr(fresh, name)(arg)
-        best = min(best, time.process_time() - t0)
     n_ticks = sum(name == "predict_to" for name, _ in calls)
-    print(f"vehicle replay: {best / seconds * 1e3:.2f} ms per simulated second "
-          f"({len(calls) - n_ticks} samples, {n_ticks} control ticks in {seconds:.0f} s, GUIDED)")
+    values = {name: v.params[name] for name in v.params.names()}
+    # The defaults, then every depth and compass reading EKF3's 50 ms sensorIntervalMin lets through.
+    for label, overrides in (("defaults", {}), ("EKF3 50 ms intervals", {"EK_HGT_INTV": 0.05, "EK_YAW_INTV": 0.05})):
+        best = float("inf")
+        for _ in range(repeat):
+            fresh = Estimator({**values, **overrides})
+            t0 = time.process_time()
+            for name, arg in calls:
+                getattr(fresh, name)(arg)
+            best = min(best, time.process_time() - t0)
+        print(f"vehicle replay ({label}): {best / seconds * 1e3:.2f} ms per simulated second "
+              f"({len(calls) - n_ticks} samples, {n_ticks} control ticks in {seconds:.0f} s, GUIDED)")
 
 
 def main() -> None:

@@ -34,12 +34,12 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from autopilot.estimator.estimate import Estimate
+from autopilot.estimator.kernels import condition_P, predict_nominal
 from autopilot.estimator.quaternion import (euler_from_quat, quat_from_euler, quat_from_rotvec,
                                             quat_multiply, quat_normalize, rotation_from_quat, wrap_pi)
 from autopilot.hal import (BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix,
                            PressureSample)
 
-GRAVITY = 9.80665            # [m/s^2], ArduPilot GRAVITY_MSS
 WATER_PA_PER_M = 9800.0      # Pa per metre of fresh water, ArduSub's AP_Baro conversion
 EKF3_TARGET_DT = 0.01        # [s]: the step over which EKF3's *_P_NSE figures are defined (see params.py)
 
@@ -115,12 +115,8 @@ class Estimator:
     def __init__(self, params) -> None:
         self._params = params
         self._kf = _ErrorStateEKF(dim_x=N_STATES, dim_z=1)
-        self._F = np.eye(N_STATES)
-        self._F_dv_dba = self._F[3:6, 12:15]   # views of the blocks rewritten every prediction
-        self._F_dth_dbg = self._F[6:9, 9:12]
+        self._F = np.eye(N_STATES)          # its dt, -S(R f dt) and -R dt blocks are rewritten every prediction
         self._Q = np.zeros((N_STATES, N_STATES))
-        self._Q_diag = self._Q.ravel()[::N_STATES + 1]   # a writable view of Q's diagonal
-        self._P_tmp = np.empty((N_STATES, N_STATES))
         self._R_nb = np.eye(3)          # rotation body -> NED of the nominal attitude
         self._H_depth = np.zeros((1, N_STATES))
         self._H_depth[0, 2] = 1.0
@@ -343,59 +339,21 @@ class Estimator:
 
     # ----------------------------------------------------------------- prediction
     def _predict(self) -> None:
-        dt = self._dt_acc
-        px, py, pz, vx, vy, vz, _, _, _, bgx, bgy, bgz, bax, bay, baz = self._nom.tolist()
+        # The nominal strapdown step, F and Q in one numba kernel (kernels.py); P's prediction is filterpy's.
         dax, day, daz = self._da
         dvx, dvy, dvz = self._dv
-        dvx -= bax * dt
-        dvy -= bay * dt
-        dvz -= baz * dt
-        R = self._R_nb
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-        # Delta velocity in NED with R at the start of the interval (dv is expressed in that frame).
-        fx = r00 * dvx + r01 * dvy + r02 * dvz
-        fy = r10 * dvx + r11 * dvy + r12 * dvz
-        fz = r20 * dvx + r21 * dvy + r22 * dvz
-        nvx, nvy, nvz = vx + fx, vy + fy, vz + fz + GRAVITY * dt
-        h = 0.5 * dt                            # trapezoidal position
-        ddx, ddy, ddz = h * (vx + nvx), h * (vy + nvy), h * (vz + nvz)
-        self._nom[0:6] = (px + ddx, py + ddy, pz + ddz, nvx, nvy, nvz)
-        self._disp[0] += ddx
-        self._disp[1] += ddy
-        self._disp[2] += ddz
-        self._q = quat_normalize(quat_multiply(
-            self._q, quat_from_rotvec(dax - bgx * dt, day - bgy * dt, daz - bgz * dt)))
-
-        # Error-state transition, first order (Sola (2017) eq. 269 with global angular error):
-        # dp' = dv, dv' = -S(R f) dtheta - R db_a, dtheta' = -R db_g.
-        F = self._F
-        F[0, 3] = F[1, 4] = F[2, 5] = dt
-        F[3, 7], F[3, 8], F[4, 6], F[4, 8], F[5, 6], F[5, 7] = fz, -fy, -fz, fx, fy, -fx   # -S(R f dt)
-        np.multiply(R, -dt, out=self._F_dv_dba)
-        np.multiply(R, -dt, out=self._F_dth_dbg)
-        np.multiply(self._q_rate, dt, out=self._Q_diag)
+        qw, qx, qy, qz = self._q
+        self._q = predict_nominal(self._nom, self._R_nb, self._disp, self._F, self._Q, self._q_rate,
+                                  qw, qx, qy, qz, dax, day, daz, dvx, dvy, dvz, self._dt_acc)
         kf = self._kf
-        kf.F = F
+        kf.F = self._F
         kf.Q = self._Q
         kf.predict()
-        self._condition_P(symmetrise=True)
-
-        rotation_from_quat(self._q, R)
+        condition_P(kf.P, _VAR_MIN, _VAR_MAX, True)
         self.t = self._t_imu
         self._clear_delta()
         self._record_history()
         self._estimate = None
-
-    def _condition_P(self, symmetrise: bool) -> None:
-        """Keep P symmetric and its variances inside sane bounds (EKF3 ForceSymmetry / ConstrainVariances)."""
-        P = self._kf.P
-        if symmetrise:   # the Joseph-form update is symmetric already; the prediction's F P F^T drifts
-            tmp = self._P_tmp
-            np.add(P, P.T, out=tmp)
-            np.multiply(tmp, 0.5, out=P)
-        d = P.ravel()[::N_STATES + 1]
-        np.maximum(d, _VAR_MIN, out=d)
-        np.minimum(d, _VAR_MAX, out=d)
 
     def _record_history(self) -> None:
         i = self._hist_i
@@ -459,7 +417,7 @@ class Estimator:
         self._q = quat_normalize(quat_multiply(quat_from_rotvec(ex, ey, ez), self._q))
         rotation_from_quat(self._q, self._R_nb)
         x.fill(0.0)
-        self._condition_P(symmetrise=False)
+        condition_P(kf.P, _VAR_MIN, _VAR_MAX, False)   # the Joseph-form update is symmetric already
 
     def _reset_states(self, idx, variances) -> None:
         """After a sensor has been refused for too long: trust it (EKF3 resets to GPS / baro the same way)."""

@@ -1,0 +1,103 @@
+"""Numeric kernels of the EKF prediction (numba, cache=True): the nominal state's strapdown step, the error
+state's transition F and noise Q, and the conditioning of P. filterpy still computes P = F P F^T + Q between
+them; these are the scalar parts around it, which cost ~10 us a prediction as Python and numpy calls.
+
+Frames and layout as in ekf.py: nominal nom = [p (NED, m), v (NED, m/s), unused (3), b_g (rad/s), b_a (m/s^2)],
+quaternion [w, x, y, z] body FRD -> NED, R = R(q). The first call compiles (or loads the on-disk cache).
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+
+GRAVITY = 9.80665   # [m/s^2], ArduPilot GRAVITY_MSS (as ekf.py)
+
+
+@numba.njit(cache=True)
+def predict_nominal(nom, R, disp, F, Q, q_rate, qw, qx, qy, qz, dax, day, daz, dvx, dvy, dvz, dt):
+    """One strapdown step over dt [s] from the accumulated body delta angle da [rad] and delta velocity
+    dv [m/s] (coning/sculling corrected, in the body frame at the interval's start), in place:
+    nom's p and v, the displacement disp integrated by predictions, F and Q's diagonal for this step, and
+    R rotated to the new attitude. Returns the new unit quaternion (w >= 0).
+
+    R on entry is the attitude at the start of the interval, which both the delta velocity and F use.
+    """
+    bgx, bgy, bgz, bax, bay, baz = nom[9], nom[10], nom[11], nom[12], nom[13], nom[14]
+    dvx -= bax * dt
+    dvy -= bay * dt
+    dvz -= baz * dt
+    # Delta velocity in NED (R at the start of the interval), gravity added: v' = v + R dv + g dt.
+    fx = R[0, 0] * dvx + R[0, 1] * dvy + R[0, 2] * dvz
+    fy = R[1, 0] * dvx + R[1, 1] * dvy + R[1, 2] * dvz
+    fz = R[2, 0] * dvx + R[2, 1] * dvy + R[2, 2] * dvz
+    vx, vy, vz = nom[3], nom[4], nom[5]
+    nvx, nvy, nvz = vx + fx, vy + fy, vz + fz + GRAVITY * dt
+    h = 0.5 * dt                       # trapezoidal position
+    ddx, ddy, ddz = h * (vx + nvx), h * (vy + nvy), h * (vz + nvz)
+    nom[0] += ddx
+    nom[1] += ddy
+    nom[2] += ddz
+    nom[3], nom[4], nom[5] = nvx, nvy, nvz
+    disp[0] += ddx
+    disp[1] += ddy
+    disp[2] += ddz
+
+    # Error-state transition, first order (Sola (2017) eq. 269 with global angular error):
+    # dp' = dv, dv' = -S(R f) dtheta - R db_a, dtheta' = -R db_g.
+    F[0, 3] = F[1, 4] = F[2, 5] = dt
+    F[3, 7], F[3, 8], F[4, 6], F[4, 8], F[5, 6], F[5, 7] = fz, -fy, -fz, fx, fy, -fx   # -S(R f dt)
+    for i in range(3):
+        for j in range(3):
+            F[3 + i, 12 + j] = -dt * R[i, j]
+            F[6 + i, 9 + j] = -dt * R[i, j]
+    for i in range(15):
+        Q[i, i] = q_rate[i] * dt
+
+    # q <- q (x) Exp(da - b_g dt) (Sola (2017) eq. 101, body-frame increment), then normalised.
+    rx, ry, rz = dax - bgx * dt, day - bgy * dt, daz - bgz * dt
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if angle < 1e-9:
+        # Second-order Taylor form keeps it exact to machine precision near zero.
+        ew, s = 1.0 - angle * angle / 8.0, 0.5
+    else:
+        ew, s = math.cos(0.5 * angle), math.sin(0.5 * angle) / angle
+    ex, ey, ez = rx * s, ry * s, rz * s
+    w = qw * ew - qx * ex - qy * ey - qz * ez
+    x = qw * ex + qx * ew + qy * ez - qz * ey
+    y = qw * ey - qx * ez + qy * ew + qz * ex
+    z = qw * ez + qx * ey - qy * ex + qz * ew
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    w, x, y, z = w / n, x / n, y / n, z / n
+    # R(q), Fossen (2021) eq. 2.72, for the next step and the updates.
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return w, x, y, z
+
+
+@numba.njit(cache=True)
+def condition_P(P, var_min, var_max, symmetrise):
+    """Keep P symmetric (the mean of P and P^T; the prediction's F P F^T drifts) and its variances inside
+    [var_min, var_max[i]] (EKF3's ForceSymmetry and ConstrainVariances), in place."""
+    n = P.shape[0]
+    if symmetrise:
+        for i in range(n):
+            for j in range(i + 1, n):
+                m = 0.5 * (P[i, j] + P[j, i])
+                P[i, j] = m
+                P[j, i] = m
+    for i in range(n):
+        d = P[i, i]
+        if d < var_min:
+            P[i, i] = var_min
+        elif d > var_max[i]:
+            P[i, i] = var_max[i]
