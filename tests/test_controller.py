@@ -206,3 +206,19 @@ def test_step_meets_the_seed_targets_on_the_heavy(structure, dof, size):
     assert info.meets(), f"{DOF[dof]} structure {structure}: {info}"
     others = np.delete(plant.eta - np.r_[0, 0, 5.0, 0, 0, 0] - np.eye(6)[dof] * size, dof)
     assert np.all(np.abs(others) < 0.02)                       # the other DOFs stayed put
+
+
+def test_the_controllers_loops_are_the_pid_class():
+    """Single loop, level and facing north: the heave wrench is M_zz times what a lone PID with the same gains
+    makes of the same depth errors and rates (one definition of the PID for both)."""
+    from autopilot.control import PID
+    p, alloc, ctl = make(0, CTL_RESTORE=0)
+    ref = ctl.pids[2]
+    lone = PID(ref.kp, ref.ki, ref.kd, ref.imax, ref.output_max, ref.d_filter_hz)
+    m_z = alloc.frame.M_diag[2]
+    sp = Setpoint.hold_all([0.0, 0.0, 5.0], [0.0, 0.0, 0.0])
+    for i in range(40):
+        depth, w = 5.3 - 0.01 * i, -0.5 + 0.02 * i
+        tau = ctl.update(0.02, estimate_at([0, 0, depth, 0, 0, 0], [0, 0, w, 0, 0, 0]), sp)
+        assert tau[2] == pytest.approx(m_z * lone.update(5.0 - depth, w, 0.02), rel=1e-12, abs=1e-12)
+    assert ctl.outputs.i[2] == pytest.approx(m_z * lone.i) and lone.i != 0.0

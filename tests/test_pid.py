@@ -108,3 +108,15 @@ def test_bad_input_raises_and_changes_nothing():
     with pytest.raises(ValueError):
         pid.reset(output=math.nan)
     assert (pid.i, pid.output) == state and pid.kp == 1.0
+
+
+def test_a_pid_on_external_rows_keeps_its_gains_and_state_there():
+    """The controller keeps its six loops in arrays and hands out PIDs that are views on them."""
+    from autopilot.control.pid import G_KP, N_GAINS, N_STATE, S_INTEG, S_OUTPUT
+    gains, state = np.zeros((2, N_GAINS)), np.zeros((2, N_STATE))
+    pid = PID(kp=2.0, ki=1.0, imax=5.0, gains=gains[1], state=state[1])
+    out = pid.update(0.5, 0.0, DT)
+    assert gains[1, G_KP] == 2.0 and state[1, S_OUTPUT] == out and state[1, S_INTEG] == pid.i > 0.0
+    assert not gains[0].any() and not state[0].any()          # the neighbouring row is untouched
+    with pytest.raises(ValueError):
+        PID(gains=np.zeros(3))
