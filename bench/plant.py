@@ -1,7 +1,8 @@
 """Plant speed: us per RK4 step (one Heavy), real-time factor with sensors, batch vehicle-steps/s.
 
 Also where a step with sensors goes: the truth snapshot, the sensor suite, and a 1 ms step (sensors
-due on one step in five, so the snapshot is skipped on the others).
+due on few steps: the IMU integrates inside the compiled step and delivers at 50 Hz, so the snapshot
+is skipped on the others).
 
 Run: .venv/bin/python bench/plant.py   (figures vary with machine load; best of several repeats shown)
 Goals (issue 2): <= 10 us per RK4 step, >= 1e6 vehicle-steps/s for a batch of 1000 on one core.
@@ -123,9 +124,9 @@ def main() -> None:
     print(f"RK4 step, numpy reference model (sim/kinetics.py): {us_reference:6.0f} us")
     print(f"plant + sensors + battery at dt = {DEFAULT_DT} s:       {s_full / full_steps * 1e6:6.1f} us/step, "
           f"real-time factor {rtf:.0f}x")
-    print(f"  of which the sensor suite (IMU every step):    {us_suite:6.1f} us/step")
+    print(f"  the sensor suite alone, called every step:    {us_suite:6.1f} us/step")
     print(f"truth() snapshot (public TrueState):               {us_truth:6.2f} us")
-    print(f"plant + sensors + battery at dt = 0.001 s:         {us_fine:6.1f} us/step (sensors due on 1 step in 5)")
+    print(f"plant + sensors + battery at dt = 0.001 s:         {us_fine:6.1f} us/step (sensors due on few steps)")
     print(f"batch of {n}: {vps:.3g} vehicle-steps/s (goal >= 1e6)")
 
 

@@ -116,19 +116,21 @@ class Plant:
             # The common case in one compiled call: the step, the IMU's integration over it and, when a
             # sensor falls due, the truth vector it reads. The snapshot is fused only for a steady current:
             # a varying one changes between the two and the snapshot must see the new one.
-            fused = current.variation is None and suite.is_due(t_next, self.leaking)
+            steady = current.variation is None
+            fused = steady and suite.is_due(t_next, self.leaking)
             total_a = _snapshot.step_sense(self._x, u, current.velocity_ned, self._p, float(dt), self._work,
                                            self._xdot, self._u, self._imu.g, self._imu.sums, fused, t_next,
                                            self._floor, self._tv)
         if total_a < 0.0:
             raise ValueError(f"Plant.step: dt must be finite and > 0 and u finite, got dt={dt!r}, u={u.tolist()}")
         self._t = t_next
-        current.step(dt)
+        if current.variation is not None:
+            current.step(dt)
         if suite is None:
             self._u[:] = u
             return
         self.battery.step(dt, total_a)
-        if fused or suite.is_due(t_next, self.leaking):      # one comparison when no sensor falls due
+        if fused or (not steady and suite.is_due(t_next, self.leaking)):   # steady: is_due was just asked
             tv = self._tv if fused else self._fill_truth()
             self._pending.extend(suite.update_vector(tv.tolist(), self.battery, self.leaking))
 

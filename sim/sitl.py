@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from operator import attrgetter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -36,13 +37,24 @@ _HAL_TYPES = {name: getattr(hal, name) for name in (
 _FIELDS = {name: cls.__slots__ for name, cls in _HAL_TYPES.items()}
 
 
+def _getter(fields: tuple[str, ...]) -> Callable[[object], tuple]:
+    """The values of `fields` of an object, as a tuple (attrgetter returns a bare value for one field)."""
+    get = attrgetter(*fields)
+    return get if len(fields) > 1 else (lambda obj: (get(obj),))
+
+
+# sim sample class -> (HAL class, getter of the fields after t): every sample passes through to_hal, so it is
+# one dict lookup, one C-level attrgetter and a positional call (the fields match one to one, t first)
+_CONVERT = {getattr(sim_samples, name): (cls, _getter(_FIELDS[name][1:])) for name, cls in _HAL_TYPES.items()}
+
+
 def to_hal(sample, t_offset: float = 0.0) -> hal.SensorSample:
     """Convert a sim-side sample to its HAL message (same class name and fields), shifting its time by -t_offset."""
-    name = type(sample).__name__
-    cls = _HAL_TYPES[name]
-    values = {f: getattr(sample, f) for f in _FIELDS[name]}
-    values["t"] = sample.t - t_offset
-    return cls(**values)
+    try:
+        cls, rest = _CONVERT[type(sample)]
+    except KeyError:
+        raise TypeError(f"to_hal: not a sim sensor sample: {sample!r}") from None
+    return cls(sample.t - t_offset, *rest(sample))
 
 
 def sitl_definitions(vehicle_name: str):
@@ -80,7 +92,8 @@ class SimulatedVehicle:
         self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []      # after each control tick
         self.sample_hooks: list[Callable[[SimulatedVehicle, object], None]] = []   # each HAL sample delivered
         self.reboot_hooks: list[Callable[[SimulatedVehicle], None]] = []    # after each reboot
-        self._u = np.zeros(len(self.model.thrusters))
+        self._idle_u = np.zeros(len(self.model.thrusters))     # thrusters stopped (disarmed); never written
+        self._u = self._idle_u
         self.boot()
 
     # ----- boot / reboot ------------------------------------------------------------------------
@@ -101,7 +114,7 @@ class SimulatedVehicle:
                              f"{self.model.name!r} has {n_plant}")
         self.boot_t = self.plant.t
         self._next_tick = self.plant.t
-        self._u[:] = 0.0
+        self._u = self._idle_u
         self.plant.sensor_samples()      # samples from before the boot are lost, as on real hardware
 
     def reboot(self) -> None:
@@ -123,19 +136,22 @@ class SimulatedVehicle:
 
     def step(self) -> bool:
         """Advance one plant step; returns True when a control tick ran at its start."""
-        ticked = False
-        if self.plant.t + 1e-9 >= self._next_tick:
-            cmd = self.autopilot.update(self.time_s)
-            self._u = cmd.u if cmd.armed else np.zeros_like(self._u)
+        plant = self.plant
+        t = plant.t
+        ticked = t + 1e-9 >= self._next_tick
+        if ticked:
+            cmd = self.autopilot.update(t - self.boot_t)
+            self._u = cmd.u if cmd.armed else self._idle_u
             self._next_tick += 1.0 / self.params["SCHED_LOOP_RATE"]
-            ticked = True
-        self.plant.step(self.dt, self._u)
-        offset, hooks = self.boot_t, self.sample_hooks
-        for sample in self.plant.sensor_samples():
-            message = to_hal(sample, offset)
-            self.autopilot.handle_sample(message)
-            for hook in hooks:
-                hook(self, message)
+        plant.step(self.dt, self._u)
+        samples = plant.sensor_samples()
+        if samples:                      # most steps deliver nothing: the IMU comes at the loop rate
+            offset, hooks = self.boot_t, self.sample_hooks
+            for sample in samples:
+                message = to_hal(sample, offset)
+                self.autopilot.handle_sample(message)
+                for hook in hooks:
+                    hook(self, message)
         if ticked:
             for hook in self.tick_hooks:
                 hook(self)
