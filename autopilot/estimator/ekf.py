@@ -551,9 +551,10 @@ class Estimator:
         return {k: g.rejected for k, g in self._gates.items()}
 
     def _build_estimate(self) -> Estimate:
-        # One fresh buffer for the state and one for the sigmas, handed out as slices: building eleven
-        # small arrays one by one cost about three times as much, 50 times a second. Each snapshot still
-        # owns its data (the buffers are new), and the slices do not overlap.
+        # One fresh buffer for the state and one for the sigmas, handed out as slices (building eleven small
+        # arrays one by one cost about three times as much, 50 times a second); what a control tick does not
+        # read (body velocity, biases, sigmas, counts) the Estimate derives on access. Each snapshot owns its
+        # data (the buffers are new), and the slices do not overlap.
         std = np.sqrt(self._kf.P.ravel()[::N_STATES + 1])
         s = std.tolist()
         px, py, pz, vx, vy, vz, _, _, _, bgx, bgy, bgz, bax, bay, baz = self._nom.tolist()
@@ -572,15 +573,9 @@ class Estimator:
             t=t,
             position_ned=buf[0:3],
             velocity_ned=buf[3:6],
-            velocity_body=self._R_nb.T @ self._v,   # numpy's sum order, kept: the controller sees the same bits
             quaternion=buf[6:10],
             euler=buf[10:13],
             omega_body=buf[13:16],
-            gyro_bias=buf[16:19],
-            accel_bias=buf[19:22],
-            position_std=std[_P],
-            velocity_std=std[_V],
-            attitude_std=std[_TH],
             attitude_ok=att_ok,
             velocity_ok=aided and max(s[3], s[4], s[5]) < _VEL_STD_OK,
             depth_ok=ok and t - depth.last_fused_t <= self._hgt_tmo,
@@ -589,6 +584,7 @@ class Estimator:
             position_test_ratio=pos.ratio,
             height_test_ratio=depth.ratio,
             mag_test_ratio=mag.ratio,
-            rejected={"dvl": dvl.rejected, "position": pos.rejected, "depth": depth.rejected,
-                      "mag": mag.rejected},
+            biases=buf[16:22],
+            std=std,
+            rejected_counts=(dvl.rejected, pos.rejected, depth.rejected, mag.rejected),
         )

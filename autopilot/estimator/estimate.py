@@ -2,12 +2,18 @@
 
 Frames: earth NED, body FRD; SI units, radians. Arrays are owned by the snapshot (non-overlapping
 slices of buffers made for it, never views of the filter's state) and must not be mutated by readers.
+
+The filter builds one snapshot per control tick, so it holds as fields only what a tick reads (pose,
+velocity, rates, flags, test ratios) and derives the rest (body velocity, biases, sigmas, rejection counts)
+from its buffers when asked: those are read by telemetry a few times a second, not 50 times.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from autopilot.estimator.quaternion import rotation_from_quat
 
 
 @dataclass(frozen=True, slots=True)
@@ -29,15 +35,9 @@ class Estimate:
     t: float
     position_ned: np.ndarray
     velocity_ned: np.ndarray
-    velocity_body: np.ndarray
     quaternion: np.ndarray
     euler: np.ndarray
     omega_body: np.ndarray
-    gyro_bias: np.ndarray
-    accel_bias: np.ndarray
-    position_std: np.ndarray
-    velocity_std: np.ndarray
-    attitude_std: np.ndarray
     attitude_ok: bool
     velocity_ok: bool
     depth_ok: bool
@@ -46,7 +46,38 @@ class Estimate:
     position_test_ratio: float
     height_test_ratio: float
     mag_test_ratio: float
-    rejected: dict[str, int]
+    biases: np.ndarray          # (6): gyro bias [rad/s] then accelerometer bias [m/s^2], body FRD
+    std: np.ndarray             # (15): one sigma of the error state (position, velocity, attitude, biases)
+    rejected_counts: tuple      # (4): readings refused by the gates: dvl, position, depth, mag
+
+    @property
+    def velocity_body(self) -> np.ndarray:
+        """Velocity in body FRD [m/s]: R(q)^T v_ned (R is the same matrix the filter holds for q)."""
+        return rotation_from_quat(self.quaternion).T @ self.velocity_ned
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        return self.biases[0:3]
+
+    @property
+    def accel_bias(self) -> np.ndarray:
+        return self.biases[3:6]
+
+    @property
+    def position_std(self) -> np.ndarray:
+        return self.std[0:3]
+
+    @property
+    def velocity_std(self) -> np.ndarray:
+        return self.std[3:6]
+
+    @property
+    def attitude_std(self) -> np.ndarray:
+        return self.std[6:9]
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        return dict(zip(("dvl", "position", "depth", "mag"), self.rejected_counts))
 
     @property
     def eta(self) -> np.ndarray:
