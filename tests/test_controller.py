@@ -188,6 +188,20 @@ def test_bad_input_raises():
         ctl.update(0.02, bad, Setpoint.hold_all([0, 0, 5], [0, 0, 0]))
 
 
+def test_a_wrong_length_estimate_is_refused_and_changes_nothing():
+    _, _, ctl = make()
+    sp = Setpoint.hold_all([0.5, 0, 5], [0, 0, 0.2])
+    ctl.update(0.02, estimate_at([0, 0, 5, 0, 0, 0]), sp)
+    before = ctl.outputs
+    short = estimate_at([0, 0, 5, 0, 0, 0])
+    short.quaternion = short.quaternion[:3]
+    with pytest.raises(ValueError, match="wrong length"):
+        ctl.update(0.02, short, sp)
+    after = ctl.outputs
+    for name in ("target", "error", "p", "i", "d", "tau"):
+        assert np.array_equal(getattr(before, name), getattr(after, name), equal_nan=True), name
+
+
 def test_gain_derivation_uses_the_frames_nominal_figures():
     from autopilot.control import frames, params as control_params
     f = frames.frame(2)

@@ -24,13 +24,15 @@ N_CFG = 17
 # frame6 rows: nominal inertia M_kk incl. added mass, linear and quadratic damping, the allocator's capability
 # along each DOF, and 1 where the frame cannot actuate the DOF.
 F_M, F_D_LIN, F_D_QUAD, F_LIMITS, F_FREE = range(5)
+# What control_law() reports besides tau.
+OK, BAD_SHAPE, NOT_FINITE = 0, 1, 2
 
 _IN = types.Array(types.float64, 1, "A", readonly=True)     # read-only views and frozen defaults are accepted
 _VEC = types.Array(types.float64, 1, "C")
 _MAT = types.Array(types.float64, 2, "C")
 _MAT_IN = types.Array(types.float64, 2, "C", readonly=True)
 _BOOLS = types.Array(types.boolean, 1, "C")
-_SIGNATURE = types.Tuple((types.UniTuple(types.float64, 6), types.boolean))(
+_SIGNATURE = types.Tuple((types.UniTuple(types.float64, 6), types.int64))(
     types.float64,                                  # dt
     _IN, _IN, _IN, _IN, _IN,                        # quaternion, euler, position_ned, velocity_ned, omega_body
     _IN, _IN, _IN, _IN, _IN, _IN, types.boolean,    # set-point: position, velocity, accel, attitude, rates,
@@ -61,7 +63,15 @@ def _to_body(r, a, b, c):
 @numba.njit(_SIGNATURE, cache=True)
 def control_law(dt, q, eul, p_ned, v_ned, omega, pos, vel, acc, att, rates, manual, has_manual,
                 cfg, frame6, G, S, active, target, error, ffs, last_tau, delivered, learn):
-    """One tick; returns (tau as a 6-tuple [N, N m], whether it is finite). See the module docstring."""
+    """One tick; returns (tau as a 6-tuple [N, N m], status). See the module docstring.
+
+    status: OK, BAD_SHAPE (an input array has the wrong length; nothing was changed) or NOT_FINITE.
+    """
+    # Numba does not bounds-check: refuse wrong lengths before any state is touched.
+    if (q.shape[0] != 4 or eul.shape[0] != 3 or p_ned.shape[0] != 3 or v_ned.shape[0] != 3
+            or omega.shape[0] != 3 or pos.shape[0] != 3 or vel.shape[0] != 3 or acc.shape[0] != 3
+            or att.shape[0] != 3 or rates.shape[0] != 3 or manual.shape[0] != 6):
+        return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), BAD_SHAPE
     M, D_lin, D_quad, limits, free = frame6[F_M], frame6[F_D_LIN], frame6[F_D_QUAD], frame6[F_LIMITS], frame6[F_FREE]
     cascade, ff_damp = cfg[CFG_CASCADE] != 0.0, cfg[CFG_FF_DAMP] != 0.0
     # Back-calculation: the fraction of each DOF's last tau that the allocator delivered (pid.py).
@@ -195,4 +205,4 @@ def control_law(dt, q, eul, p_ned, v_ned, omega, pos, vel, acc, att, rates, manu
     total = 0.0
     for k in range(6):
         total += tau[k]
-    return (tau[0], tau[1], tau[2], tau[3], tau[4], tau[5]), math.isfinite(total)
+    return (tau[0], tau[1], tau[2], tau[3], tau[4], tau[5]), (OK if math.isfinite(total) else NOT_FINITE)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control.allocation import DOF_NAMES
-from autopilot.control.control_law import N_CFG, control_law
+from autopilot.control.control_law import BAD_SHAPE, N_CFG, OK, control_law
 from autopilot.control.pid import N_GAINS, N_STATE, PID
 from autopilot.control.setpoint import _NAN6
 
@@ -128,13 +128,16 @@ class Controller:
         alloc = self.allocator
         manual = setpoint.manual
         # Back-calculate only if the allocator saw our last wrench (not e.g. while disarmed).
-        tau, finite = control_law(
+        tau, status = control_law(
             float(dt), estimate.quaternion, estimate.euler, estimate.position_ned, estimate.velocity_ned,
             estimate.omega_body, setpoint.position_ned, setpoint.velocity_ned, setpoint.accel_ned,
             setpoint.attitude, setpoint.rates, manual, manual is not _NAN6,
             self._cfg, self._frame6, gains, states, self._active, self._target, self._error, self._ff,
             self._tau_array, alloc.delivered, alloc.requested == self._tau)
-        if not finite:
+        if status != OK:
+            if status == BAD_SHAPE:
+                raise ValueError("estimate or set-point arrays have the wrong length (quaternion 4, manual 6, "
+                                 "the others 3)")
             raise ValueError("controller output is not finite: check the estimate and the set-point")
         self._tau = tau
         self._tau_array = out = np.array(tau)

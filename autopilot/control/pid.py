@@ -18,7 +18,7 @@ The default tracking time is sqrt(Ti * Td) (Ti = kp/ki, Td = kd/kp), their rule 
 
 One definition, two users: the arithmetic lives in the numba kernels `pid_step`, `pid_step_from`,
 `pid_saturated` and `pid_reset`, which work on a gains row `g` (G_* indices) and a state row `s` (S_* indices).
-The `PID` class wraps them for a single axis; the controller's kernel (controller_kernel.py) calls the same
+The `PID` class wraps them for a single axis; the controller's kernel (control_law.py) calls the same
 functions for its six loops, whose rows live in the controller's arrays (the PIDs it exposes are views on them).
 """
 from __future__ import annotations
