@@ -34,9 +34,9 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from autopilot.estimator.estimate import Estimate
-from autopilot.estimator.kernels import condition_P, predict_nominal
-from autopilot.estimator.quaternion import (euler_from_quat, quat_from_euler, quat_from_rotvec,
-                                            quat_multiply, quat_normalize, rotation_from_quat, wrap_pi)
+from autopilot.estimator.kernels import condition_P, inject_error, predict_nominal
+from autopilot.estimator.quaternion import (euler_from_quat, quat_from_euler, quat_normalize, rotation_from_quat,
+                                            wrap_pi)
 from autopilot.hal import (BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix,
                            PressureSample)
 
@@ -408,16 +408,8 @@ class Estimator:
         return True
 
     def _inject(self) -> None:
-        kf = self._kf
-        x = kf.x
-        nom = self._nom
-        nom += x
-        ex, ey, ez = nom[6:9].tolist()
-        nom[6:9] = 0.0
-        self._q = quat_normalize(quat_multiply(quat_from_rotvec(ex, ey, ez), self._q))
-        rotation_from_quat(self._q, self._R_nb)
-        x.fill(0.0)
-        condition_P(kf.P, _VAR_MIN, _VAR_MAX, False)   # the Joseph-form update is symmetric already
+        qw, qx, qy, qz = self._q
+        self._q = inject_error(self._nom, self._kf.x, self._R_nb, self._kf.P, _VAR_MIN, _VAR_MAX, qw, qx, qy, qz)
 
     def _reset_states(self, idx, variances) -> None:
         """After a sensor has been refused for too long: trust it (EKF3 resets to GPS / baro the same way)."""

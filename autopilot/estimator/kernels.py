@@ -1,6 +1,7 @@
-"""Numeric kernels of the EKF prediction (numba, cache=True): the nominal state's strapdown step, the error
-state's transition F and noise Q, and the conditioning of P. filterpy still computes P = F P F^T + Q between
-them; these are the scalar parts around it, which cost ~10 us a prediction as Python and numpy calls.
+"""Numeric kernels of the EKF (numba, cache=True): the nominal state's strapdown step, the error state's
+transition F and noise Q, the injection of an update's error, and the conditioning of P. filterpy still
+computes P's prediction and update between them; these are the scalar parts around it, which cost ~10 us a
+prediction and ~3 us an update as Python and numpy calls.
 
 Frames and layout as in ekf.py: nominal nom = [p (NED, m), v (NED, m/s), unused (3), b_g (rad/s), b_a (m/s^2)],
 quaternion [w, x, y, z] body FRD -> NED, R = R(q). The first call compiles (or loads the on-disk cache).
@@ -54,24 +55,56 @@ def predict_nominal(nom, R, disp, F, Q, q_rate, qw, qx, qy, qz, dax, day, daz, d
     for i in range(15):
         Q[i, i] = q_rate[i] * dt
 
-    # q <- q (x) Exp(da - b_g dt) (Sola (2017) eq. 101, body-frame increment), then normalised.
-    rx, ry, rz = dax - bgx * dt, day - bgy * dt, daz - bgz * dt
+    # q <- q (x) Exp(da - b_g dt): the increment is a body-frame rotation (Sola (2017) eq. 101).
+    ew, ex, ey, ez = _quat_from_rotvec(dax - bgx * dt, day - bgy * dt, daz - bgz * dt)
+    return _normalise_into(_quat_multiply(qw, qx, qy, qz, ew, ex, ey, ez), R)
+
+
+@numba.njit(cache=True)
+def inject_error(nom, x, R, P, var_min, var_max, qw, qx, qy, qz):
+    """Fold an update's error state x into the nominal state and reset x to zero, in place: p, v and the
+    biases add; the attitude error dtheta (NED axes) rotates q <- Exp(dtheta) (x) q (Sola (2017) sec. 7,
+    global angular error) and R follows. The variances are then bounded (the Joseph update keeps P
+    symmetric). Returns the new unit quaternion (w >= 0)."""
+    for i in range(nom.shape[0]):
+        nom[i] += x[i]
+        x[i] = 0.0
+    ex, ey, ez = nom[6], nom[7], nom[8]
+    nom[6] = nom[7] = nom[8] = 0.0
+    ew, ex, ey, ez = _quat_from_rotvec(ex, ey, ez)
+    q = _normalise_into(_quat_multiply(ew, ex, ey, ez, qw, qx, qy, qz), R)
+    condition_P(P, var_min, var_max, False)
+    return q
+
+
+@numba.njit(cache=True)
+def _quat_from_rotvec(rx, ry, rz):
+    """Exp map: the unit quaternion of a rotation by |r| [rad] about r/|r| (as quaternion.quat_from_rotvec)."""
     angle = math.sqrt(rx * rx + ry * ry + rz * rz)
     if angle < 1e-9:
         # Second-order Taylor form keeps it exact to machine precision near zero.
-        ew, s = 1.0 - angle * angle / 8.0, 0.5
-    else:
-        ew, s = math.cos(0.5 * angle), math.sin(0.5 * angle) / angle
-    ex, ey, ez = rx * s, ry * s, rz * s
-    w = qw * ew - qx * ex - qy * ey - qz * ez
-    x = qw * ex + qx * ew + qy * ez - qz * ey
-    y = qw * ey - qx * ez + qy * ew + qz * ex
-    z = qw * ez + qx * ey - qy * ex + qz * ew
+        return 1.0 - angle * angle / 8.0, 0.5 * rx, 0.5 * ry, 0.5 * rz
+    s = math.sin(0.5 * angle) / angle
+    return math.cos(0.5 * angle), rx * s, ry * s, rz * s
+
+
+@numba.njit(cache=True)
+def _quat_multiply(pw, px, py, pz, qw, qx, qy, qz):
+    """Hamilton product p (x) q (as quaternion.quat_multiply)."""
+    return (pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw)
+
+
+@numba.njit(cache=True)
+def _normalise_into(q, R):
+    """q / |q| with w >= 0 (as quaternion.quat_normalize), and R(q) (Fossen (2021) eq. 2.72) written into R."""
+    w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if w < 0.0:
         n = -n
     w, x, y, z = w / n, x / n, y / n, z / n
-    # R(q), Fossen (2021) eq. 2.72, for the next step and the updates.
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
     R[0, 1] = 2.0 * (x * y - w * z)
     R[0, 2] = 2.0 * (x * z + w * y)
