@@ -24,6 +24,8 @@ def _frozen_nan(n: int) -> np.ndarray:
 _NAN3, _NAN6 = _frozen_nan(3), _frozen_nan(6)
 _FIELDS = (("position_ned", 3), ("velocity_ned", 3), ("accel_ned", 3), ("attitude", 3), ("rates", 3),
            ("manual", 6))
+_NDARRAY, _F64, _SHAPES = np.ndarray, np.dtype(np.float64), {3: (3,), 6: (6,)}
+_INF, _NEG_INF = math.inf, -math.inf
 
 
 @dataclass(slots=True)
@@ -40,19 +42,20 @@ class Setpoint:
     manual: np.ndarray = field(default_factory=lambda: _NAN6)
 
     def __post_init__(self) -> None:
-        # Runs once per control tick: the shared all-nan defaults are valid by construction and skipped, and
-        # the checks work on plain floats (tolist) because numpy's per-call cost dominates for 3 elements.
+        # Runs once per control tick: the shared all-nan defaults are valid by construction and skipped, the
+        # common case (a float64 array) is recognised by identity tests, and the checks work on plain floats
+        # (tolist) because numpy's per-call cost dominates for 3 elements.
         for name, n in _FIELDS:
             value = getattr(self, name)
             if value is _NAN3 or value is _NAN6:
                 continue
-            if type(value) is not np.ndarray or value.dtype != np.float64:
+            if type(value) is not _NDARRAY or value.dtype is not _F64:
                 value = np.array(value, dtype=float).reshape(-1)
                 setattr(self, name, value)
-            if value.shape != (n,):
+            if value.shape != _SHAPES[n]:
                 raise ValueError(f"Setpoint.{name} needs {n} numbers (nan = not controlled), got {value.size}")
             xs = value.tolist()
-            if math.inf in xs or -math.inf in xs:
+            if _INF in xs or _NEG_INF in xs:
                 raise ValueError(f"Setpoint.{name} must be finite or nan, got {value}")
         if self.manual is not _NAN6 and any(abs(x) > 1.0 for x in self.manual.tolist()):   # nan passes: free axis
             raise ValueError(f"Setpoint.manual must lie in [-1, 1], got {self.manual}")
