@@ -78,6 +78,9 @@ def main() -> None:
     ss = SensorSet()
     man = Manoeuvre()
     samples = [s for _, s in make_samples(man, args.seconds, ss, seed=0)]
+    warm = Estimator(default_params(ss))   # loads (or compiles) the numba kernels outside the timing
+    for s in samples[:len(samples) // 20]:
+        warm.handle(s)
     est = Estimator(default_params(ss))
 
     # Whole filter: every sample through handle(), as the autopilot would.
