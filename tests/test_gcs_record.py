@@ -71,7 +71,9 @@ def test_recording_holds_the_flight(flight):
     assert any("Mission complete" in text for text in rec["events"]["text"])
     # The vehicle went round the helix: truth spans the circle and descended by DEPTH_PER_TURN.
     h = flight["helix"]
-    in_auto = np.interp(truth["t"], rec["status"]["t"], rec["status"]["mode"]) == 3
+    status = rec["status"]
+    flying = (status["mode"] == 3) & (status["armed"] > 0.5)   # AUTO and armed: disarmed, the sub sinks (W > B)
+    in_auto = np.interp(truth["t"], status["t"], flying.astype(float)) == 1.0
     ne = truth["eta"][in_auto, :2] - np.array(h["centre_ne"])
     bearings = np.arctan2(ne[:, 1], ne[:, 0])
     assert np.ptp(bearings) > 1.9 * math.pi

@@ -150,6 +150,14 @@ def test_mavproxy_names_ardusub_sets_modes_arms_handles_params_and_flies_a_wpl_m
             assert n == len(v.params.names())
             mp.send("param set WPNAV_SPEED 75")
             _wait_until(lambda: v.params["WPNAV_SPEED"] == 75, 10, "WPNAV_SPEED = 75 on the vehicle")
+            # `param save` writes MAVProxy's own copy, updated by the vehicle's PARAM_VALUE echo: wait for it there.
+            for attempt in range(5):
+                mp.send("param show WPNAV_SPEED")
+                shown = mp.expect(r"\bWPNAV_SPEED\s+([-\d.]+)\s*$")     # after MAVProxy's prompt
+                if float(shown.group(1)) == 75.0:
+                    break
+                time.sleep(0.5)
+            assert float(shown.group(1)) == 75.0, mp.tail()
             saved = tmp_path / "saved.parm"
             mp.send(f"param save {saved}")
             assert int(mp.expect(r"Saved (\d+) parameters to " + re.escape(str(saved))).group(1)) == n
