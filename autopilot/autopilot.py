@@ -80,6 +80,14 @@ class Autopilot:
         self._events: deque[tuple[int, hal.Event]] = deque(maxlen=EVENT_BACKLOG)
         self._event_count = 0
         self._drain_cursor = 0
+        # One ModeContext and one failsafe Inputs serve every control tick, refreshed in place: building them
+        # afresh cost ~2 us a tick (dataclass __init__ with 8 and 13 fields). Neither is kept past its tick.
+        self._tick_ctx = ModeContext(t=0.0, dt=0.0, estimate=None, pilot=self.pilot, params=params,
+                                     guided=self.guided, mission=self.runner)
+        self._fs_inputs = Inputs(t=0.0, armed=False, mode_needs_depth=False, mode_needs_position=False,
+                                 last_gcs_t=-math.inf, last_pilot_t=-math.inf, last_pressure_t=0.0,
+                                 ekf_healthy=False, horiz_pos_ok=False, depth_ok=False, leak=False,
+                                 battery_v=math.nan, battery_used_mah=0.0)
         store = getattr(params, "store", None)
         for message in (store.messages if store is not None else ()):
             self.event(message, severity=4, kind="params")     # e.g. a corrupt store moved aside
@@ -118,7 +126,7 @@ class Autopilot:
         self.estimator.predict_to(t)
         if not self.booted and self.estimator.estimate.attitude_ok:
             self.booted = True
-        ctx = self._context(t, dt)
+        ctx = self._context(t, dt, self._tick_ctx)
         self._apply(self.failsafes.check(self._failsafe_inputs(t)), ctx)
         if self.mode.number == 9 and self.armed and Surface.surfaced(ctx):
             # ArduSub's ModeSurface::run: at the surface, hand over to ALT_HOLD (ModeReason SURFACE_COMPLETE).
@@ -136,26 +144,33 @@ class Autopilot:
         self.last_command = hal.ThrusterCommand(t=t, u=u, armed=self.armed)
         return self.last_command
 
-    def _context(self, t: float, dt: float) -> ModeContext:
+    def _context(self, t: float, dt: float, into: ModeContext | None = None) -> ModeContext:
+        """The modes' view of this instant; refreshes `into` in place (the per-tick context) when given."""
         pilot = self.pilot
         if t - pilot.t > self.params["FS_PILOT_TIMEOUT"]:
             # Stale sticks are centred sticks; PilotInput is frozen, so one centred copy serves every tick.
             if self._centred.t != pilot.t:
                 self._centred = hal.PilotInput(t=pilot.t)
             pilot = self._centred
-        return ModeContext(t=t, dt=dt, estimate=self.estimator.estimate, pilot=pilot, params=self.params,
-                           guided=self.guided, mission=self.runner, yaw_override=self.yaw_override)
+        if into is None:
+            return ModeContext(t=t, dt=dt, estimate=self.estimator.estimate, pilot=pilot, params=self.params,
+                               guided=self.guided, mission=self.runner, yaw_override=self.yaw_override)
+        # guided, mission and params are the same objects for the autopilot's whole life (set in __init__).
+        into.t, into.dt, into.estimate, into.pilot = t, dt, self.estimator.estimate, pilot
+        into.yaw_override = self.yaw_override
+        return into
 
     def _failsafe_inputs(self, t: float) -> Inputs:
         est = self.estimator.estimate
         ratios = (est.velocity_test_ratio, est.position_test_ratio, est.mag_test_ratio)
-        ekf_healthy = est.attitude_ok and max(ratios) <= self.params["FS_EKF_THRESH"]
-        return Inputs(t=t, armed=self.armed, mode_needs_depth=self.mode.requires_depth,
-                      mode_needs_position=self.mode.requires_position, last_gcs_t=self.last_gcs_t,
-                      last_pilot_t=self.pilot.t, last_pressure_t=self._sample_t("PressureSample", 0.0),
-                      ekf_healthy=ekf_healthy, horiz_pos_ok=est.horiz_pos_ok, depth_ok=est.depth_ok,
-                      leak=self.leak, battery_v=self.battery.voltage_v,
-                      battery_used_mah=self.battery.consumed_ah * 1000.0)
+        x, mode, battery = self._fs_inputs, self.mode, self.battery
+        x.t, x.armed, x.last_gcs_t, x.last_pilot_t = t, self.armed, self.last_gcs_t, self.pilot.t
+        x.mode_needs_depth, x.mode_needs_position = mode.requires_depth, mode.requires_position
+        x.last_pressure_t = self._sample_t("PressureSample", 0.0)
+        x.ekf_healthy = est.attitude_ok and max(ratios) <= self.params["FS_EKF_THRESH"]
+        x.horiz_pos_ok, x.depth_ok, x.leak = est.horiz_pos_ok, est.depth_ok, self.leak
+        x.battery_v, x.battery_used_mah = battery.voltage_v, battery.consumed_ah * 1000.0
+        return x
 
     def _apply(self, actions: list[Action], ctx: ModeContext) -> None:
         for action in actions:

@@ -73,19 +73,31 @@ class Failsafes:
     """The set of failsafe checks. `check(inputs) -> list[Action]`; `active` names the ones triggered now."""
 
     NAMES = ("gcs", "pilot", "ekf", "depth", "position", "leak", "battery")
+    # The parameters check() reads every tick; a Params that can `subscribe` has them cached (see _cache).
+    PARAMS = ("FS_GCS_ENABLE", "FS_GCS_TIMEOUT", "FS_PILOT_INPUT", "FS_PILOT_TIMEOUT", "FS_EKF_ACTION",
+              "FS_LEAK_ENABLE", "BATT_LOW_VOLT", "BATT_CAPACITY", "BATT_LOW_MAH", "BATT_FS_LOW_ACT")
 
     def __init__(self, params) -> None:
         self.params = params
         self.active: dict[str, bool] = {name: False for name in self.NAMES}
         self._ekf_bad_since = math.inf
         self._batt_low_since = math.inf
+        # A plain dict copy of the values read per tick: ~12 Params.__getitem__ calls a tick cost ~0.7 us;
+        # the subscription keeps the copy current (a set or a loaded file takes effect on the next tick).
+        self._p = params
+        if hasattr(params, "subscribe"):
+            self._p = {name: params[name] for name in self.PARAMS}
+            params.subscribe(self._cache, self.PARAMS)
+
+    def _cache(self, name: str, value) -> None:
+        self._p[name] = value
 
     @property
     def any_active(self) -> bool:
         return any(self.active.values())
 
     def check(self, x: Inputs) -> list[Action]:
-        p = self.params
+        p = self._p
         actions: list[Action] = []
         self._gcs(x, p, actions)
         self._pilot(x, p, actions)
