@@ -118,3 +118,28 @@ def step_sense(x, u, vc, p, dt, work, xdot, u_held, g, imu_sums, snapshot, t_nex
         body_accel(x, u, vc, p, work, xdot)
     integrate_imu(x, xdot, g, dt, imu_sums)
     return total
+
+
+
+@njit(cache=True)
+def step_sense_many(x, u, vc, p, dt, n_steps, t0, work, xdot, u_held, g, imu_sums, snap_all, snap_last, seafloor,
+                    tvs, totals) -> float:
+    """n_steps plant steps of dt [s] from time t0 [s] with u held, in one compiled call: step_sense
+    n_steps times. Step i (time t0 + (i+1) dt, added up step by step as the plant's clock does) leaves
+    its thruster current [A] in totals[i] and, when snap_all (or snap_last and it is the last step),
+    its truth vector in tvs[i]. Only for a steady water current (step_sense). The IMU's sums run over
+    all the steps: the caller ends the call where the IMU falls due.
+    Returns the first step's current, or -1.0 (x untouched) on bad dt or u: they are the same for
+    every step, so the first step catches a bad one."""
+    first = -1.0
+    t = t0
+    for i in range(n_steps):
+        t = t + dt
+        snap = snap_all or (snap_last and i == n_steps - 1)
+        total = step_sense(x, u, vc, p, dt, work, xdot, u_held, g, imu_sums, snap, t, seafloor, tvs[i])
+        if total < 0.0:
+            return total
+        if i == 0:
+            first = total
+        totals[i] = total
+    return first

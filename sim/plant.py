@@ -66,6 +66,8 @@ class Plant:
         self._tv = np.zeros(vector_size(self._n))     # the truth vector the sensors read
         self._floor = math.nan if self.seafloor_depth is None else self.seafloor_depth
         self._u = np.zeros(self._n)
+        self._totals = np.zeros(64)                   # advance: each step's thruster current [A]
+        self._tvs = np.zeros((64, self._tv.shape[0]))  # advance: each step's truth vector
         self._t = 0.0
         self._pending: list = []
         self.leaking = False
@@ -79,6 +81,9 @@ class Plant:
             sensors = SensorSuite(config, seed=int(sensor_seq.generate_state(1)[0]))
         self.sensors = sensors or None
         self._imu = None if self.sensors is None else self.sensors["imu"]   # its integration runs in step_sense
+        if self.sensors is not None:
+            from sim.sensors.noise import EPS_T
+            self._eps_t = EPS_T           # advance tests the IMU's due time as the suite does
         self.reset()
 
     # ----- state ------------------------------------------------------------------------------
@@ -133,6 +138,65 @@ class Plant:
         if fused or (not steady and suite.is_due(t_next, self.leaking)):   # steady: is_due was just asked
             tv = self._tv if fused else self._fill_truth()
             self._pending.extend(suite.update_vector(tv.tolist(), self.battery, self.leaking))
+
+    def advance(self, dt: float, u, max_steps: int, hold_samples: bool = False) -> int:
+        """Advance up to max_steps steps of dt [s] with u held; returns the number taken (>= 1).
+
+        The same states, sensor samples and battery as that many Plant.step calls, bit for bit, in one
+        compiled call: the steps between sensor updates need nothing from Python. It stops after the
+        first step at whose end a sensor falls due, so the caller can hand the samples on before the
+        next step; with hold_samples only where the IMU falls due (it reads the integration the call
+        keeps running), the others sampled on the way from each step's truth, at their own times and
+        with the battery as it was then, all held in sensor_samples() in time order.
+        A varying current (stepped in Python) or no sensors: one Plant.step.
+        """
+        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+            raise ValueError(f"Plant.advance: max_steps must be an integer >= 1, got {max_steps!r}")
+        suite = self.sensors
+        if max_steps == 1 or suite is None or self._current.variation is not None:
+            self.step(dt, u)
+            return 1
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (self._n,):
+            raise ValueError(f"Plant.advance: u must have {self._n} commands, got shape {u.shape}")
+        # Find the stop in Python on the very clock Plant.step keeps (t += dt, same rounding), asking
+        # what Plant.step asks after each step; leaking cannot change inside the call.
+        leaking, imu_due, eps_t = self.leaking, self._imu.due, self._eps_t
+        t, k, due = self._t, 0, False
+        while k < max_steps:
+            t += dt
+            k += 1
+            if hold_samples:
+                if t + eps_t >= imu_due:          # the suite's own test of "falls due"
+                    break
+            elif suite.is_due(t, leaking):
+                due = True
+                break
+        if k > self._totals.shape[0]:
+            self._totals = np.zeros(k)
+            self._tvs = np.zeros((k, self._tv.shape[0]))
+        totals, tvs = self._totals, self._tvs
+        first = _snapshot.step_sense_many(self._x, u, self._current.velocity_ned, self._p, float(dt), k, self._t,
+                                          self._work, self._xdot, self._u, self._imu.g, self._imu.sums,
+                                          hold_samples, due, self._floor, tvs, totals)
+        if first < 0.0:
+            raise ValueError(f"Plant.advance: dt must be finite and > 0 and u finite, got dt={dt!r}, "
+                             f"u={u.tolist()}")
+        battery, pending = self.battery, self._pending
+        if hold_samples:       # step by step: the battery as Plant.step leaves it, each sensor at its time
+            t = self._t
+            for i, total_a in enumerate(totals[:k].tolist()):
+                t += dt
+                battery.step(dt, total_a)
+                if suite.is_due(t, leaking):
+                    pending.extend(suite.update_vector(tvs[i].tolist(), battery, leaking))
+        else:
+            for total_a in totals[:k].tolist():
+                battery.step(dt, total_a)
+            if due:
+                pending.extend(suite.update_vector(tvs[k - 1].tolist(), battery, leaking))
+        self._t = t
+        return k
 
     def sensor_samples(self) -> list:
         """The sensor samples that fell due since the last call, in time order (and forget them)."""

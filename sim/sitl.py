@@ -136,6 +136,12 @@ class SimulatedVehicle:
 
     def step(self) -> bool:
         """Advance one plant step; returns True when a control tick ran at its start."""
+        return self._cycle(None, True)
+
+    def _cycle(self, end: float | None, one_after_tick: bool) -> bool:
+        """A control tick if one is due, then plant steps up to the next tick or `end` [s] (one step if end is
+        None, or after a tick when one_after_tick), their samples handed to the autopilot, then the tick hooks.
+        Plant.advance stops after the first step at whose end a sensor falls due. True when a tick ran."""
         plant = self.plant
         t = plant.t
         ticked = t + 1e-9 >= self._next_tick
@@ -143,7 +149,10 @@ class SimulatedVehicle:
             cmd = self.autopilot.update(t - self.boot_t)
             self._u = cmd.u if cmd.armed else self._idle_u
             self._next_tick += 1.0 / self.params["SCHED_LOOP_RATE"]
-        plant.step(self.dt, self._u)
+        single = end is None or (ticked and one_after_tick)
+        # without sample hooks nothing looks at the plant between a sample and the next tick: the samples
+        # of the steps up to it can wait (Plant.advance hold_samples), in order and before the tick
+        plant.advance(self.dt, self._u, 1 if single else self._steps_to_stop(end), not self.sample_hooks)
         samples = plant.sensor_samples()
         if samples:                      # most steps deliver nothing: the IMU comes at the loop rate
             offset, hooks = self.boot_t, self.sample_hooks
@@ -157,16 +166,32 @@ class SimulatedVehicle:
                 hook(self)
         return ticked
 
+    def _steps_to_stop(self, end: float) -> int:
+        """How many plant steps from now until the next control tick falls due or the run's end is reached:
+        the steps the loop in run() would take one by one (same clock arithmetic, t += dt), >= 1."""
+        dt, next_tick = self.dt, self._next_tick
+        t = self.plant.t + dt
+        n = 1
+        while t < end and t + 1e-9 < next_tick:
+            t += dt
+            n += 1
+        return n
+
     def run(self, seconds: float, until: Callable[[SimulatedVehicle], bool] | None = None) -> bool:
         """Advance `seconds` of simulated time as fast as the CPU allows; stop early when until(self) is true.
 
         Returns True if `until` was met (always False without it).
+        The steps between two control ticks run in as few compiled plant calls as the sensors allow (they
+        stop where a sample falls due, so it reaches the autopilot before the next step, as step by step).
+        The tick hooks and `until` see the state one step after their tick, as with step().
         """
         if not math.isfinite(seconds) or seconds < 0:
             raise ValueError(f"seconds must be finite and >= 0, got {seconds!r}")
         end = self.plant.t + seconds - 1e-9
-        while self.plant.t < end:
-            if self.step() and until is not None and until(self):
+        plant = self.plant
+        while plant.t < end:
+            # after a tick with someone to tell, one step first: they look at the state one step after it
+            if self._cycle(end, until is not None or bool(self.tick_hooks)) and until is not None and until(self):
                 return True
         return False
 

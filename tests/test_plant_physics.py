@@ -421,3 +421,46 @@ def test_imu_delivers_the_mean_of_the_true_rate_and_specific_force_over_its_peri
         np.testing.assert_allclose(s.gyro, np.mean(omega[start:end], axis=0), atol=1e-12)
         np.testing.assert_allclose(s.accel, np.mean(force[start:end], axis=0), atol=1e-9)
     assert np.ptp([s.gyro[2] for s in imu]) > 0.1       # the motion is not trivial
+
+
+def _samples_key(samples):
+    return [(type(s).__name__, repr(s)) for s in samples]
+
+
+@pytest.mark.parametrize("hold_samples", [False, True])
+def test_advance_is_step_by_step_bit_for_bit(hold_samples):
+    """Plant.advance (several steps in one compiled call, stopping where a sensor, or with hold_samples the
+    IMU, falls due) gives the very states, sensor samples and battery that Plant.step one step at a time gives."""
+    a, b = Plant(HEAVY, seed=3, current=(0.3, -0.1, 0.05)), Plant(HEAVY, seed=3, current=(0.3, -0.1, 0.05))
+    for p in (a, b):
+        p.reset(eta=[0.0, 0.0, 2.0, 0.1, -0.05, 0.3], nu=[0.2, 0.0, 0.1, 0.0, 0.05, 0.0])
+    u = np.array([0.6, -0.4, 0.3, 0.0, 0.5, -0.5, 0.2, 0.8])
+    calls, kinds = 0, set()
+    while a.t < 3.0:
+        k = a.advance(DT, u, 7, hold_samples)
+        assert 1 <= k <= 7
+        samples = []
+        for _ in range(k):
+            b.step(DT, u)
+            samples += b.sensor_samples()
+        calls += 1
+        assert a.t == b.t
+        assert np.array_equal(a.state_vector, b.state_vector)
+        held = a.sensor_samples()
+        kinds.update(type(s).__name__ for s in held)
+        assert _samples_key(held) == _samples_key(samples)
+        assert a.battery.consumed_ah == b.battery.consumed_ah and a.battery.current_a == b.battery.current_a
+    assert calls < round(3.0 / DT) / (3 if hold_samples else 1.5)      # it did take several steps per call
+    assert {"ImuSample", "MagSample", "PressureSample", "DvlSample", "BatterySample"} <= kinds
+
+
+def test_advance_refuses_bad_input_and_changes_nothing():
+    p = Plant(HEAVY, seed=0)
+    p.advance(DT, np.zeros(8), 3)
+    before, t, used = p.state_vector, p.t, p.battery.consumed_ah
+    for dt, u, n in ((DT, np.full(8, np.nan), 4), (math.nan, np.zeros(8), 4), (-DT, np.zeros(8), 4),
+                     (DT, np.zeros(7), 4), (DT, np.zeros(8), 0), (DT, np.zeros(8), 2.5)):
+        for hold in (False, True):
+            with pytest.raises(ValueError):
+                p.advance(dt, u, n, hold)
+        assert p.t == t and np.array_equal(p.state_vector, before) and p.battery.consumed_ah == used

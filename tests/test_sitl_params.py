@@ -1,6 +1,7 @@
 """Parameters through the vehicle: a set survives a reboot and a new process; a bad file changes nothing."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from sim.sitl import SimulatedVehicle
@@ -44,3 +45,34 @@ def test_frame_follows_vehicle_unless_stored(tmp_path):
     assert SimulatedVehicle(vehicle="seed_5thruster").params["FRAME_CONFIG"] == 7
     with pytest.raises(ValueError, match="thrusters"):
         SimulatedVehicle(vehicle="bluerov2", param_values={"FRAME_CONFIG": 2})
+
+
+@pytest.mark.parametrize("with_sample_hook", [False, True])
+def test_run_is_step_by_step_bit_for_bit(with_sample_hook):
+    """run() takes the steps between ticks in few plant calls; the commands, state, estimate and (with a sample
+    hook, which then sees each sample right after its step) the samples are those of step() one plant step at
+    a time: the speed-up must not change a bit."""
+    # a loop rate off the IMU's 50 Hz: ticks then fall between sensor samples, where run() must stop too
+    a, b = (SimulatedVehicle(seed=2, current=(0.2, 0.1, 0.0), eta=[0, 0, 4, 0, 0, 0],
+                             param_values={"SCHED_LOOP_RATE": 100}) for _ in range(2))
+    seen = {id(a): [], id(b): []}
+    if with_sample_hook:
+        for v in (a, b):
+            v.sample_hooks.append(lambda veh, m: seen[id(veh)].append((repr(m), veh.t)))
+
+    def step_to(t_end):
+        while b.t < t_end - 1e-9:
+            b.step()
+    a.run(3.0)                      # the EKF aligns
+    step_to(3.0)
+    for v in (a, b):
+        assert v.set_mode("GUIDED").ok and v.arm().ok
+        assert v.set_target(position=(2.0, 1.0, 5.0), yaw=0.4).ok
+    a.run(3.0)
+    step_to(6.0)
+    assert a.t == b.t
+    assert np.array_equal(a.plant.state_vector, b.plant.state_vector)
+    assert np.array_equal(a._u, b._u)
+    assert np.array_equal(np.asarray(a.estimate.eta), np.asarray(b.estimate.eta))
+    assert a.plant.battery.consumed_ah == b.plant.battery.consumed_ah
+    assert seen[id(a)] == seen[id(b)] and (len(seen[id(a)]) > 500) == with_sample_hook
