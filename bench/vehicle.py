@@ -47,7 +47,7 @@ def main(sim_seconds: float = 60.0) -> None:
     print(f"vehicle real-time factor (GUIDED, default rates, {sim_seconds:.0f} s): {sim_seconds / wall:8.1f} x")
 
     ap = v.autopilot
-    timers = {"plant step": Timed(v.plant, "step"),
+    timers = {"plant advance (to the next tick or sensor)": Timed(v.plant, "advance"),
               "autopilot update (whole tick)": Timed(ap, "update"),
               "EKF predict_to": Timed(ap.estimator, "predict_to"),
               "EKF handle (all samples)": Timed(ap.estimator, "handle"),
@@ -55,7 +55,7 @@ def main(sim_seconds: float = 60.0) -> None:
               "allocation": Timed(ap.allocator, "allocate")}
     v.run(20.0)
     for name, timer in timers.items():
-        print(f"{name:32s} {timer.us:8.1f} us/call  ({timer.calls} calls in 20 s)")
+        print(f"{name:44s} {timer.us:8.1f} us/call  ({timer.calls} calls in 20 s)")
 
 
 if __name__ == "__main__":
