@@ -4,13 +4,14 @@ seed's targets: rise <= 2 s, settling (5 % band) <= 5 s, steady error <= 5 %, ov
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from autopilot.control import Allocator, Controller, Setpoint
 from autopilot.params import Params
+from sim.sitl_lab import Feedback
 
 LOOP_HZ = 50.0               # SCHED_LOOP_RATE default
 PLANT_DT = 0.005             # sim.DEFAULT_DT
@@ -18,15 +19,8 @@ STEPS = ((0, 1.0), (1, 1.0), (2, 1.0), (3, math.radians(10)), (4, math.radians(1
 DOF = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-@dataclass
-class TrueEstimate:
-    """The fields the controller reads, filled from the plant's true state (no EKF)."""
-    position_ned: np.ndarray
-    velocity_ned: np.ndarray
-    velocity_body: np.ndarray
-    quaternion: np.ndarray
-    euler: np.ndarray
-    omega_body: np.ndarray
+# The fields the controller reads, filled from the plant's true state (no EKF): the lab's feedback value.
+TrueEstimate = Feedback
 
 
 def estimate_at(eta, nu=np.zeros(6)) -> TrueEstimate:
@@ -182,8 +176,7 @@ def test_bad_input_raises():
         Setpoint(manual=[2, 0, 0, 0, 0, 0])
     with pytest.raises(ValueError):
         Setpoint(attitude=[0, np.inf, 0])
-    bad = estimate_at([0, 0, 5, 0, 0, 0])
-    bad.position_ned = np.array([np.nan, 0, 5])
+    bad = replace(estimate_at([0, 0, 5, 0, 0, 0]), position_ned=np.array([np.nan, 0, 5]))
     with pytest.raises(ValueError):
         ctl.update(0.02, bad, Setpoint.hold_all([0, 0, 5], [0, 0, 0]))
 
@@ -193,8 +186,8 @@ def test_a_wrong_length_estimate_is_refused_and_changes_nothing():
     sp = Setpoint.hold_all([0.5, 0, 5], [0, 0, 0.2])
     ctl.update(0.02, estimate_at([0, 0, 5, 0, 0, 0]), sp)
     before = ctl.outputs
-    short = estimate_at([0, 0, 5, 0, 0, 0])
-    short.quaternion = short.quaternion[:3]
+    full = estimate_at([0, 0, 5, 0, 0, 0])
+    short = replace(full, quaternion=full.quaternion[:3])
     with pytest.raises(ValueError, match="wrong length"):
         ctl.update(0.02, short, sp)
     after = ctl.outputs

@@ -105,6 +105,13 @@ def _normalise_into(q, R):
     if w < 0.0:
         n = -n
     w, x, y, z = w / n, x / n, y / n, z / n
+    rotation_into(w, x, y, z, R)
+    return w, x, y, z
+
+
+@numba.njit(cache=True)
+def rotation_into(w, x, y, z, R):
+    """R(q), body -> NED, Fossen (2021) eq. 2.72, written into R (shared with quaternion.rotation_from_quat)."""
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
     R[0, 1] = 2.0 * (x * y - w * z)
     R[0, 2] = 2.0 * (x * z + w * y)
@@ -114,7 +121,6 @@ def _normalise_into(q, R):
     R[2, 0] = 2.0 * (x * z - w * y)
     R[2, 1] = 2.0 * (y * z + w * x)
     R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    return w, x, y, z
 
 
 @numba.njit(cache=True)

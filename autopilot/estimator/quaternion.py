@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from autopilot.estimator.kernels import rotation_into
+
 
 def skew(a, out: np.ndarray | None = None) -> np.ndarray:
     """S(a): the 3x3 matrix with S(a) b = a x b (Fossen (2021) eq. 2.10)."""
@@ -60,15 +62,7 @@ def rotation_from_quat(q, out: np.ndarray | None = None) -> np.ndarray:
     """R(q), body -> NED, Fossen (2021) eq. 2.72 (written into `out` when given)."""
     w, x, y, z = q
     r = np.empty((3, 3)) if out is None else out
-    r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    r[0, 1] = 2.0 * (x * y - w * z)
-    r[0, 2] = 2.0 * (x * z + w * y)
-    r[1, 0] = 2.0 * (x * y + w * z)
-    r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    r[1, 2] = 2.0 * (y * z - w * x)
-    r[2, 0] = 2.0 * (x * z - w * y)
-    r[2, 1] = 2.0 * (y * z + w * x)
-    r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    rotation_into(float(w), float(x), float(y), float(z), r)   # the EKF kernels' own formula
     return r
 
 
