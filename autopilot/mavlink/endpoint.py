@@ -6,7 +6,8 @@ parameters, missions and MAVFTP.
     while the loop would sleep:  if endpoint.wait(timeout): endpoint.poll(host.time_s)
 
 `host` offers `autopilot` (replaced on reboot), `time_s` (simulated seconds since boot) and `reboot()`.
-`poll(t)` never blocks and does bounded work: at most RECEIVE_BUDGET frames per link, PARAMS_PER_POLL
+`poll(t)` never blocks and does bounded work: at most RECEIVE_BUDGET frames per link (the sockets looked at
+no more often than every RECEIVE_INTERVAL_S of wall time), PARAMS_PER_POLL
 parameter values, and the telemetry that fell due at simulated time t. `wait(timeout)` lets a paced host
 answer a ground station between control ticks (at the current simulated time) instead of sleeping. Anything a client sends that is
 malformed, aimed at another system, unsigned (when signing is on), out of range or NaN is dropped or
@@ -34,6 +35,10 @@ from autopilot.mavlink.streams import StreamScheduler
 M = mavlink
 COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
 RECEIVE_BUDGET = 64          # frames read per link per poll; the rest wait in the socket buffer
+# The sockets are looked at no more often than this (wall time), unless wait() saw them readable. At 1x a
+# control tick is 20 ms apart, so every tick looks; at --speedup max a tick is ~0.1 ms of wall time and
+# looking at every one (a system call) cost more than all the frames a ground station sends.
+RECEIVE_INTERVAL_S = 0.001
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX_CHUNKS = 4
 REFUSAL_REPEAT_S = 1.0       # the same refusal text at most once a second (wall time)
@@ -86,6 +91,8 @@ class MavlinkEndpoint:
         self._statustext_id = 0
         self._reboot_pending = False
         self._requested: list = []      # (peer, message) answering REQUEST_MESSAGE, sent after the ACK
+        self._readable = False          # wait() saw a socket readable: the next poll reads at once
+        self._received_at = -float("inf")    # wall time of the last look at the sockets
         self._ap = None
         self._adopt(ap)
 
@@ -112,7 +119,7 @@ class MavlinkEndpoint:
             for link in self.links:
                 link.system = system
                 for peer in link.peers:
-                    peer.sender.srcSystem = system
+                    peer.encoder.system = system
 
     # ----- the one entry point -------------------------------------------------------------------
     def poll(self, t: float) -> None:
@@ -120,18 +127,34 @@ class MavlinkEndpoint:
         if self.host.autopilot is not self._ap:
             self._adopt(self.host.autopilot)
         for link in self.links:
+            link.hold()          # this poll's answers and telemetry leave in one write per peer
+        try:
+            now = time.monotonic()
+            if self._readable or now - self._received_at >= RECEIVE_INTERVAL_S:
+                self._readable, self._received_at = False, now
+                self._receive(t)
+            if self._reboot_pending:
+                self._reboot_pending = False
+                for link in self.links:
+                    link.flush()             # the ACK leaves before the restart, as ArduPilot's does
+                self.host.reboot()
+                self._adopt(self.host.autopilot)
+                t = self.host.time_s
+                for link in self.links:
+                    link.hold()
+            self._send_outgoing(t)
+        finally:
+            for link in self.links:
+                link.flush()
+
+    def _receive(self, t: float) -> None:
+        for link in self.links:
             for peer, msg, trusted in link.receive(RECEIVE_BUDGET):
                 try:
                     self._dispatch(link, peer, msg, trusted, t)
                 except Exception as exc:   # noqa: BLE001 - a bad message must never stop the vehicle
                     self.counts["handler_errors"] += 1
                     self.last_error = f"{msg.get_type()}: {exc!r}"
-        if self._reboot_pending:
-            self._reboot_pending = False
-            self.host.reboot()
-            self._adopt(self.host.autopilot)
-            t = self.host.time_s
-        self._send_outgoing(t)
 
     def wait(self, timeout: float) -> bool:
         """Block up to timeout [s, wall time] until some link has bytes to read; True if one has.
@@ -148,8 +171,9 @@ class MavlinkEndpoint:
         try:
             readable, _, _ = select.select(sockets, [], [], max(0.0, timeout))
         except (OSError, ValueError):      # a socket closed under us (peer dropped): just poll
-            return True
-        return bool(readable)
+            readable = True
+        self._readable = bool(readable)     # the next poll reads them, however soon it comes
+        return self._readable
 
     def close(self) -> None:
         for link in self.links:

@@ -4,7 +4,15 @@ A *link* is one socket the vehicle was told to use (`udpout:127.0.0.1:14550`, `u
 `tcpin:127.0.0.1:5760`). A *peer* is one ground station heard on a link (one UDP source address or one
 TCP connection). Each peer has its own parser, its own sequence numbers and speaks its own protocol
 version: MAVLink 2 by default, MAVLink 1 to a peer whose last frame was MAVLink 1 (like ArduPilot, which
-answers a channel in the version it hears). Every frame is packed and parsed by pymavlink.
+answers a channel in the version it hears). Frames are parsed by pymavlink and packed by `FrameEncoder`
+(framing.py, byte-identical to pymavlink's packer).
+
+Between `hold()` and `flush()` a link queues what it sends and then writes it out in as few writes as it
+can: one UDP datagram per peer for up to DATAGRAM_MAX bytes of whole frames (as ArduPilot's SITL and
+telemetry radios do; pymavlink, MAVProxy, MAVSDK and QGroundControl parse every frame of a datagram), and
+one send() per TCP peer. The endpoint holds its links for the length of one poll, so the telemetry of one
+control tick costs one system call instead of one per message. Outside hold/flush every frame is written
+at once.
 
 Everything here is non-blocking and bounded: `receive(budget)` handles at most `budget` frames per call;
 what a flooding peer sends beyond that waits in (or overflows) the kernel's socket buffer, so a flood
@@ -22,6 +30,7 @@ from __future__ import annotations
 import errno
 import hashlib
 import os
+import select
 import socket
 import struct
 import time
@@ -30,11 +39,14 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.mavlink.framing import FrameEncoder
+
 SCHEMES = ("udpout", "udpin", "tcpin")
 MAX_PEERS_PER_LINK = 16          # a spoofing flood of source addresses evicts the stalest peer
 UDP_PEER_TIMEOUT_S = 60.0        # an udpin peer silent this long (wall time) is forgotten
 TCP_SEND_BUFFER_MAX = 256 * 1024  # bytes queued for a slow TCP peer before frames are dropped
 TCP_READ_CHUNK = 16 * 1024
+DATAGRAM_MAX = 1400              # bytes of whole frames per held UDP datagram: under a 1500-byte Ethernet MTU
 
 # MAVLink 2 signing: timestamps count 10 us units since 2015-01-01 00:00 UTC (MAVLink signing spec).
 SIGNING_EPOCH_S = 1420070400
@@ -155,24 +167,18 @@ class Signing:
 
 
 class Peer:
-    """One ground station on one link: its parser, the sender that packs our frames for it, what it speaks."""
+    """One ground station on one link: its parser, the encoder that packs our frames for it, what it speaks."""
 
     def __init__(self, link: "Link", address, system: int, component: int, signing: Signing | None):
         self.link = link
         self.address = address
         self.parser = mavlink.MAVLink(None)
         self.parser.robust_parsing = True   # bad bytes come back as MAVLink_bad_data, not exceptions
-        self.sender = mavlink.MAVLink(self, system, component)
-        if signing is not None:
-            self.sender.signing = signing.outgoing
+        self.encoder = FrameEncoder(system, component, None if signing is None else signing.outgoing)
         self.mavlink1 = False     # True while the peer's last frame was MAVLink 1
         self.gcs_system: int | None = None   # the source system id the peer uses
         self.last_heard = time.monotonic()
         self.closed = False
-
-    def write(self, buf: bytes) -> None:
-        """pymavlink's MAVLink.send calls this with one packed frame."""
-        self.link._transmit(self, buf)
 
     def send(self, msg) -> bool:
         """Pack and send one message in the peer's protocol version; False if it was not sent."""
@@ -181,10 +187,11 @@ class Peer:
         if self.mavlink1 and msg.id > 255:
             return False          # cannot be expressed in MAVLink 1
         try:
-            self.sender.send(msg, force_mavlink1=self.mavlink1)
+            frame = self.encoder.encode(msg, self.mavlink1)
         except (struct.error, ValueError, TypeError, IndexError):
             self.link.stats.send_errors += 1
             return False
+        self.link._transmit(self, frame)
         return True
 
     def __repr__(self) -> str:
@@ -210,6 +217,15 @@ class Link:
         self.signing = signing
         self.stats = LinkStats()
         self.peers: list[Peer] = []
+        self.held = False          # between hold() and flush(): frames are queued, not yet written
+
+    def hold(self) -> None:
+        """Queue what is sent from now until flush() (see the module docstring)."""
+        self.held = True
+
+    def flush(self) -> None:
+        """Write out what hold() queued, and send at once again from now on."""
+        self.held = False
 
     # -- shared frame handling ------------------------------------------------------------------
     def _accept(self, peer: Peer, msg, out: list) -> None:
@@ -281,6 +297,11 @@ class _UdpLink(Link):
         super().__init__(url, system, component, signing)
         self.sock = sock
         self._by_address: dict = {}
+        self._outbox: dict[Peer, list] = {}      # peer -> [frames queued while held, how many]
+        # Asked before reading: most polls find nothing, and poll(0) says so for a third of the cost of a
+        # recvfrom that raises BlockingIOError. It also reports POLLERR (a pending ICMP error) unasked.
+        self._poller = select.poll()
+        self._poller.register(sock, select.POLLIN)
 
     @property
     def local_address(self):
@@ -302,11 +323,32 @@ class _UdpLink(Link):
         self._by_address.pop(peer.address, None)
 
     def _transmit(self, peer: Peer, buf: bytes) -> None:
+        if not self.held:
+            self._send_datagram(peer, buf, 1)
+            return
+        queued = self._outbox.get(peer)
+        if queued is None:
+            self._outbox[peer] = [bytearray(buf), 1]
+        elif len(queued[0]) + len(buf) > DATAGRAM_MAX:
+            self._send_datagram(peer, queued[0], queued[1])
+            self._outbox[peer] = [bytearray(buf), 1]
+        else:
+            queued[0] += buf
+            queued[1] += 1
+
+    def flush(self) -> None:
+        super().flush()
+        outbox, self._outbox = self._outbox, {}
+        for peer, (data, frames) in outbox.items():
+            if not peer.closed:
+                self._send_datagram(peer, data, frames)
+
+    def _send_datagram(self, peer: Peer, data, frames: int) -> None:
         try:
-            self.sock.sendto(buf, peer.address)
-            self.stats.sent += 1
+            self.sock.sendto(data, peer.address)
+            self.stats.sent += frames
         except (BlockingIOError, InterruptedError):
-            self.stats.dropped_frames += 1
+            self.stats.dropped_frames += frames
         except OSError:
             # e.g. ECONNREFUSED from an earlier datagram's ICMP: nobody listening yet, keep going.
             self.stats.send_errors += 1
@@ -314,6 +356,8 @@ class _UdpLink(Link):
     def receive(self, budget: int) -> list:
         out: list = []
         taken = 0
+        if not self._poller.poll(0):
+            budget = 0
         while taken < budget:
             try:
                 data, address = self.sock.recvfrom(65535)
@@ -432,7 +476,13 @@ class TcpInLink(Link):
             return
         pending += buf
         self.stats.sent += 1
-        self._flush(peer)
+        if not self.held:
+            self._flush(peer)
+
+    def flush(self) -> None:
+        super().flush()
+        for peer in list(self.peers):
+            self._flush(peer)
 
     def _flush(self, peer: Peer) -> None:
         pending = self._pending.get(peer)

@@ -1,0 +1,104 @@
+"""FrameEncoder writes the bytes pymavlink writes: every message of the ardupilotmega dialect, with random
+field values (and all-zero ones, for MAVLink 2's payload truncation), in MAVLink 1, MAVLink 2 and signed
+MAVLink 2, with the sequence number wrapping."""
+from __future__ import annotations
+
+import hashlib
+import random
+import struct
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mavlink.framing import FrameEncoder
+
+KEY = hashlib.sha256(b"framing test").digest()
+
+_INT_RANGES = {"uint8_t": (0, 2**8 - 1), "int8_t": (-2**7, 2**7 - 1), "uint16_t": (0, 2**16 - 1),
+               "int16_t": (-2**15, 2**15 - 1), "uint32_t": (0, 2**32 - 1), "int32_t": (-2**31, 2**31 - 1),
+               "uint64_t": (0, 2**64 - 1), "int64_t": (-2**63, 2**63 - 1)}
+
+CLASSES = sorted({cls for cls in mavlink.mavlink_map.values()}, key=lambda c: c.id)
+
+
+def _value(kind: str, rng: random.Random, zero: bool):
+    if zero:
+        return 0.0 if kind in ("float", "double") else 0
+    if kind in ("float", "double"):
+        return rng.uniform(-1e4, 1e4)
+    lo, hi = _INT_RANGES[kind.replace("_mavlink_version", "")]
+    return rng.randint(lo, hi)
+
+
+def _message(cls, rng: random.Random, zero: bool):
+    args = []
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))      # array_lengths is in wire order
+    for name, kind in zip(cls.fieldnames, cls.fieldtypes):
+        length = lengths[name]
+        if kind == "char":
+            n = 0 if zero else rng.randint(0, length or 1)
+            args.append(bytes(rng.randint(0x20, 0x7E) for _ in range(n)))
+        elif length:
+            args.append([_value(kind, rng, zero) for _ in range(length)])
+        else:
+            args.append(_value(kind, rng, zero))
+    return cls(*args)
+
+
+class _Out:
+    def __init__(self):
+        self.frames = []
+
+    def write(self, buf):
+        self.frames.append(bytes(buf))
+
+
+def _pair(signed: bool):
+    out = _Out()
+    reference = mavlink.MAVLink(out, 42, 1)
+    ours = FrameEncoder(42, 1)
+    if signed:
+        reference.signing.secret_key = KEY
+        reference.signing.sign_outgoing = True
+        reference.signing.link_id = 3
+        reference.signing.timestamp = 123456789
+        shared = mavlink.MAVLinkSigning()
+        shared.secret_key, shared.sign_outgoing, shared.link_id, shared.timestamp = KEY, True, 3, 123456789
+        ours.signing = shared
+    return reference, out, ours
+
+
+@pytest.mark.parametrize("version", ["v1", "v2", "v2-signed"])
+def test_every_dialect_message_encodes_exactly_as_pymavlink(version):
+    rng = random.Random(7)
+    reference, out, ours = _pair(signed=version == "v2-signed")
+    mavlink1 = version == "v1"
+    checked = 0
+    for cls in CLASSES:
+        if mavlink1 and cls.id > 255:
+            continue
+        for zero in (False, True, False):
+            msg = _message(cls, rng, zero)
+            reference.send(msg, force_mavlink1=mavlink1)
+            expected = out.frames.pop()
+            assert ours.encode(msg, mavlink1) == expected, f"{cls.msgname} ({version}, zero={zero})"
+            checked += 1
+    assert checked > 3 * 150 and ours.seq == reference.seq       # ~300 classes; seq wrapped past 255
+    decoded = mavlink.MAVLink(None)
+    if version == "v2-signed":
+        decoded.signing.secret_key = KEY
+    frame = ours.encode(mavlink.MAVLink_attitude_message(1234, 0.1, -0.2, 3.0, 0.0, 0.0, 0.5), mavlink1)
+    msg = decoded.parse_char(frame)
+    assert msg.get_type() == "ATTITUDE" and msg.time_boot_ms == 1234 and abs(msg.yaw - 3.0) < 1e-6
+
+
+def test_values_a_message_cannot_carry_raise_and_do_not_use_a_sequence_number():
+    ours = FrameEncoder(1, 1)
+    with pytest.raises(struct.error):
+        ours.encode(mavlink.MAVLink_heartbeat_message(300, 3, 0, 0, 3, 3))          # type is a uint8
+    assert ours.seq == 0
+    with pytest.raises(IndexError):
+        ours.encode(mavlink.MAVLink_attitude_quaternion_message(0, 1, 0, 0, 0, 0, 0, 0, [0.0, 0.0]))
+    assert ours.seq == 0
+    ours.encode(mavlink.MAVLink_heartbeat_message(12, 3, 0, 0, 3, 3))
+    assert ours.seq == 1
