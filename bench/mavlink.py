@@ -73,7 +73,7 @@ def real_time_factor(sim_seconds: float = 30.0, with_endpoint: bool = True):
     if with_endpoint:
         port = listener.port.getsockname()[1]
         ep = MavlinkEndpoint(v, [f"udpout:127.0.0.1:{port}"])
-        v.tick_hooks.append(lambda vv: ep.poll(vv.time_s))
+        v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
     t0 = time.perf_counter()
     v.run(sim_seconds)
     rtf = sim_seconds / (time.perf_counter() - t0)

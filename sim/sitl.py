@@ -89,7 +89,11 @@ class SimulatedVehicle:
         self.store = None if store is None else Path(store)
         self.param_file = None if params is None else Path(params)
         self.param_values = dict(param_values or {})
-        self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []      # after each control tick
+        # After each control tick's autopilot update, before the plant moves on (as ArduPilot's scheduler runs
+        # its GCS tasks after the fast loop): for what talks to the autopilot only, such as the MAVLink
+        # endpoint. They cost no extra plant call.
+        self.control_hooks: list[Callable[[SimulatedVehicle], None]] = []
+        self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []      # one plant step after each tick
         self.sample_hooks: list[Callable[[SimulatedVehicle, object], None]] = []   # each HAL sample delivered
         self.reboot_hooks: list[Callable[[SimulatedVehicle], None]] = []    # after each reboot
         self._idle_u = np.zeros(len(self.model.thrusters))     # thrusters stopped (disarmed); never written
@@ -139,7 +143,7 @@ class SimulatedVehicle:
         return self._cycle(None, True)
 
     def _cycle(self, end: float | None, one_after_tick: bool) -> bool:
-        """A control tick if one is due, then plant steps up to the next tick or `end` [s] (one step if end is
+        """A control tick if one is due (and the control hooks), then plant steps up to the next tick or `end` [s] (one step if end is
         None, or after a tick when one_after_tick), their samples handed to the autopilot, then the tick hooks.
         Plant.advance stops after the first step at whose end a sensor falls due. True when a tick ran."""
         plant = self.plant
@@ -149,6 +153,8 @@ class SimulatedVehicle:
             cmd = self.autopilot.update(t - self.boot_t)
             self._u = cmd.u if cmd.armed else self._idle_u
             self._next_tick += 1.0 / self.params["SCHED_LOOP_RATE"]
+            for hook in self.control_hooks:
+                hook(self)
         single = end is None or (ticked and one_after_tick)
         # without sample hooks nothing looks at the plant between a sample and the next tick: the samples
         # of the steps up to it can wait (Plant.advance hold_samples), in order and before the tick

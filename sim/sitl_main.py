@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         urls = args.mavlink or ["udpout:127.0.0.1:14550"]
         key = args.signing_key.read_bytes() if args.signing_key else None
         endpoint = MavlinkEndpoint(vehicle, urls, home=args.home, signing_key=key)
-        vehicle.tick_hooks.append(lambda v: endpoint.poll(v.time_s))
+        vehicle.control_hooks.append(lambda v: endpoint.poll(v.time_s))
         closers.append(endpoint.close)
         log.info("MAVLink on %s (sysid %d)", ", ".join(urls), vehicle.params["MAV_SYSID"])
         if not args.no_zenoh:

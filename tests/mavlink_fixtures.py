@@ -28,7 +28,7 @@ class RunningVehicle:
     def __init__(self, urls, speedup: float = 10.0, signing_key=None, **vehicle_kwargs):
         self.vehicle = SimulatedVehicle(**vehicle_kwargs)
         self.endpoint = MavlinkEndpoint(self.vehicle, urls, signing_key=signing_key)
-        self.vehicle.tick_hooks.append(lambda v: self.endpoint.poll(v.time_s))
+        self.vehicle.control_hooks.append(lambda v: self.endpoint.poll(v.time_s))
         self.speedup = speedup
         self.lock = threading.Lock()
         self._stop = {"now": False}

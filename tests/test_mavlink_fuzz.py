@@ -63,7 +63,7 @@ def test_fuzz_flood_changes_nothing_and_the_vehicle_still_answers_and_flies():
     rng = np.random.default_rng(20240604)
     v = SimulatedVehicle(eta=[0, 0, 2.0, 0, 0, 0])
     ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
-    v.tick_hooks.append(lambda vv: ep.poll(vv.time_s))
+    v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
     s.bind(("127.0.0.1", 0))
