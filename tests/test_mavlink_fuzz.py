@@ -149,3 +149,30 @@ def test_fuzz_flood_changes_nothing_and_the_vehicle_still_answers_and_flies():
     finally:
         s.close()
         ep.close()
+
+
+def test_sockets_looked_at_once_per_receive_interval_unless_wait_saw_them_readable(monkeypatch):
+    import autopilot.mavlink.endpoint as endpoint_module
+    monkeypatch.setattr(endpoint_module, "RECEIVE_INTERVAL_S", 1e9)     # only the first poll and wait() read
+    v = SimulatedVehicle()
+    ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(2.0)
+    try:
+        out = Out()
+        mav = M.MAVLink(out, 255, 190)
+        ep.poll(v.time_s)
+        mav.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 1, 0, 0, 0, 0, 0, 0))
+        s.sendto(out.frames.pop(), ep.links[0].local_address)
+        time.sleep(0.05)
+        ep.poll(v.time_s)
+        assert ep.counts["commands"] == 0                   # within the interval: not looked at
+        assert ep.wait(1.0) is True
+        ep.poll(v.time_s)
+        assert ep.counts["commands"] == 1
+        parser = M.MAVLink(None)
+        msgs = parser.parse_buffer(s.recv(65535)) or []
+        assert any(m.get_type() == "COMMAND_ACK" and m.result == M.MAV_RESULT_ACCEPTED for m in msgs)
+    finally:
+        s.close(), ep.close()

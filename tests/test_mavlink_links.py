@@ -216,3 +216,33 @@ def test_signing_key_file_forms():
         key_from_bytes(b"  \n")
     with pytest.raises(ValueError):
         Signing(b"short")
+
+
+def test_held_frames_leave_in_whole_frame_datagrams_under_the_size_limit():
+    from autopilot.mavlink.links import DATAGRAM_MAX
+    gcs = udp_client()
+    link = open_link(f"udpout:127.0.0.1:{gcs.getsockname()[1]}", system=7)
+    try:
+        link.hold()
+        sent = [mavlink.MAVLink_statustext_message(6, f"frame {i:03d}".encode() * 4, 0, 0) for i in range(40)]
+        for msg in sent[:5]:
+            link.broadcast(msg)
+        gcs.settimeout(0.05)
+        with pytest.raises(socket.timeout):
+            gcs.recvfrom(65535)                      # nothing leaves while held, until a datagram is full
+        for msg in sent[5:]:
+            link.broadcast(msg)
+        link.flush()
+        gcs.settimeout(3.0)
+        datagrams = []
+        while sum(len(parse(d)) for d in datagrams) < len(sent):
+            datagrams.append(gcs.recvfrom(65535)[0])
+        got = [m for d in datagrams for m in parse(d)]
+        assert [m.text for m in got] == [m.text for m in sent]           # every frame, in order
+        assert [m.get_seq() for m in got] == list(range(len(sent)))
+        assert 1 < len(datagrams) < len(sent) and all(len(d) <= DATAGRAM_MAX for d in datagrams)
+        assert link.stats.sent == len(sent)
+        link.broadcast(mavlink.MAVLink_heartbeat_message(12, 3, 0, 0, 3, 3))    # after flush: at once
+        assert parse(gcs.recvfrom(65535)[0])[0].get_type() == "HEARTBEAT"
+    finally:
+        gcs.close(), link.close()

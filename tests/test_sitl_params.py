@@ -76,3 +76,16 @@ def test_run_is_step_by_step_bit_for_bit(with_sample_hook):
     assert np.array_equal(np.asarray(a.estimate.eta), np.asarray(b.estimate.eta))
     assert a.plant.battery.consumed_ah == b.plant.battery.consumed_ah
     assert seen[id(a)] == seen[id(b)] and (len(seen[id(a)]) > 500) == with_sample_hook
+
+
+def test_control_hooks_run_at_each_tick_before_the_plant_moves_and_change_nothing():
+    a, b = (SimulatedVehicle(seed=3, eta=[0, 0, 3, 0, 0, 0]) for _ in range(2))
+    seen = []
+    a.control_hooks.append(lambda veh: seen.append((veh.time_s, veh.autopilot.last_command.t)))
+    for v in (a, b):
+        v.run(3.0)
+        assert v.set_mode("ALT_HOLD").ok and v.arm().ok
+        v.run(2.0)
+    assert len(seen) == 250                                   # 5 s at SCHED_LOOP_RATE 50
+    assert all(abs(t_plant - t_cmd) < 1e-9 for t_plant, t_cmd in seen)    # at the tick, the plant not yet moved
+    assert np.array_equal(a.plant.state_vector, b.plant.state_vector)
