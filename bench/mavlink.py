@@ -5,7 +5,9 @@
 - time to download the full parameter list (PARAM_REQUEST_LIST);
 - achieved against requested stream rate (ATTITUDE at 25 Hz, by time_boot_ms);
 - real-time factor at --speedup max with the default streams on, and without the endpoint (after a warm-up
-  run, so numba's cache loading and first imports are not charged to whichever runs first; best of 3).
+  run, so numba's cache loading and first imports are not charged to whichever runs first; best of 3);
+- the same for a real `rov-vehicle --speedup max --no-zenoh` process sending its default streams to a
+  listening socket: (D2 - D1) / (wall(D2) - wall(D1)) for two --duration runs, so start-up is not counted.
 Goals (issue 4): ACK p99 < 5 ms, list faster than ArduSub's 0.07-0.7 s, rates within 2 %, >= 200x.
 
 Run: .venv/bin/python bench/mavlink.py
@@ -83,6 +85,19 @@ def real_time_factor(sim_seconds: float = 30.0, with_endpoint: bool = True):
     return rtf
 
 
+def process_real_time_factor(short: float = 5.0, long: float = 125.0) -> float:
+    walls = {}
+    with tempfile.TemporaryDirectory() as tmp, gcs("udpin:127.0.0.1:0") as conn:
+        port = conn.port.getsockname()[1]
+        for duration in (short, long):
+            t0 = time.perf_counter()
+            proc = start_vehicle(Path(tmp) / "store", port, "--no-zenoh", "--duration", str(duration),
+                                 speedup="max")
+            proc.wait(300)
+            walls[duration] = time.perf_counter() - t0
+    return (long - short) / (walls[long] - walls[short])
+
+
 def main() -> int:
     lat, n_got, n_params, t_params = ack_latency()
     print(f"COMMAND_ACK latency at 1x: median {np.median(lat) * 1e3:.2f} ms, p99 {np.percentile(lat, 99) * 1e3:.2f} ms "
@@ -99,6 +114,9 @@ def main() -> int:
     cost_ms = (1.0 / rtf_on - 1.0 / rtf_off) * 1e3
     print(f"real-time factor at max speed (best of 3): {rtf_on:.1f}x with the endpoint and default streams, "
           f"{rtf_off:.1f}x without; the endpoint costs {cost_ms:.2f} ms per simulated second")
+    rtf_process = max(process_real_time_factor() for _ in range(2))
+    print(f"rov-vehicle --speedup max --no-zenoh, default streams to a listening socket (best of 2): "
+          f"{rtf_process:.1f}x")
     return 0
 
 if __name__ == "__main__":

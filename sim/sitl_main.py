@@ -138,6 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+STEPS_PER_CHECK = 10          # plant steps (5 ms each) between two looks at the wall clock
+
+
 def run_paced(vehicle, speedup: float, duration: float, stop: dict, endpoint=None, lock=None) -> None:
     """Step the vehicle so simulated time runs `speedup` times faster than wall time (inf: as fast as possible).
 
@@ -150,8 +153,9 @@ def run_paced(vehicle, speedup: float, duration: float, stop: dict, endpoint=Non
     wall0, sim0 = time.monotonic(), vehicle.t
     while not stop["now"] and vehicle.t - sim0 < duration:
         with lock:
-            for _ in range(10):                   # a few plant steps between clock checks
-                vehicle.step()
+            # a few plant steps between clock checks, through run(): it takes the steps between two control
+            # ticks in one compiled plant call where nothing needs to look in between
+            vehicle.run(STEPS_PER_CHECK * vehicle.dt)
         if not math.isfinite(speedup):
             continue
         ahead = (vehicle.t - sim0) / speedup - (time.monotonic() - wall0)
