@@ -5,7 +5,10 @@ so it lives beside sim/sitl.py. The publisher rate-limits each topic on simulate
 
 A topic nobody subscribes to is not even assembled: which topics have subscribers is asked of zenoh
 every MATCH_REFRESH_S of simulated time, so a new subscriber starts receiving within that (events are
-always published). With nobody listening the telemetry then costs almost nothing at --speedup max.
+always published). The per-tick topics are filled by a control hook (at the tick, before the plant moves:
+truth and estimate of the same instant, and no extra plant call); the sample hook is attached only while
+some sensor topic has a subscriber, because any sample hook makes the vehicle stop the plant at every
+sensor sample. With nobody listening the telemetry then costs almost nothing at --speedup max.
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ _SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro, *s.accel, s
                   hal.PositionFix: ("sensors/position", lambda s: (*s.position_ned, s.std_m)),
                   hal.BatterySample: ("sensors/battery", lambda s: (s.voltage_v, s.current_a, s.consumed_ah)),
                   hal.LeakSample: ("sensors/leak", lambda s: (float(s.leak),))}
+_SENSOR_TOPIC_NAMES = frozenset(topic for topic, _ in _SENSOR_TOPICS.values())
 
 
 class VehicleTelemetry:
@@ -42,11 +46,19 @@ class VehicleTelemetry:
         self._wanted_until = -math.inf
 
     def _refresh(self, t: float) -> None:
-        """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S)."""
+        """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S), and the sample
+        hook attached only while a sensor topic has one."""
         if not self._wanted_until - MATCH_REFRESH_S <= t < self._wanted_until:
             has = self.pub.has_subscribers
-            self._wanted = {name for name in (*_TICK_TOPICS, *(v[0] for v in _SENSOR_TOPICS.values())) if has(name)}
+            self._wanted = {name for name in (*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES) if has(name)}
             self._wanted_until = t + MATCH_REFRESH_S
+            hooks = self.vehicle.sample_hooks
+            attached = self.on_sample in hooks
+            wanted = not self._wanted.isdisjoint(_SENSOR_TOPIC_NAMES)
+            if wanted and not attached:
+                hooks.append(self.on_sample)
+            elif attached and not wanted:
+                hooks.remove(self.on_sample)
 
     def on_sample(self, vehicle, sample) -> None:
         topic, values = _SENSOR_TOPICS[type(sample)]
@@ -104,12 +116,11 @@ def attach_telemetry(vehicle, listen: Sequence[str] = ("tcp/127.0.0.1:7447",), c
     pub = TelemetryPublisher(int(vehicle.params["MAV_SYSID"]), listen=tuple(listen), connect=tuple(connect),
                              config_file=config_file)
     tele = VehicleTelemetry(vehicle, pub)
-    vehicle.tick_hooks.append(tele.on_tick)
-    vehicle.sample_hooks.append(tele.on_sample)
+    vehicle.control_hooks.append(tele.on_tick)          # it attaches its sample hook itself (_refresh)
     vehicle.reboot_hooks.append(lambda v: tele.reboot())
 
     def close() -> None:
-        for hooks, fn in ((vehicle.tick_hooks, tele.on_tick), (vehicle.sample_hooks, tele.on_sample)):
+        for hooks, fn in ((vehicle.control_hooks, tele.on_tick), (vehicle.sample_hooks, tele.on_sample)):
             if fn in hooks:
                 hooks.remove(fn)
         pub.close()

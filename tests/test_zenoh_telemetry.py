@@ -356,3 +356,32 @@ def test_sessions_let_the_interpreter_exit(close):
     script = _EXIT_SCRIPT.format(endpoint=free_endpoint(), close=close)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30, cwd=ROOT)
     assert proc.returncode == 0 and proc.stdout.strip() == "done", proc.stderr
+
+
+def test_sample_hook_attached_only_while_a_sensor_topic_has_a_subscriber():
+    """Any sample hook makes the vehicle stop its plant at every sensor sample, so the telemetry attaches
+    one only while someone listens to a sensors/ topic; that listener then receives the samples."""
+    from sim.sitl import SimulatedVehicle
+    from sim.sitl_telemetry import MATCH_REFRESH_S, attach_telemetry
+    endpoint = free_endpoint()
+    v = SimulatedVehicle()
+    close = attach_telemetry(v, listen=(endpoint,))
+    try:
+        v.run(2.0)
+        assert v.sample_hooks == [] and len(v.control_hooks) == 1      # nobody listens: no sample hook
+        listener = start_listener(endpoint, "rov/1/sensors/pressure", 5)
+        try:
+            pub_ready = time.monotonic() + 10.0
+            while not v.sample_hooks and time.monotonic() < pub_ready:
+                v.run(MATCH_REFRESH_S)
+            assert len(v.sample_hooks) == 1
+            deadline = time.monotonic() + 10.0
+            while listener.poll() is None and time.monotonic() < deadline:
+                v.run(0.5)                                          # 20 Hz pressure: 10 samples per run
+        finally:
+            received = finish_listener(listener)
+        assert len(received) >= 5 and all(r["key"] == "rov/1/sensors/pressure" for r in received)
+        assert all(r["time_s"] > 2.0 for r in received)
+    finally:
+        close()
+    assert v.sample_hooks == [] and v.control_hooks == []
