@@ -6,8 +6,9 @@
 - achieved against requested stream rate (ATTITUDE at 25 Hz, by time_boot_ms);
 - real-time factor at --speedup max with the default streams on, and without the endpoint (after a warm-up
   run, so numba's cache loading and first imports are not charged to whichever runs first; best of 3);
-- the same for a real `rov-vehicle --speedup max --no-zenoh` process sending its default streams to a
-  listening socket: (D2 - D1) / (wall(D2) - wall(D1)) for two --duration runs, so start-up is not counted.
+- the same for a real `rov-vehicle --speedup max` process sending its default streams to a listening
+  socket, with its Zenoh telemetry on (the default; nobody subscribed) and off: (D2 - D1) /
+  (wall(D2) - wall(D1)) for two --duration runs, so start-up is not counted.
 Goals (issue 4): ACK p99 < 5 ms, list faster than ArduSub's 0.07-0.7 s, rates within 2 %, >= 200x.
 
 Run: .venv/bin/python bench/mavlink.py
@@ -85,13 +86,14 @@ def real_time_factor(sim_seconds: float = 30.0, with_endpoint: bool = True):
     return rtf
 
 
-def process_real_time_factor(short: float = 5.0, long: float = 125.0) -> float:
+def process_real_time_factor(zenoh: bool, short: float = 5.0, long: float = 125.0) -> float:
     walls = {}
+    zenoh_args = ("--zenoh-listen", "tcp/127.0.0.1:0") if zenoh else ("--no-zenoh",)
     with tempfile.TemporaryDirectory() as tmp, gcs("udpin:127.0.0.1:0") as conn:
         port = conn.port.getsockname()[1]
         for duration in (short, long):
             t0 = time.perf_counter()
-            proc = start_vehicle(Path(tmp) / "store", port, "--no-zenoh", "--duration", str(duration),
+            proc = start_vehicle(Path(tmp) / "store", port, *zenoh_args, "--duration", str(duration),
                                  speedup="max")
             proc.wait(300)
             walls[duration] = time.perf_counter() - t0
@@ -114,9 +116,10 @@ def main() -> int:
     cost_ms = (1.0 / rtf_on - 1.0 / rtf_off) * 1e3
     print(f"real-time factor at max speed (best of 3): {rtf_on:.1f}x with the endpoint and default streams, "
           f"{rtf_off:.1f}x without; the endpoint costs {cost_ms:.2f} ms per simulated second")
-    rtf_process = max(process_real_time_factor() for _ in range(2))
-    print(f"rov-vehicle --speedup max --no-zenoh, default streams to a listening socket (best of 2): "
-          f"{rtf_process:.1f}x")
+    for zenoh in (True, False):
+        rtf_process = max(process_real_time_factor(zenoh) for _ in range(3))
+        print(f"rov-vehicle --speedup max, default streams to a listening socket, Zenoh "
+              f"{'on (nobody subscribed)' if zenoh else 'off'} (best of 3): {rtf_process:.1f}x")
     return 0
 
 if __name__ == "__main__":
