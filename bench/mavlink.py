@@ -86,7 +86,7 @@ def real_time_factor(sim_seconds: float = 30.0, with_endpoint: bool = True):
     return rtf
 
 
-def process_real_time_factor(zenoh: bool, short: float = 5.0, long: float = 125.0) -> float:
+def process_real_time_factor(zenoh: bool, short: float = 5.0, long: float = 605.0) -> float:
     walls = {}
     zenoh_args = ("--zenoh-listen", "tcp/127.0.0.1:0") if zenoh else ("--no-zenoh",)
     with tempfile.TemporaryDirectory() as tmp, gcs("udpin:127.0.0.1:0") as conn:
