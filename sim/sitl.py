@@ -90,8 +90,8 @@ class SimulatedVehicle:
         self.param_file = None if params is None else Path(params)
         self.param_values = dict(param_values or {})
         # After each control tick's autopilot update, before the plant moves on (as ArduPilot's scheduler runs
-        # its GCS tasks after the fast loop): for what talks to the autopilot only, such as the MAVLink
-        # endpoint. They cost no extra plant call.
+        # its GCS tasks after the fast loop): for what reports the tick's instant rather than the plant's
+        # response to it (the MAVLink endpoint, the Zenoh telemetry). They cost no extra plant call.
         self.control_hooks: list[Callable[[SimulatedVehicle], None]] = []
         self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []      # one plant step after each tick
         self.sample_hooks: list[Callable[[SimulatedVehicle, object], None]] = []   # each HAL sample delivered
@@ -150,11 +150,18 @@ class SimulatedVehicle:
         t = plant.t
         ticked = t + 1e-9 >= self._next_tick
         if ticked:
-            cmd = self.autopilot.update(t - self.boot_t)
+            autopilot = self.autopilot
+            cmd = autopilot.update(t - self.boot_t)
             self._u = cmd.u if cmd.armed else self._idle_u
             self._next_tick += 1.0 / self.params["SCHED_LOOP_RATE"]
             for hook in self.control_hooks:
                 hook(self)
+            if self.autopilot is not autopilot:
+                # a hook rebooted it (MAVLink's PREFLIGHT_REBOOT_SHUTDOWN): the new one's first tick is at
+                # its boot instant, and its schedule runs from there
+                cmd = self.autopilot.update(0.0)
+                self._u = cmd.u if cmd.armed else self._idle_u
+                self._next_tick = t + 1.0 / self.params["SCHED_LOOP_RATE"]
         single = end is None or (ticked and one_after_tick)
         # without sample hooks nothing looks at the plant between a sample and the next tick: the samples
         # of the steps up to it can wait (Plant.advance hold_samples), in order and before the tick

@@ -262,7 +262,7 @@ def test_several_links_at_once_and_a_mavlink1_peer_answered_in_mavlink1():
         with running_vehicle(urls) as rv, udp_gcs(rv, 0) as a, gcs(f"tcp:127.0.0.1:{rv.port(2)}") as c:
             hello(a), hello(c)
             ready(a)
-            data = listener.recv(1024)                 # udpout sends without being spoken to
+            data = listener.recv(65535)                 # udpout sends without being spoken to
             assert data[0] == 0xFD
             class Out:
                 def write(self, b):
@@ -271,7 +271,7 @@ def test_several_links_at_once_and_a_mavlink1_peer_answered_in_mavlink1():
             mav = mavlink1.MAVLink(out, 254, 190)
             mav.heartbeat_send(6, 8, 0, 0, 0)
             v1.sendto(out.b, ("127.0.0.1", rv.port(0)))
-            reply = v1.recv(1024)
+            reply = v1.recv(65535)
             assert reply[0] == 0xFE
             assert command(a, M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196).result == M.MAV_RESULT_ACCEPTED
             assert wait_for(c, "HEARTBEAT", lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)

@@ -105,7 +105,7 @@ def test_fuzz_flood_changes_nothing_and_the_vehicle_still_answers_and_flies():
                     pass
                 sent += 1
             t0 = time.perf_counter()
-            v.run(0.02)                                       # one control tick, with the poll
+            v.run(0.02)                                       # one control tick and its poll
             tick_wall.append(time.perf_counter() - t0)
         for _ in range(100):
             v.run(0.02)
@@ -174,5 +174,31 @@ def test_sockets_looked_at_once_per_receive_interval_unless_wait_saw_them_readab
         parser = M.MAVLink(None)
         msgs = parser.parse_buffer(s.recv(65535)) or []
         assert any(m.get_type() == "COMMAND_ACK" and m.result == M.MAV_RESULT_ACCEPTED for m in msgs)
+    finally:
+        s.close(), ep.close()
+
+
+def test_at_max_speed_frames_are_read_within_the_simulated_time_bound(monkeypatch):
+    """Without wait() and with the wall-time interval never passing (as at --speedup max on a fast
+    machine), a frame is still read within RECEIVE_MAX_SIM_S of simulated time."""
+    import autopilot.mavlink.endpoint as endpoint_module
+    monkeypatch.setattr(endpoint_module, "RECEIVE_INTERVAL_S", 1e9)
+    v = SimulatedVehicle()
+    ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    try:
+        v.run(1.0)
+        out = Out()
+        mav = M.MAVLink(out, 255, 190)
+        mav.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 1, 0, 0, 0, 0, 0, 0))
+        s.sendto(out.frames.pop(), ep.links[0].local_address)
+        time.sleep(0.05)
+        t_sent = v.time_s
+        while ep.counts["commands"] == 0 and v.time_s < t_sent + 1.0:
+            v.run(0.02)
+        assert ep.counts["commands"] == 1
+        assert v.time_s - t_sent <= endpoint_module.RECEIVE_MAX_SIM_S + 0.02 + 1e-9
     finally:
         s.close(), ep.close()

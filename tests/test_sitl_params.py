@@ -89,3 +89,21 @@ def test_control_hooks_run_at_each_tick_before_the_plant_moves_and_change_nothin
     assert len(seen) == 250                                   # 5 s at SCHED_LOOP_RATE 50
     assert all(abs(t_plant - t_cmd) < 1e-9 for t_plant, t_cmd in seen)    # at the tick, the plant not yet moved
     assert np.array_equal(a.plant.state_vector, b.plant.state_vector)
+
+
+def test_a_reboot_from_a_control_hook_restarts_the_tick_schedule_at_the_boot_instant():
+    v = SimulatedVehicle()
+    v.run(1.0)
+    rebooted, ticks = [], []
+
+    def reboot_once(veh):
+        if not rebooted:
+            rebooted.append(veh.t)
+            veh.reboot()
+    v.control_hooks.append(reboot_once)
+    v.control_hooks.append(lambda veh: ticks.append((veh.time_s, veh.autopilot.last_command.t)))
+    v.run(0.1)
+    assert len(rebooted) == 1 and v.boot_t == rebooted[0]
+    # the new autopilot ran its first tick at time_s 0 and every 20 ms after, as a fresh boot does
+    assert [round(t, 9) for t, _ in ticks] == [0.0, 0.02, 0.04, 0.06, 0.08]
+    assert [round(c, 9) for _, c in ticks] == [0.0, 0.02, 0.04, 0.06, 0.08]

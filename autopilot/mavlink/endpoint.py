@@ -7,7 +7,7 @@ parameters, missions and MAVFTP.
 
 `host` offers `autopilot` (replaced on reboot), `time_s` (simulated seconds since boot) and `reboot()`.
 `poll(t)` never blocks and does bounded work: at most RECEIVE_BUDGET frames per link (the sockets looked at
-no more often than every RECEIVE_INTERVAL_S of wall time), PARAMS_PER_POLL
+as RECEIVE_INTERVAL_S and RECEIVE_MAX_SIM_S say), PARAMS_PER_POLL
 parameter values, and the telemetry that fell due at simulated time t. `wait(timeout)` lets a paced host
 answer a ground station between control ticks (at the current simulated time) instead of sleeping. Anything a client sends that is
 malformed, aimed at another system, unsigned (when signing is on), out of range or NaN is dropped or
@@ -35,10 +35,13 @@ from autopilot.mavlink.streams import StreamScheduler
 M = mavlink
 COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
 RECEIVE_BUDGET = 64          # frames read per link per poll; the rest wait in the socket buffer
-# The sockets are looked at no more often than this (wall time), unless wait() saw them readable. At 1x a
-# control tick is 20 ms apart, so every tick looks; at --speedup max a tick is ~0.1 ms of wall time and
-# looking at every one (a system call) cost more than all the frames a ground station sends.
+# A poll looks at the sockets when wait() saw them readable, or RECEIVE_INTERVAL_S of wall time or
+# RECEIVE_MAX_SIM_S of simulated time have passed since the last look, whichever comes first. A paced
+# loop (1x, 10x) answers through wait() as soon as a frame arrives; at --speedup max a control tick is
+# ~0.1 ms of wall time, and a look at every tick (a system call) cost more than all the frames a ground
+# station sends, so there a frame is read within 0.1 s of simulated time.
 RECEIVE_INTERVAL_S = 0.001
+RECEIVE_MAX_SIM_S = 0.1
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX_CHUNKS = 4
 REFUSAL_REPEAT_S = 1.0       # the same refusal text at most once a second (wall time)
@@ -93,6 +96,7 @@ class MavlinkEndpoint:
         self._requested: list = []      # (peer, message) answering REQUEST_MESSAGE, sent after the ACK
         self._readable = False          # wait() saw a socket readable: the next poll reads at once
         self._received_at = -float("inf")    # wall time of the last look at the sockets
+        self._received_sim = -float("inf")   # simulated time of the last look
         self._ap = None
         self._adopt(ap)
 
@@ -130,8 +134,9 @@ class MavlinkEndpoint:
             link.hold()          # this poll's answers and telemetry leave in one write per peer
         try:
             now = time.monotonic()
-            if self._readable or now - self._received_at >= RECEIVE_INTERVAL_S:
-                self._readable, self._received_at = False, now
+            if (self._readable or now - self._received_at >= RECEIVE_INTERVAL_S
+                    or t - self._received_sim >= RECEIVE_MAX_SIM_S):
+                self._readable, self._received_at, self._received_sim = False, now, t
                 self._receive(t)
             if self._reboot_pending:
                 self._reboot_pending = False
@@ -159,10 +164,10 @@ class MavlinkEndpoint:
     def wait(self, timeout: float) -> bool:
         """Block up to timeout [s, wall time] until some link has bytes to read; True if one has.
 
-        Changes nothing: the caller then polls at its current simulated time, so a paced host answers a
-        command within a select() wake-up rather than at the next control tick (simulated time stays the
-        only clock of what is sent). Frames a flood left in a TCP parser beyond the poll budget are taken
-        by the next tick's poll.
+        It reads nothing itself and only notes that the next poll must look at the sockets: the caller
+        then polls at its current simulated time, so a paced host answers a command within a select()
+        wake-up rather than at the next control tick (simulated time stays the only clock of what is
+        sent). Frames a flood left in a TCP parser beyond the poll budget are taken by a later poll.
         """
         sockets = [s for link in self.links for s in link.sockets()]
         if not sockets:

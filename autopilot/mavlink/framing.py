@@ -73,8 +73,8 @@ def _layout(cls) -> _Layout:
     return layout
 
 
-if mavlink.mcrf4xx is not None:           # fastcrc, as pymavlink's x25crc uses when it is installed
-    _mcrf4xx = mavlink.mcrf4xx
+_mcrf4xx = getattr(mavlink, "mcrf4xx", None)    # fastcrc, as pymavlink's x25crc uses when it is installed
+if _mcrf4xx is not None:
 
     def _crc(frame_after_magic: bytes, crc_extra: bytes) -> bytes:
         return _CRC.pack(_mcrf4xx(frame_after_magic + crc_extra, 0xFFFF))

@@ -8,7 +8,7 @@ answers a channel in the version it hears). Frames are parsed by pymavlink and p
 (framing.py, byte-identical to pymavlink's packer).
 
 Between `hold()` and `flush()` a link queues what it sends and then writes it out in as few writes as it
-can: one UDP datagram per peer for up to DATAGRAM_MAX bytes of whole frames (as ArduPilot's SITL and
+can: one UDP datagram per peer for each DATAGRAM_MAX bytes of whole frames (as ArduPilot's SITL and
 telemetry radios do; pymavlink, MAVProxy, MAVSDK and QGroundControl parse every frame of a datagram), and
 one send() per TCP peer. The endpoint holds its links for the length of one poll, so the telemetry of one
 control tick costs one system call instead of one per message. Outside hold/flush every frame is written
@@ -56,7 +56,9 @@ SIGNING_NEW_STREAM_WINDOW = 60 * SIGNING_TICKS_PER_S   # a new stream may lag ou
 
 @dataclass
 class LinkStats:
-    """What a link has seen since it opened (counts)."""
+    """What a link has seen since it opened. Counts of frames, but datagrams and bytes_in; sent, dropped_frames
+    (socket or TCP queue full, peer forgotten while queued) and send_errors (the message could not be packed
+    or the write failed) count frames whether they went alone or in a held datagram."""
     datagrams: int = 0
     bytes_in: int = 0
     messages: int = 0
@@ -340,7 +342,9 @@ class _UdpLink(Link):
         super().flush()
         outbox, self._outbox = self._outbox, {}
         for peer, (data, frames) in outbox.items():
-            if not peer.closed:
+            if peer.closed:                  # forgotten (evicted or expired) while its frames waited
+                self.stats.dropped_frames += frames
+            else:
                 self._send_datagram(peer, data, frames)
 
     def _send_datagram(self, peer: Peer, data, frames: int) -> None:
@@ -351,7 +355,7 @@ class _UdpLink(Link):
             self.stats.dropped_frames += frames
         except OSError:
             # e.g. ECONNREFUSED from an earlier datagram's ICMP: nobody listening yet, keep going.
-            self.stats.send_errors += 1
+            self.stats.send_errors += frames
 
     def receive(self, budget: int) -> list:
         out: list = []
