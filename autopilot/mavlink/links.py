@@ -56,9 +56,10 @@ SIGNING_NEW_STREAM_WINDOW = 60 * SIGNING_TICKS_PER_S   # a new stream may lag ou
 
 @dataclass
 class LinkStats:
-    """What a link has seen since it opened. Counts of frames, but datagrams and bytes_in; sent, dropped_frames
-    (socket or TCP queue full, peer forgotten while queued) and send_errors (the message could not be packed
-    or the write failed) count frames whether they went alone or in a held datagram."""
+    """What a link has seen since it opened. datagrams and bytes_in count what was read, the rest count
+    frames: sent, dropped_frames (socket or TCP queue full, peer forgotten while its frames were queued) and
+    send_errors (the message could not be packed, or the write failed) whether a frame went alone or in a
+    held datagram."""
     datagrams: int = 0
     bytes_in: int = 0
     messages: int = 0
