@@ -29,33 +29,32 @@ from autopilot.mavlink import MavlinkEndpoint, framing, telemetry  # noqa: E402
 from sim.sitl import SimulatedVehicle  # noqa: E402
 
 SIM_S = 5.0
-_build, _encode = telemetry.build, framing.FrameEncoder.encode
+_build, _encode = telemetry.build_values, framing.FrameEncoder.encode_values   # the streams' path
 
 
 def _pinned_build():
     cache = {}
 
-    def build(msg_id, ap, t):
+    def build_values(msg_id, ap, t):
         if msg_id not in cache:
             cache[msg_id] = _build(msg_id, ap, t)
         return cache[msg_id]
-    return build
+    return build_values
 
 
 def _pinned_encode():
     cache = {}
 
-    def encode(self, msg, mavlink1=False):
-        key = (type(msg), mavlink1)
-        if key not in cache:
-            cache[key] = _encode(self, msg, mavlink1)
-        return cache[key]
-    return encode
+    def encode_values(self, cls, values, mavlink1=False):
+        if (cls, mavlink1) not in cache:
+            cache[cls, mavlink1] = _encode(self, cls, values, mavlink1)
+        return cache[cls, mavlink1]
+    return encode_values
 
 
 def ms_per_sim_s(config: str, poll_costs=None) -> float:
-    telemetry.build = _pinned_build() if config in ("free build", "free both") else _build
-    framing.FrameEncoder.encode = _pinned_encode() if config in ("free encode", "free both") else _encode
+    telemetry.build_values = _pinned_build() if config in ("free build", "free both") else _build
+    framing.FrameEncoder.encode_values = _pinned_encode() if config in ("free encode", "free both") else _encode
     v = SimulatedVehicle()
     listener = ep = None
     if config != "off":
@@ -79,7 +78,7 @@ def ms_per_sim_s(config: str, poll_costs=None) -> float:
         v.run(SIM_S)
         return (time.perf_counter() - t0) / SIM_S * 1e3
     finally:
-        telemetry.build, framing.FrameEncoder.encode = _build, _encode
+        telemetry.build_values, framing.FrameEncoder.encode_values = _build, _encode
         if ep is not None:
             ep.close()
             listener.close()

@@ -42,7 +42,7 @@ def _message(cls, rng: random.Random, zero: bool):
             args.append([_value(kind, rng, zero) for _ in range(length)])
         else:
             args.append(_value(kind, rng, zero))
-    return cls(*args)
+    return cls(*args), tuple(args)
 
 
 class _Out:
@@ -53,35 +53,42 @@ class _Out:
         self.frames.append(bytes(buf))
 
 
+def _encoder(signed: bool) -> FrameEncoder:
+    ours = FrameEncoder(42, 1)
+    if signed:
+        shared = mavlink.MAVLinkSigning()
+        shared.secret_key, shared.sign_outgoing, shared.link_id, shared.timestamp = KEY, True, 3, 123456789
+        ours.signing = shared
+    return ours
+
+
 def _pair(signed: bool):
     out = _Out()
     reference = mavlink.MAVLink(out, 42, 1)
-    ours = FrameEncoder(42, 1)
     if signed:
         reference.signing.secret_key = KEY
         reference.signing.sign_outgoing = True
         reference.signing.link_id = 3
         reference.signing.timestamp = 123456789
-        shared = mavlink.MAVLinkSigning()
-        shared.secret_key, shared.sign_outgoing, shared.link_id, shared.timestamp = KEY, True, 3, 123456789
-        ours.signing = shared
-    return reference, out, ours
+    return reference, out, _encoder(signed)
 
 
 @pytest.mark.parametrize("version", ["v1", "v2", "v2-signed"])
 def test_every_dialect_message_encodes_exactly_as_pymavlink(version):
     rng = random.Random(7)
     reference, out, ours = _pair(signed=version == "v2-signed")
+    from_values = _encoder(signed=version == "v2-signed")      # the streams' path: no message object
     mavlink1 = version == "v1"
     checked = 0
     for cls in CLASSES:
         if mavlink1 and cls.id > 255:
             continue
         for zero in (False, True, False):
-            msg = _message(cls, rng, zero)
+            msg, args = _message(cls, rng, zero)
             reference.send(msg, force_mavlink1=mavlink1)
             expected = out.frames.pop()
             assert ours.encode(msg, mavlink1) == expected, f"{cls.msgname} ({version}, zero={zero})"
+            assert from_values.encode_values(cls, args, mavlink1) == expected, f"{cls.msgname} from values"
             checked += 1
     assert checked > 3 * 150 and ours.seq == reference.seq       # ~300 classes; seq wrapped past 255
     decoded = mavlink.MAVLink(None)
@@ -102,3 +109,30 @@ def test_values_a_message_cannot_carry_raise_and_do_not_use_a_sequence_number():
     assert ours.seq == 0
     ours.encode(mavlink.MAVLink_heartbeat_message(12, 3, 0, 0, 3, 3))
     assert ours.seq == 1
+    # values may stop before the fields with defaults (MAVLink 2 extensions), as the constructor's arguments
+    ack = (mavlink.MAVLINK_MSG_ID_SET_MODE, 0)
+    assert FrameEncoder(1, 1).encode_values(mavlink.MAVLink_command_ack_message, ack) == \
+        FrameEncoder(1, 1).encode(mavlink.MAVLink_command_ack_message(*ack))
+    with pytest.raises(TypeError):
+        ours.encode_values(mavlink.MAVLink_command_ack_message, (1,))         # result has no default
+    with pytest.raises(TypeError):
+        ours.encode_values(mavlink.MAVLink_heartbeat_message, (12, 3, 0, 0, 3, 3, 9))
+
+
+def test_streamed_values_of_every_telemetry_builder_make_the_requested_message_frame():
+    """The streams send each builder's values without a message object; a REQUEST_MESSAGE builds the
+    pymavlink message from the same values. Both must be the same frame, for every builder."""
+    from autopilot.mavlink.telemetry import BUILDERS, build_values
+    from sim.sitl import SimulatedVehicle
+    v = SimulatedVehicle(eta=[0, 0, 2.0, 0, 0, 0])
+    v.run(3.0)
+    assert v.set_mode("ALT_HOLD").ok and v.arm().ok
+    v.run(1.0)
+    made = 0
+    for msg_id in BUILDERS:
+        built = build_values(msg_id, v.autopilot, v.time_s)
+        assert built is not None, msg_id
+        cls, values = built
+        assert FrameEncoder(1, 1).encode_values(cls, values) == FrameEncoder(1, 1).encode(cls(*values)), cls.msgname
+        made += 1
+    assert made == len(BUILDERS) == 20

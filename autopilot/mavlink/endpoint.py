@@ -193,6 +193,10 @@ class MavlinkEndpoint:
         for link in self.links:
             link.broadcast(msg)
 
+    def broadcast_values(self, cls, values: tuple) -> None:
+        for link in self.links:
+            link.broadcast_values(cls, values)
+
     def statustext(self, severity: int, text: str, peer=None) -> None:
         """STATUSTEXT to every link (or one peer); long texts in MAVLink 2 chunks of 50 characters."""
         raw = text.encode("ascii", errors="replace")[:STATUSTEXT_LEN * STATUSTEXT_MAX_CHUNKS]
@@ -235,20 +239,20 @@ class MavlinkEndpoint:
         if ap.mode.number != self._last_mode or ap.armed != self._last_armed:
             # ArduSub sends a HEARTBEAT at once after a mode change (and arming state).
             self._last_mode, self._last_armed = ap.mode.number, ap.armed
-            self.broadcast(telemetry.heartbeat(ap, t))
+            self.broadcast_values(*telemetry.heartbeat(ap, t))
         if ap.mission.changed != self._last_mission_change:
             self._last_mission_change = ap.mission.changed
-            self.broadcast(telemetry.mission_current(ap, t))
+            self.broadcast_values(*telemetry.mission_current(ap, t))
         for link in self.links:
             due = self.streams[link].due(t)
             if not due or not link.peers:
                 continue
             for msg_id in due:
                 if msg_id not in built:
-                    built[msg_id] = telemetry.build(msg_id, ap, t)
-                msg = built[msg_id]
-                if msg is not None:
-                    link.broadcast(msg)
+                    built[msg_id] = telemetry.build_values(msg_id, ap, t)
+                message = built[msg_id]
+                if message is not None:
+                    link.broadcast_values(*message)
 
     def _send_events(self, ap) -> None:
         events, self._event_cursor = ap.events_since(self._event_cursor)

@@ -15,8 +15,9 @@ SHA-256(key + frame so far). MAVLink 1: 0xFE, len, seq, sysid, compid, msgid (8 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import struct
-from operator import attrgetter
+from operator import attrgetter, itemgetter
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -27,43 +28,54 @@ _SIGNATURE_PREFIX = struct.Struct("<BQ")      # link id, timestamp; only 1 + 6 b
 
 
 class _Layout:
-    """How one message class goes on the wire: its id, CRC extra and a payload packer."""
+    """How one message class goes on the wire: its id, CRC extra, how to read a message's field values
+    (declaration order, as its constructor takes them) and how to pack such values into a payload."""
 
-    __slots__ = ("msg_id", "crc_extra", "payload")
+    __slots__ = ("msg_id", "crc_extra", "values_of", "payload", "n_fields", "defaults")
 
     def __init__(self, cls):
         self.msg_id = cls.id
         self.crc_extra = bytes([cls.crc_extra])
-        names, lengths = [], []
-        # pymavlink's lists: ordered_fieldnames and array_lengths in wire order, fieldtypes in declaration order.
-        for name, length in zip(cls.ordered_fieldnames, cls.array_lengths):
-            kind = cls.fieldtypes[cls.fieldnames.index(name)]
-            # char arrays go out as their raw bytes (pymavlink keeps them in _<name>_raw); other arrays
-            # are flattened element by element, as pymavlink's generated pack() does.
-            names.append(f"_{name}_raw" if kind == "char" else name)
-            lengths.append(0 if kind == "char" else length)
+        self.n_fields = len(cls.fieldnames)
+        # The constructor's defaults (MAVLink 2 extension fields default to 0): values may stop before them.
+        params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+        self.defaults = [p.default for p in params]
+        # pymavlink's lists: fieldnames and fieldtypes in declaration order, ordered_fieldnames and
+        # array_lengths in wire order. Char arrays go out as their raw bytes (pymavlink keeps them in
+        # _<name>_raw, as given to the constructor); other arrays are flattened element by element, as
+        # pymavlink's generated pack() does.
+        raw = [f"_{name}_raw" if kind == "char" else name for name, kind in zip(cls.fieldnames, cls.fieldtypes)]
+        self.values_of = attrgetter(*raw) if len(raw) > 1 else (lambda msg, get=attrgetter(raw[0]): (get(msg),))
+        wire = [cls.fieldnames.index(name) for name in cls.ordered_fieldnames]
+        lengths = [0 if cls.fieldtypes[i] == "char" else length for i, length in zip(wire, cls.array_lengths)]
         pack = cls.unpacker.pack
-        if not any(lengths) and len(names) > 1:
-            get = attrgetter(*names)
-            self.payload = lambda msg: pack(*get(msg))
+        if not any(lengths) and len(wire) > 1:
+            in_wire_order = itemgetter(*wire)
+            self.payload = lambda values: pack(*in_wire_order(values))
         else:
-            getters = [attrgetter(name) for name in names]
-
-            def payload(msg):
-                values = []
-                for get, length in zip(getters, lengths):
-                    value = get(msg)
+            def payload(values):
+                out = []
+                for i, length in zip(wire, lengths):
+                    value = values[i]
                     if length:
                         if len(value) < length:
-                            raise IndexError(f"{type(msg).__name__}: array shorter than {length}")
-                        values.extend(value[:length])
+                            raise IndexError(f"{cls.msgname}: array shorter than {length}")
+                        out.extend(value[:length])
                     else:
-                        values.append(value)
-                return pack(*values)
+                        out.append(value)
+                return pack(*out)
             self.payload = payload
 
 
 _LAYOUTS: dict[type, _Layout] = {}
+
+
+def _complete(layout: _Layout, cls, values: tuple) -> tuple:
+    """values padded with the constructor's defaults; TypeError where the constructor would raise one."""
+    missing = layout.defaults[len(values):]
+    if len(values) > layout.n_fields or any(d is inspect.Parameter.empty for d in missing):
+        raise TypeError(f"{cls.msgname}: {len(values)} values for {layout.n_fields} fields")
+    return tuple(values) + tuple(missing)
 
 
 def _layout(cls) -> _Layout:
@@ -96,10 +108,20 @@ class FrameEncoder:
         self.seq = 0
 
     def encode(self, msg, mavlink1: bool = False) -> bytes:
-        """One frame; struct.error / IndexError / TypeError for values the message cannot carry, in
-        which case the sequence number is not used up."""
+        """One frame of a pymavlink message; struct.error / IndexError / TypeError for values the message
+        cannot carry, in which case the sequence number is not used up."""
         layout = _layout(type(msg))
-        payload = layout.payload(msg)
+        return self._frame(layout, layout.payload(layout.values_of(msg)), mavlink1)
+
+    def encode_values(self, cls, values: tuple, mavlink1: bool = False) -> bytes:
+        """The frame encode(cls(*values)) would give, without building the message object (the telemetry
+        streams' path): values in the order of cls's constructor, the trailing ones with defaults optional."""
+        layout = _layout(cls)
+        if len(values) != layout.n_fields:
+            values = _complete(layout, cls, values)
+        return self._frame(layout, layout.payload(values), mavlink1)
+
+    def _frame(self, layout: _Layout, payload: bytes, mavlink1: bool) -> bytes:
         seq = self.seq
         if mavlink1:
             frame = _HEADER_V1.pack(mavlink.PROTOCOL_MARKER_V1, len(payload), seq, self.system,

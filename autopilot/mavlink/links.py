@@ -184,13 +184,20 @@ class Peer:
         self.closed = False
 
     def send(self, msg) -> bool:
-        """Pack and send one message in the peer's protocol version; False if it was not sent."""
+        """Pack and send one pymavlink message in the peer's protocol version; False if it was not sent."""
+        return self._send(msg.id, self.encoder.encode, msg)
+
+    def send_values(self, cls, values: tuple) -> bool:
+        """The same for a message given as its class and constructor values (the telemetry streams)."""
+        return self._send(cls.id, self.encoder.encode_values, cls, values)
+
+    def _send(self, msg_id: int, encode, *args) -> bool:
         if self.closed:
             return False
-        if self.mavlink1 and msg.id > 255:
+        if self.mavlink1 and msg_id > 255:
             return False          # cannot be expressed in MAVLink 1
         try:
-            frame = self.encoder.encode(msg, self.mavlink1)
+            frame = encode(*args, self.mavlink1)
         except (struct.error, ValueError, TypeError, IndexError):
             self.link.stats.send_errors += 1
             return False
@@ -278,6 +285,11 @@ class Link:
         """Send one message to every peer on this link."""
         for peer in self.peers:
             peer.send(msg)
+
+    def broadcast_values(self, cls, values: tuple) -> None:
+        """Send one message, given as its class and constructor values, to every peer on this link."""
+        for peer in self.peers:
+            peer.send_values(cls, values)
 
     def sockets(self) -> list:
         """The sockets a reader may select() on to learn that receive() has something to read."""

@@ -1,8 +1,10 @@
 """Builds each telemetry message from the autopilot's state, as ArduSub fills them (ArduSub/GCS_Mavlink.cpp,
 GCS_MAVLINK/GCS_Common.cpp).
 
-`BUILDERS[msg_id](ap, t) -> message or None` where `ap` is the Autopilot and `t` the simulated time since
-boot [s]; None means "nothing honest to send yet" (e.g. no IMU sample received). Units on the wire are
+`BUILDERS[msg_id](ap, t) -> (message class, constructor values) or None` where `ap` is the Autopilot and
+`t` the simulated time since boot [s]; None means "nothing honest to send yet" (e.g. no IMU sample
+received). The streams send the values as they are (FrameEncoder.encode_values: no message object per
+frame); `build(msg_id, ap, t)` makes the pymavlink message, for requests. Units on the wire are
 MAVLink's: time_boot_ms from simulated time, angles rad (ATTITUDE) or cdeg (hdg), positions mm / 1e-7 deg,
 speeds cm/s; NED frames, depth = -altitude.
 
@@ -77,8 +79,8 @@ def base_mode(ap) -> int:
 
 
 def heartbeat(ap, t):
-    return M.MAVLink_heartbeat_message(M.MAV_TYPE_SUBMARINE, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode(ap),
-                                       ap.mode.number, ap.system_status, 3)
+    return M.MAVLink_heartbeat_message, (M.MAV_TYPE_SUBMARINE, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode(ap),
+                                         ap.mode.number, ap.system_status, 3)
 
 
 def autopilot_version(ap, t, system: int):
@@ -123,32 +125,33 @@ def sys_status(ap, t):
     voltage = ap.battery.voltage_v
     voltage_mv = int(voltage * 1000.0) if math.isfinite(voltage) else UINT16_MAX
     current_ca = int(ap.battery.current_a * 100.0) if math.isfinite(ap.battery.current_a) else -1
-    return M.MAVLink_sys_status_message(SENSORS_PRESENT, enabled, health, 0, min(voltage_mv, UINT16_MAX),
-                                        max(-1, min(current_ca, 32767)), _battery_remaining(ap), 0, 0, 0, 0, 0, 0)
+    return M.MAVLink_sys_status_message, (SENSORS_PRESENT, enabled, health, 0, min(voltage_mv, UINT16_MAX),
+                                          max(-1, min(current_ca, 32767)), _battery_remaining(ap), 0, 0, 0, 0, 0,
+                                          0)
 
 
 def system_time(ap, t):
-    return M.MAVLink_system_time_message(int(time.time() * 1e6), boot_ms(t))
+    return M.MAVLink_system_time_message, (int(time.time() * 1e6), boot_ms(t))
 
 
 def attitude(ap, t):
     est = ap.estimate
-    roll, pitch, yaw = est.euler
-    p, q, r = est.omega_body
-    return M.MAVLink_attitude_message(boot_ms(t), roll, pitch, yaw, p, q, r)
+    return M.MAVLink_attitude_message, (boot_ms(t), *est.euler.tolist(), *est.omega_body.tolist())
+
+
+_NO_REPR_OFFSET = (0.0, 0.0, 0.0, 0.0)
 
 
 def attitude_quaternion(ap, t):
     est = ap.estimate
-    w, x, y, z = est.quaternion
-    p, q, r = est.omega_body
-    return M.MAVLink_attitude_quaternion_message(boot_ms(t), w, x, y, z, p, q, r, [0.0, 0.0, 0.0, 0.0])
+    return M.MAVLink_attitude_quaternion_message, (boot_ms(t), *est.quaternion.tolist(), *est.omega_body.tolist(),
+                                                   _NO_REPR_OFFSET)
 
 
 def local_position_ned(ap, t):
     est = ap.estimate
-    (x, y, z), (vx, vy, vz) = est.position_ned, est.velocity_ned
-    return M.MAVLink_local_position_ned_message(boot_ms(t), x, y, z, vx, vy, vz)
+    return M.MAVLink_local_position_ned_message, (boot_ms(t), *est.position_ned.tolist(),
+                                                  *est.velocity_ned.tolist())
 
 
 def global_position_int(ap, t):
@@ -159,28 +162,28 @@ def global_position_int(ap, t):
         return None
     lat, lon, alt_m = ap.origin.int_from_ned(p)
     vx, vy, vz = est.velocity_ned.tolist()
-    return M.MAVLink_global_position_int_message(
+    return M.MAVLink_global_position_int_message, (
         boot_ms(t), lat, lon, int(round(alt_m * 1000.0)), int(round(-z * 1000.0)),
         int(round(vx * 100.0)), int(round(vy * 100.0)), int(round(vz * 100.0)), _cdeg(float(est.euler[2])))
 
 
 def vfr_hud(ap, t):
     est = ap.estimate
-    speed = float(math.hypot(est.velocity_ned[0], est.velocity_ned[1]))
+    vn, ve, vd = est.velocity_ned.tolist()
+    speed = math.hypot(vn, ve)
     heading = int(round(math.degrees(est.euler[2]))) % 360
     # ArduSub reports motors.get_throttle(); ours: the largest thruster command, percent.
     u = ap.last_command.u
-    throttle = int(round(100.0 * float(np.max(np.abs(u))))) if ap.last_command.armed and len(u) else 0
-    return M.MAVLink_vfr_hud_message(speed, speed, heading, throttle, -float(est.position_ned[2]),
-                                     -float(est.velocity_ned[2]))
+    throttle = int(round(100.0 * max(map(abs, u.tolist())))) if ap.last_command.armed and len(u) else 0
+    return M.MAVLink_vfr_hud_message, (speed, speed, heading, throttle, -float(est.position_ned[2]), -vd)
 
 
 def scaled_pressure2(ap, t):
     s = _samples(ap).get("PressureSample")
     if s is None:
         return None
-    return M.MAVLink_scaled_pressure2_message(boot_ms(s.t), s.pressure_pa / 100.0, 0.0,
-                                              int(round(s.temperature_c * 100.0)), 0)
+    return M.MAVLink_scaled_pressure2_message, (boot_ms(s.t), s.pressure_pa / 100.0, 0.0,
+                                                int(round(s.temperature_c * 100.0)), 0)
 
 
 def _int16(v: float) -> int:
@@ -212,7 +215,7 @@ def raw_imu(ap, t):
     if fields is None:
         return None
     imu, values = fields
-    return M.MAVLink_raw_imu_message(boot_us(imu.t), *values, 0, 0)
+    return M.MAVLink_raw_imu_message, (boot_us(imu.t), *values, 0, 0)
 
 
 def scaled_imu(ap, t):
@@ -220,7 +223,7 @@ def scaled_imu(ap, t):
     if fields is None:
         return None
     imu, values = fields
-    return M.MAVLink_scaled_imu_message(boot_ms(imu.t), *values, 0)
+    return M.MAVLink_scaled_imu_message, (boot_ms(imu.t), *values, 0)
 
 
 def servo_output_raw(ap, t):
@@ -228,7 +231,7 @@ def servo_output_raw(ap, t):
     u = cmd.u[:16].tolist()
     pwm = [hal.pwm_from_command(x) for x in u] if cmd.armed else [hal.pwm_from_command(0.0)] * len(u)
     pwm += [0] * (16 - len(pwm))
-    return M.MAVLink_servo_output_raw_message(boot_us(t) & 0xFFFFFFFF, 0, *pwm)
+    return M.MAVLink_servo_output_raw_message, (boot_us(t) & 0xFFFFFFFF, 0, *pwm)
 
 
 def ekf_status_report(ap, t):
@@ -244,8 +247,9 @@ def ekf_status_report(ap, t):
         flags |= M.EKF_POS_VERT_ABS
     if est.attitude_ok and not est.horiz_pos_ok:
         flags |= M.EKF_CONST_POS_MODE
-    return M.MAVLink_ekf_status_report_message(flags, _finite(est.velocity_test_ratio), _finite(est.position_test_ratio),
-                                               _finite(est.height_test_ratio), _finite(est.mag_test_ratio), 0.0, 0.0)
+    return M.MAVLink_ekf_status_report_message, (flags, _finite(est.velocity_test_ratio),
+                                                 _finite(est.position_test_ratio), _finite(est.height_test_ratio),
+                                                 _finite(est.mag_test_ratio), 0.0, 0.0)
 
 
 def battery_status(ap, t):
@@ -255,9 +259,9 @@ def battery_status(ap, t):
         voltages[0] = int(min(b.voltage_v * 1000.0, UINT16_MAX - 1))
     current = int(b.current_a * 100.0) if math.isfinite(b.current_a) else -1
     consumed = int(b.consumed_ah * 1000.0) if math.isfinite(b.consumed_ah) else -1
-    return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LION, 32767,
-                                            voltages, max(-1, min(current, 32767)), consumed, -1,
-                                            _battery_remaining(ap), 0, 0, [0, 0, 0, 0], 0, 0)
+    return M.MAVLink_battery_status_message, (0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LION, 32767,
+                                              voltages, max(-1, min(current, 32767)), consumed, -1,
+                                              _battery_remaining(ap), 0, 0, (0, 0, 0, 0), 0, 0)
 
 
 def home_position(ap, t):
@@ -265,15 +269,15 @@ def home_position(ap, t):
     # likewise keeps the EKF origin and the home location apart); x, y, z is home in that local frame.
     lat, lon, alt = ap.home
     x, y, z = ap.origin.ned_from_geo(lat, lon, alt).tolist()
-    return M.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                           int(round(alt * 1000.0)), x, y, z, [1.0, 0.0, 0.0, 0.0],
-                                           0.0, 0.0, 0.0, boot_us(t))
+    return M.MAVLink_home_position_message, (int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                             int(round(alt * 1000.0)), x, y, z, (1.0, 0.0, 0.0, 0.0),
+                                             0.0, 0.0, 0.0, boot_us(t))
 
 
 def extended_sys_state(ap, t):
     # A submarine never lands; "in air" while armed is what MAVSDK's in_air reads.
     landed = M.MAV_LANDED_STATE_IN_AIR if ap.armed else M.MAV_LANDED_STATE_ON_GROUND
-    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)
+    return M.MAVLink_extended_sys_state_message, (M.MAV_VTOL_STATE_UNDEFINED, landed)
 
 
 def mission_current(ap, t):
@@ -285,7 +289,8 @@ def mission_current(ap, t):
         state = M.MISSION_STATE_COMPLETE if getattr(ap.runner, "complete", False) else M.MISSION_STATE_ACTIVE
     else:
         state = M.MISSION_STATE_NOT_STARTED
-    return M.MAVLink_mission_current_message(mission.current, max(0, n - 1), state, 1 if ap.mode.number == 3 else 0)
+    return M.MAVLink_mission_current_message, (mission.current, max(0, n - 1), state,
+                                               1 if ap.mode.number == 3 else 0)
 
 
 def nav_controller_output(ap, t):
@@ -299,7 +304,7 @@ def nav_controller_output(ap, t):
     horizontal = math.hypot(d[0], d[1]) if math.isfinite(d[0]) and math.isfinite(d[1]) else 0.0
     bearing = int(round(math.degrees(math.atan2(d[1], d[0])))) if horizontal > 0 else 0
     alt_error = -float(d[2]) if math.isfinite(d[2]) else 0.0
-    return M.MAVLink_nav_controller_output_message(
+    return M.MAVLink_nav_controller_output_message, (
         math.degrees(_finite(att[0])), math.degrees(_finite(att[1])),
         int(round(math.degrees(_finite(att[2], est.euler[2])))), bearing, int(min(horizontal, UINT16_MAX)),
         alt_error, 0.0, 0.0)
@@ -329,7 +334,7 @@ def position_target_local_ned(ap, t):
     if not math.isfinite(att[2]):
         mask |= 1 << 10
     mask |= 1 << 11          # no yaw-rate target reported
-    return M.MAVLink_position_target_local_ned_message(
+    return M.MAVLink_position_target_local_ned_message, (
         boot_ms(t), M.MAV_FRAME_LOCAL_NED, mask, *[_finite(x) for x in p + v + a], _finite(att[2]), 0.0)
 
 
@@ -345,7 +350,7 @@ def attitude_target(ap, t):
         if not math.isfinite(rates[i]):
             mask |= bit
     mask |= 64   # thrust not reported
-    return M.MAVLink_attitude_target_message(boot_ms(t), mask, q, *(_finite(r) for r in rates), 0.0)
+    return M.MAVLink_attitude_target_message, (boot_ms(t), mask, q, *(_finite(r) for r in rates), 0.0)
 
 
 BUILDERS = {
@@ -372,7 +377,14 @@ BUILDERS = {
 }
 
 
-def build(msg_id: int, ap, t: float):
-    """The message for msg_id from the autopilot's state, or None when there is nothing to send."""
+def build_values(msg_id: int, ap, t: float):
+    """(message class, constructor values) for msg_id from the autopilot's state, or None when there is
+    nothing to send (or no builder)."""
     builder = BUILDERS.get(msg_id)
     return None if builder is None else builder(ap, t)
+
+
+def build(msg_id: int, ap, t: float):
+    """The pymavlink message for msg_id from the autopilot's state, or None when there is nothing to send."""
+    built = build_values(msg_id, ap, t)
+    return None if built is None else built[0](*built[1])
