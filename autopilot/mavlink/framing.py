@@ -4,8 +4,9 @@ pymavlink packs each frame through a header object, several bytearray copies and
 default streams the vehicle sends about 70 frames per simulated second, so at 200x real time that
 packing alone was a fifth of the endpoint's cost. `FrameEncoder` packs from the same definitions each
 pymavlink message class carries (its struct, `ordered_fieldnames`, `array_lengths`, `crc_extra`) and
-with pymavlink's own CRC (`x25crc`, fastcrc when installed). tests/test_mavlink_framing.py checks it byte
-for byte against pymavlink for every message of the dialect: MAVLink 1, MAVLink 2, signed.
+with pymavlink's own CRC (`x25crc`, fastcrc when installed). `encode_values` takes a message as its class
+and constructor values, so the telemetry streams build no message object at all. tests/test_mavlink_framing.py
+checks both byte for byte against pymavlink for every message of the dialect: MAVLink 1, MAVLink 2, signed.
 
 Frame layout (MAVLink 2): 0xFD, len, incompat_flags, compat_flags, seq, sysid, compid, msgid (24 bit LE),
 payload with trailing zeros cut (at least one byte kept), CRC-16/MCRF4XX over everything after the magic
