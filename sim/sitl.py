@@ -152,16 +152,14 @@ class SimulatedVehicle:
         ticked = t + 1e-9 >= self._next_tick
         if ticked:
             autopilot = self.autopilot
-            cmd = autopilot.update(t - self.boot_t)
-            self._u = cmd.u if cmd.armed else self._idle_u
+            self._control_tick(t)
             self._next_tick += 1.0 / self.params["SCHED_LOOP_RATE"]
             for hook in self.control_hooks:
                 hook(self)
             if self.autopilot is not autopilot:
                 # a hook rebooted it (MAVLink's PREFLIGHT_REBOOT_SHUTDOWN): the new one's first tick is at
-                # its boot instant, and its schedule runs from there
-                cmd = self.autopilot.update(0.0)
-                self._u = cmd.u if cmd.armed else self._idle_u
+                # its boot instant (boot_t is now t), and its schedule runs from there
+                self._control_tick(t)
                 self._next_tick = t + 1.0 / self.params["SCHED_LOOP_RATE"]
         single = end is None or (ticked and one_after_tick)
         # without sample hooks nothing looks at the plant between a sample and the next tick: the samples
@@ -179,6 +177,11 @@ class SimulatedVehicle:
             for hook in self.tick_hooks:
                 hook(self)
         return ticked
+
+    def _control_tick(self, t: float) -> None:
+        """The autopilot's update at plant time t; its commands drive the plant until the next tick."""
+        cmd = self.autopilot.update(t - self.boot_t)
+        self._u = cmd.u if cmd.armed else self._idle_u
 
     def _steps_to_stop(self, end: float) -> int:
         """How many plant steps from now until the next control tick falls due or the run's end is reached:

@@ -32,13 +32,13 @@ class _Layout:
     """How one message class goes on the wire: its id, CRC extra, how to read a message's field values
     (declaration order, as its constructor takes them) and how to pack such values into a payload."""
 
-    __slots__ = ("msg_id", "crc_extra", "values_of", "payload", "n_fields", "defaults")
+    __slots__ = ("msg_id", "crc_extra", "values_of", "payload", "defaults")
 
     def __init__(self, cls):
         self.msg_id = cls.id
         self.crc_extra = bytes([cls.crc_extra])
-        self.n_fields = len(cls.fieldnames)
-        # The constructor's defaults (MAVLink 2 extension fields default to 0): values may stop before them.
+        # The constructor's defaults, one per field (MAVLink 2 extension fields default to 0): values may
+        # stop before them.
         params = list(inspect.signature(cls.__init__).parameters.values())[1:]
         self.defaults = [p.default for p in params]
         # pymavlink's lists: fieldnames and fieldtypes in declaration order, ordered_fieldnames and
@@ -74,8 +74,8 @@ _LAYOUTS: dict[type, _Layout] = {}
 def _complete(layout: _Layout, cls, values: tuple) -> tuple:
     """values padded with the constructor's defaults; TypeError where the constructor would raise one."""
     missing = layout.defaults[len(values):]
-    if len(values) > layout.n_fields or any(d is inspect.Parameter.empty for d in missing):
-        raise TypeError(f"{cls.msgname}: {len(values)} values for {layout.n_fields} fields")
+    if len(values) > len(layout.defaults) or any(d is inspect.Parameter.empty for d in missing):
+        raise TypeError(f"{cls.msgname}: {len(values)} values for {len(layout.defaults)} fields")
     return tuple(values) + tuple(missing)
 
 
@@ -118,7 +118,7 @@ class FrameEncoder:
         """The frame encode(cls(*values)) would give, without building the message object (the telemetry
         streams' path): values in the order of cls's constructor, the trailing ones with defaults optional."""
         layout = _layout(cls)
-        if len(values) != layout.n_fields:
+        if len(values) != len(layout.defaults):
             values = _complete(layout, cls, values)
         return self._frame(layout, layout.payload(values), mavlink1)
 

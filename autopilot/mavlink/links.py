@@ -353,6 +353,8 @@ class _UdpLink(Link):
 
     def flush(self) -> None:
         super().flush()
+        if not self._outbox:             # most polls send nothing
+            return
         outbox, self._outbox = self._outbox, {}
         for peer, (data, frames) in outbox.items():
             if peer.closed:                  # forgotten (evicted or expired) while its frames waited
