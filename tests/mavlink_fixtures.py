@@ -98,7 +98,7 @@ def wait_for(conn, type_, condition=lambda m: True, timeout: float = 10.0, heart
     deadline = time.monotonic() + timeout
     last_hb = 0.0
     while time.monotonic() < deadline:
-        if heartbeat and time.monotonic() - last_hb > 0.02:     # < 1 s simulated even at max speed
+        if heartbeat and time.monotonic() - last_hb > 0.02:     # 1 s simulated at 50x, inside FS_GCS_TIMEOUT
             conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             last_hb = time.monotonic()
         m = conn.recv_match(type=type_, blocking=True, timeout=0.02)

@@ -198,6 +198,51 @@ def test_a_wild_reading_is_rejected_and_counted(kind, flight):
     assert np.degrees(np.abs(fl.attitude_error[m]).max()) < 0.5
 
 
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_the_compiled_update_is_filterpys_ekf_update(m):
+    """kernels.gated_update against filterpy's ExtendedKalmanFilter.update (Joseph form) on random SPD
+    covariances, Jacobians and noises: the same P and the same error injected into the nominal state."""
+    from filterpy.kalman import ExtendedKalmanFilter
+    from autopilot.estimator.kernels import gated_update, inject_error
+    rng = np.random.default_rng(m)
+    var_min, var_max = 1e-12, np.full(15, 1e6)
+    for _ in range(20):
+        A = rng.normal(size=(15, 15))
+        P0 = A @ A.T / 15 + 0.01 * np.eye(15)
+        H = rng.normal(size=(m, 15))
+        B = rng.normal(size=(m, m))
+        R = B @ B.T + 0.1 * np.eye(m)
+        y = rng.normal(size=m) * 0.1
+        nom0, q0 = rng.normal(size=15), tuple(qt.quat_normalize(rng.normal(size=4)))
+
+        kf = ExtendedKalmanFilter(15, m)
+        kf.P, kf.x, kf.R = P0.copy(), np.zeros(15), R
+        kf.update(y, lambda x: H, lambda x: np.zeros(m))
+        nom_ref, R_ref = nom0.copy(), np.eye(3)
+        q_ref = inject_error(nom_ref, kf.x.copy(), R_ref, kf.P, var_min, var_max, *q0)
+
+        P, nom, R_nb = P0.copy(), nom0.copy(), np.eye(3)
+        ratio, *q = gated_update(nom, P, R_nb, H, R, y, 1e9, var_min, var_max, *q0)   # gate wide open
+        S = H @ P0 @ H.T + R
+        assert ratio == pytest.approx(float(y @ y) / (1e9 * np.trace(S)))
+        assert not np.allclose(P, P0) and np.allclose(P, kf.P, rtol=1e-10, atol=1e-13)
+        assert np.allclose(nom, nom_ref, rtol=1e-10, atol=1e-13)
+        assert np.allclose(q, q_ref, rtol=1e-10, atol=1e-13) and np.allclose(R_nb, R_ref, atol=1e-12)
+
+
+def test_the_compiled_update_refuses_beyond_the_gate_and_changes_nothing():
+    from autopilot.estimator.kernels import gated_update
+    P0, nom0 = np.diag(np.arange(1.0, 16.0)), np.arange(15.0)
+    H = np.zeros((1, 15))
+    H[0, 2] = 1.0
+    P, nom, R_nb = P0.copy(), nom0.copy(), np.eye(3)
+    # S = P[2, 2] + R = 3 + 1; y^2 = 100: the ratio is 100 / (gate2 * 4)
+    ratio, *q = gated_update(nom, P, R_nb, H, np.eye(1), np.array([10.0]), 4.0 ** 2, 1e-12, np.full(15, 1e6),
+                             1.0, 0.0, 0.0, 0.0)
+    assert ratio == pytest.approx(100.0 / 64.0) and tuple(q) == (1.0, 0.0, 0.0, 0.0)
+    assert np.array_equal(P, P0) and np.array_equal(nom, nom0) and np.array_equal(R_nb, np.eye(3))
+
+
 def test_a_rejected_reading_reports_its_test_ratio():
     est = Estimator(default_params(SENSORS))
     for _, s in make_samples(MAN, 10.0, SENSORS, seed=4):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import statistics
 import socket
 import time
 
@@ -15,6 +16,9 @@ from mavlink_fixtures import command, fetch_params, gcs, hello, running_vehicle,
 
 M = mavutil.mavlink
 KEY = hashlib.sha256(b"rov signing test").digest()
+# Flights run fast but not at the CPU's limit: the GCS heartbeat comes every ~20 ms of wall time, 1 s simulated at
+# 50x, well inside FS_GCS_TIMEOUT (5 s); at full speed (over 200x) a busy machine would let it lapse.
+FLIGHT_SPEEDUP = 50.0
 
 
 def udp_gcs(rv, i=0):
@@ -155,7 +159,7 @@ def test_mission_round_trip_then_auto_waypoints_and_helix_flown_to_completion():
              nav(1, local, M.MAV_CMD_NAV_WAYPOINT, 15000, 0, 1.5),              # 1.5 m north, 1.5 m deep
              nav(2, local, M.MAV_CMD_NAV_WAYPOINT, 15000, 10000, 1.5),
              nav(3, local, M.MAV_CMD_NAV_LOITER_TURNS, 15000, 20000, 2.5, p1=1.0, p3=1.0)]  # helix r=1 m
-    with running_vehicle(speedup=1e9, eta=[0, 0, 1.0, 0, 0, 0]) as rv, udp_gcs(rv) as conn:
+    with running_vehicle(speedup=FLIGHT_SPEEDUP, eta=[0, 0, 1.0, 0, 0, 0]) as rv, udp_gcs(rv) as conn:
         hello(conn)
         ready(conn)
         ack = upload(conn, items)
@@ -186,7 +190,7 @@ def test_mission_round_trip_then_auto_waypoints_and_helix_flown_to_completion():
 
 
 def test_guided_position_and_attitude_targets_are_reached():
-    with running_vehicle(speedup=1e9, eta=[0, 0, 2.0, 0, 0, 0]) as rv, udp_gcs(rv) as conn:
+    with running_vehicle(speedup=FLIGHT_SPEEDUP, eta=[0, 0, 2.0, 0, 0, 0]) as rv, udp_gcs(rv) as conn:
         hello(conn)
         ready(conn)
         conn.set_mode("GUIDED")
@@ -209,7 +213,7 @@ def test_guided_position_and_attitude_targets_are_reached():
 
 
 def test_alt_hold_holds_depth_and_gcs_loss_failsafe_disarms():
-    with running_vehicle(speedup=1e9, eta=[0, 0, 3.0, 0, 0, 0]) as rv, udp_gcs(rv) as conn:
+    with running_vehicle(speedup=FLIGHT_SPEEDUP, eta=[0, 0, 3.0, 0, 0, 0]) as rv, udp_gcs(rv) as conn:
         hello(conn)
         ready(conn)
         conn.set_mode("ALT_HOLD")
@@ -221,7 +225,9 @@ def test_alt_hold_holds_depth_and_gcs_loss_failsafe_disarms():
             depths.append(-m.relative_alt / 1000.0)
             if m.time_boot_ms - start > 20_000:
                 break
-        assert max(abs(d - 3.0) for d in depths[len(depths) // 4:]) < 0.25
+        # held near the depth it had when armed: it drifts while disarmed, for as long as the GCS took to arm it
+        held = depths[len(depths) // 4:]
+        assert abs(statistics.median(held) - 3.0) < 0.5 and max(held) - min(held) < 0.1
         # stop the GCS heartbeat: after FS_GCS_TIMEOUT (simulated) the vehicle disarms (FS_GCS_ENABLE 2)
         text = wait_for(conn, "STATUSTEXT", lambda m: "GCS" in m.text.upper(), timeout=30, heartbeat=False)
         assert text is not None

@@ -34,7 +34,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from autopilot.estimator.estimate import Estimate
-from autopilot.estimator.kernels import condition_P, inject_error, predict_nominal
+from autopilot.estimator.kernels import condition_P, gated_update, predict_nominal
 from autopilot.estimator.quaternion import (euler_from_quat, quat_from_euler, quat_normalize, rotation_from_quat,
                                             wrap_pi)
 from autopilot.hal import (BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix,
@@ -74,11 +74,6 @@ def _all_finite(a: np.ndarray) -> bool:
     """True if every element of the small float array a is finite. On 3-vectors, plain floats cost a
     quarter of np.isfinite(a).all() (a ufunc, a temporary and a reduction), 60 readings a second."""
     return all(map(math.isfinite, a.tolist()))
-
-
-def _wrap_residual(z: np.ndarray, hx: np.ndarray) -> np.ndarray:
-    """Heading innovation wrapped to +-pi (filterpy's `residual` hook)."""
-    return np.array([wrap_pi(float(z[0]) - float(hx[0]))])
 
 
 class _ErrorStateEKF(ExtendedKalmanFilter):
@@ -124,8 +119,6 @@ class Estimator:
         self._H_pos = np.zeros((2, N_STATES))
         self._H_pos[0, 0] = self._H_pos[1, 1] = 1.0
         self._H_yaw = np.zeros((1, N_STATES))
-        self._H_cur = self._H_depth
-        self._hx_cur = np.zeros(1)
         self._read_params()
         if hasattr(params, "subscribe"):
             params.subscribe(self._on_param_change)
@@ -373,23 +366,13 @@ class Estimator:
             del pending[kind]
             getattr(self, "fuse_" + kind)(*item)
 
-    def _return_H(self, x) -> np.ndarray:
-        return self._H_cur
-
-    def _return_hx(self, x) -> np.ndarray:
-        return self._hx_cur
-
-    def _fuse(self, kind: str, t: float, z: np.ndarray, hx: np.ndarray, H: np.ndarray, R: np.ndarray,
-              r_trace: float, innovation: np.ndarray, residual=np.subtract) -> bool:
-        """Gate, then fuse through filterpy's EKF update and inject the error. True if fused."""
-        kf = self._kf
+    def _fuse(self, kind: str, t: float, H: np.ndarray, R: np.ndarray, innovation: np.ndarray) -> bool:
+        """Gate, then update and inject the error (kernels.gated_update, filterpy's update compiled). True if
+        fused."""
         gate = self._gates[kind]
-        # EKF3's test ratio on the summed innovation variances: trace(H P H^T + R). Depth, the most
-        # frequent, has H = e_2, for which the product is exactly P[2, 2] (the rest adds zeros).
-        P = kf.P
-        hph = P[2, 2] if H is self._H_depth else (H @ P * H).sum()
-        s_trace = float(hph) + r_trace
-        ratio = float(innovation @ innovation) / (self._gate2[kind] * s_trace)
+        qw, qx, qy, qz = self._q
+        ratio, qw, qx, qy, qz = gated_update(self._nom, self._kf.P, self._R_nb, H, R, innovation,
+                                             self._gate2[kind], _VAR_MIN, _VAR_MAX, qw, qx, qy, qz)
         gate.ratio = ratio
         self._estimate = None
         if ratio > 1.0:
@@ -399,17 +382,10 @@ class Estimator:
                 gate.streak_since = t
             gate.streak += 1
             return False
+        self._q = (qw, qx, qy, qz)
         gate.streak = 0
         gate.last_fused_t = self.t
-        self._H_cur, self._hx_cur = H, hx
-        kf.R = R   # set, not passed: filterpy then uses it as is, without its np.isscalar(R) test
-        kf.update(z, self._return_H, self._return_hx, residual=residual)
-        self._inject()
         return True
-
-    def _inject(self) -> None:
-        qw, qx, qy, qz = self._q
-        self._q = inject_error(self._nom, self._kf.x, self._R_nb, self._kf.P, _VAR_MIN, _VAR_MAX, qw, qx, qy, qz)
 
     def _reset_states(self, idx, variances) -> None:
         """After a sensor has been refused for too long: trust it (EKF3 resets to GPS / baro the same way)."""
@@ -430,9 +406,7 @@ class Estimator:
 
     def fuse_depth(self, t: float, depth: float) -> bool:
         """Depth [m, positive down] from the pressure sensor; measurement h = p_D."""
-        z = np.array([depth])
-        hx = self._p[2:3].copy()
-        if self._fuse("depth", t, z, hx, self._H_depth, self._r_depth, self._r_depth[0, 0], z - hx):
+        if self._fuse("depth", t, self._H_depth, self._r_depth, np.array([depth - self._p[2]])):
             return True
         if self._should_reset("depth", t, self._hgt_tmo):
             self._p[2] = depth
@@ -451,7 +425,7 @@ class Estimator:
         H[:, 6:9] = ((r10 * vz - r20 * vy, r20 * vx - r00 * vz, r00 * vy - r10 * vx),
                      (r11 * vz - r21 * vy, r21 * vx - r01 * vz, r01 * vy - r11 * vx),
                      (r12 * vz - r22 * vy, r22 * vx - r02 * vz, r02 * vy - r12 * vx))
-        if self._fuse("dvl", t, v_body, hx, H, self._r_dvl, 3.0 * self._r_dvl[0, 0], v_body - hx):
+        if self._fuse("dvl", t, H, self._r_dvl, v_body - hx):
             return True
         if self._should_reset("dvl", t, self._pos_tmo):
             self._v[:] = self._R_nb @ v_body
@@ -491,11 +465,7 @@ class Estimator:
         # product of the two would bias the filter (a steady pitch drift, 1.5 deg/min at 2 mG noise).
         k = md / mh
         H[0, 6], H[0, 7], H[0, 8] = -k * self._cos_dec, -k * self._sin_dec, 1.0
-        z = np.array([self._declination])
-        hx = np.array([alpha])
-        innovation = _wrap_residual(z, hx)
-        if self._fuse("mag", t, z, hx, H, self._r_yaw, self._r_yaw[0, 0], innovation,
-                      residual=_wrap_residual):
+        if self._fuse("mag", t, H, self._r_yaw, np.array([wrap_pi(self._declination - alpha)])):
             return True
         if self._should_reset("mag", t, self._pos_tmo):
             roll, pitch, _ = euler_from_quat(self._q)
@@ -521,12 +491,11 @@ class Estimator:
         H[0, 3] = H[1, 4] = -tau
         var = max(std_m, self._pos_nse) ** 2
         R = np.eye(2) * var
-        z = position_ned[0:2]
-        hx = p_then[0:2]
-        if self._fuse("position", t, z, hx, H, R, 2.0 * var, z - hx):
+        innovation = position_ned[0:2] - p_then[0:2]
+        if self._fuse("position", t, H, R, innovation):
             return True
         if self._should_reset("position", t, self._pos_tmo):
-            self._p[0:2] += z - hx      # keep the motion since t_fix
+            self._p[0:2] += innovation      # keep the motion since t_fix
             self._reset_states([0, 1], [var, var])
         return False
 

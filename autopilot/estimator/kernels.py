@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 GRAVITY = 9.80665   # [m/s^2], ArduPilot GRAVITY_MSS (as ekf.py)
 
@@ -75,6 +76,80 @@ def inject_error(nom, x, R, P, var_min, var_max, qw, qx, qy, qz):
     q = _normalise_into(_quat_multiply(ew, ex, ey, ez, qw, qx, qy, qz), R)
     condition_P(P, var_min, var_max, False)
     return q
+
+
+@numba.njit(cache=True)
+def gated_update(nom, P, R_nb, H, R, y, gate2, var_min, var_max, qw, qx, qy, qz):
+    """Gate one measurement and, if it passes, apply the EKF update and inject its error, in place.
+
+    H (m x 15) and R (m x m) are the measurement Jacobian and noise, y the innovation z - h(x) (m), gate2 the
+    gate in sigmas squared. EKF3's test ratio on the summed innovation variances,
+        ratio = y.y / (gate2 * trace(S)),  S = H P H^T + R,
+    refuses the reading when above 1 (nothing changes). Otherwise, as filterpy's ExtendedKalmanFilter.update
+    (the test suite holds the two equal): K = P H^T S^-1, dx = K y and the Joseph form
+        P <- (I - K H) P (I - K H)^T + K R K^T
+    (Bar-Shalom et al. (2001) eq. 5.2.3-18; symmetric and positive for any gain), then dx is injected as
+    inject_error does. Returns (ratio, qw, qx, qy, qz): the quaternion after the update, or the one given when
+    refused. One compiled call replaces filterpy's dozen numpy calls and scipy's inverse (~35 us a fusion).
+    """
+    n, m = P.shape[0], H.shape[0]
+    PHt = np.zeros((n, m))
+    for i in range(n):
+        for k in range(m):
+            s = 0.0
+            for j in range(n):
+                s += P[i, j] * H[k, j]
+            PHt[i, k] = s
+    S = np.zeros((m, m))
+    trace = 0.0
+    for a in range(m):
+        for b in range(m):
+            s = R[a, b]
+            for j in range(n):
+                s += H[a, j] * PHt[j, b]
+            S[a, b] = s
+        trace += S[a, a]
+    yy = 0.0
+    for a in range(m):
+        yy += y[a] * y[a]
+    ratio = yy / (gate2 * trace)
+    if ratio > 1.0:
+        return ratio, qw, qx, qy, qz
+    K = PHt @ _inverse(S)
+    dx = K @ y
+    IKH = np.eye(n) - K @ H
+    P[:, :] = IKH @ P @ IKH.T + K @ R @ K.T
+    qw, qx, qy, qz = inject_error(nom, dx, R_nb, P, var_min, var_max, qw, qx, qy, qz)
+    return ratio, qw, qx, qy, qz
+
+
+@numba.njit(cache=True)
+def _inverse(S):
+    """S^-1 of a small positive-definite S (an innovation covariance, m <= 3) by Gauss-Jordan elimination with
+    partial pivoting."""
+    m = S.shape[0]
+    A = S.copy()
+    inv = np.eye(m)
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if p != c:
+            for j in range(m):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+                inv[c, j], inv[p, j] = inv[p, j], inv[c, j]
+        d = 1.0 / A[c, c]
+        for j in range(m):
+            A[c, j] *= d
+            inv[c, j] *= d
+        for r in range(m):
+            if r != c:
+                f = A[r, c]
+                for j in range(m):
+                    A[r, j] -= f * A[c, j]
+                    inv[r, j] -= f * inv[c, j]
+    return inv
 
 
 @numba.njit(cache=True)
