@@ -14,7 +14,8 @@ Prediction: IMU delta angles and velocities are accumulated between predictions 
 coning/sculling terms (as EKF3 does when it down-samples the IMU), and the filter predicts at
 EK_PREDICT_HZ. Updates, each gated (EKF3 test ratio = innovation^2 / (gate^2 * innovation variance)):
 depth from pressure, DVL body velocity, delayed acoustic position fixes (north, east), and a
-magnetometer heading (EKF3's yaw fusion). A measurement waits for the next prediction and is fused
+magnetometer heading (EKF3's yaw fusion); the update is filterpy's (Joseph form) compiled with the gate
+and the injection into one kernel (kernels.gated_update). A measurement waits for the next prediction and is fused
 against the state at that time (EKF3 likewise fuses the buffered sample nearest its fusion horizon);
 as in EKF3 (sensorIntervalMin_ms) a sensor is sampled at most every EK_*_INTV seconds (depth and compass
 0.1 s by default: a 50 Hz compass costs 10 updates a second, not 50).

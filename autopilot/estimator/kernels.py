@@ -1,7 +1,8 @@
 """Numeric kernels of the EKF (numba, cache=True): the nominal state's strapdown step, the error state's
-transition F and noise Q, the injection of an update's error, and the conditioning of P. filterpy still
-computes P's prediction and update between them; these are the scalar parts around it, which cost ~10 us a
-prediction and ~3 us an update as Python and numpy calls.
+transition F and noise Q, the gated measurement update with the injection of its error, and the conditioning
+of P. filterpy computes P's prediction (F P F^T + Q) between them. The update is filterpy's
+ExtendedKalmanFilter.update (Joseph form) compiled, held equal to it by tests/test_ekf.py: as a dozen numpy
+calls and scipy's inverse it cost ~35 us a fusion, 25 fusions a simulated second; compiled, ~5 us.
 
 Frames and layout as in ekf.py: nominal nom = [p (NED, m), v (NED, m/s), unused (3), b_g (rad/s), b_a (m/s^2)],
 quaternion [w, x, y, z] body FRD -> NED, R = R(q). The first call compiles (or loads the on-disk cache).

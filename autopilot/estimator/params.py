@@ -38,10 +38,11 @@ PARAMS = (
     ParamDef("EK3_YAW_M_NSE", _R, 0.05, 0.01, 1.0, "rad",
              "Magnetometer heading (yaw) measurement noise, one sigma"),
     # Fusion decimation: EKF3 takes a reading of each sensor at most every sensorIntervalMin_ms (50 ms); here it is
-    # a figure per sensor. Readings arriving sooner are dropped, not queued. Each fusion costs a filterpy update
-    # (~30 us). Measured (ALT_HOLD 60 s under 0.3 m/s current, seeds 1 and 2): depth and compass at 0.05 / 0.1 /
-    # 0.2 s give max depth errors 0.015 / 0.016 / 0.017 m and max heading errors 1.2 / 1.6 / 1.6 deg, closed-loop
-    # estimate RMS unchanged; 0.1 s halves their cost and keeps a margin on the 2 deg heading hold.
+    # a figure per sensor. Readings arriving sooner are dropped, not queued. Each fusion costs a gated update
+    # (kernels.gated_update, ~5 us; ~35 us as filterpy's numpy update when these figures were chosen). Measured
+    # (ALT_HOLD 60 s under 0.3 m/s current, seeds 1 and 2): depth and compass at 0.05 / 0.1 / 0.2 s give max depth
+    # errors 0.015 / 0.016 / 0.017 m and max heading errors 1.2 / 1.6 / 1.6 deg, closed-loop estimate RMS
+    # unchanged; 0.1 s halves their cost and keeps a margin on the 2 deg heading hold.
     ParamDef("EK_HGT_INTV", _R, 0.1, 0.0, 1.0, "s",
              "Depth (pressure) readings are fused at most this often; 0 fuses every reading"),
     ParamDef("EK_DVL_INTV", _R, 0.05, 0.0, 1.0, "s",
