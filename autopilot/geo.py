@@ -103,15 +103,16 @@ class GeoOrigin:
         forward conversion uses, so the round trip is exact up to rounding.
         """
         p = np.asarray(position_ned, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
+        north, east, down = p.tolist() if p.shape == (3,) else (math.nan,) * 3
+        if not (math.isfinite(north) and math.isfinite(east) and math.isfinite(down)):   # nan fails too
             raise ValueError(f"position_ned must be 3 finite numbers, got {position_ned!r}")
         scale = 1e7 * LATLON_TO_M
-        dlat = p[0] / scale
+        dlat = north / scale
         lat = self.lat_deg + dlat
         if abs(lat) > 90.0:
-            raise ValueError(f"offset {p[0]:.0f} m north of the origin passes a pole")
-        lon = _wrap_lon_deg(self.lon_deg + p[1] / (scale * math.cos(math.radians(self.lat_deg + 0.5 * dlat))))
-        return float(lat), float(lon), float(self.alt_m - p[2])
+            raise ValueError(f"offset {north:.0f} m north of the origin passes a pole")
+        lon = _wrap_lon_deg(self.lon_deg + east / (scale * math.cos(math.radians(self.lat_deg + 0.5 * dlat))))
+        return lat, lon, self.alt_m - down
 
     def int_from_ned(self, position_ned) -> tuple[int, int, float]:
         """(lat_e7, lon_e7, alt_m): geo_from_ned rounded to MAVLink's integers (about 1.1 cm)."""

@@ -12,6 +12,7 @@ tether interface, idle ESCs: about 15 W at 14.8 V), lights off.
 """
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -58,7 +59,11 @@ class Battery:
 
     @property
     def open_circuit_voltage_v(self) -> float:
-        return self.cells * float(np.interp(self.soc, SOC_POINTS, OCV_CELL_V))
+        # linear between the table's points, as np.interp (which costs ~10x this on a scalar and two tuples)
+        soc = self.soc
+        i = min(max(bisect.bisect_right(SOC_POINTS, soc) - 1, 0), len(SOC_POINTS) - 2)
+        x0, x1, v0, v1 = SOC_POINTS[i], SOC_POINTS[i + 1], OCV_CELL_V[i], OCV_CELL_V[i + 1]
+        return self.cells * (v0 + (v1 - v0) * (soc - x0) / (x1 - x0))
 
     @property
     def voltage_v(self) -> float:
