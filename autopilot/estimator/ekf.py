@@ -14,9 +14,9 @@ Prediction: IMU delta angles and velocities are accumulated between predictions 
 coning/sculling terms (as EKF3 does when it down-samples the IMU), and the filter predicts at
 EK_PREDICT_HZ. Updates, each gated (EKF3 test ratio = innovation^2 / (gate^2 * innovation variance)):
 depth from pressure, DVL body velocity, delayed acoustic position fixes (north, east), and a
-magnetometer heading (EKF3's yaw fusion); the update is filterpy's (Joseph form) compiled with the gate
-and the injection into one kernel (kernels.gated_update). A measurement waits for the next prediction and is fused
-against the state at that time (EKF3 likewise fuses the buffered sample nearest its fusion horizon);
+magnetometer heading (EKF3's yaw fusion). The update is filterpy's (Joseph form), compiled with the gate
+and the injection into one kernel (kernels.gated_update). A measurement waits for the next prediction and
+is fused against the state at that time (EKF3 likewise fuses the buffered sample nearest its fusion horizon);
 as in EKF3 (sensorIntervalMin_ms) a sensor is sampled at most every EK_*_INTV seconds (depth and compass
 0.1 s by default: a 50 Hz compass costs 10 updates a second, not 50).
 
@@ -78,9 +78,9 @@ def _all_finite(a: np.ndarray) -> bool:
 
 
 class _ErrorStateEKF(ExtendedKalmanFilter):
-    """filterpy's EKF with the state prediction left out: the error state x is zero at every prediction
-    (each update's x is injected into the nominal state and x reset to zero), so filterpy's x = F x + B u
-    would only compute zeros, two numpy products per prediction. P's algebra is filterpy's, unchanged."""
+    """filterpy's EKF for P's prediction, with the state prediction left out: the error state x is always zero
+    (each update's correction goes straight into the nominal state, kernels.gated_update), so filterpy's
+    x = F x + B u would only compute zeros, two numpy products per prediction."""
 
     def predict_x(self, u=0) -> None:
         pass

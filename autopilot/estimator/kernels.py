@@ -91,7 +91,7 @@ def gated_update(nom, P, R_nb, H, R, y, gate2, var_min, var_max, qw, qx, qy, qz)
         P <- (I - K H) P (I - K H)^T + K R K^T
     (Bar-Shalom et al. (2001) eq. 5.2.3-18; symmetric and positive for any gain), then dx is injected as
     inject_error does. Returns (ratio, qw, qx, qy, qz): the quaternion after the update, or the one given when
-    refused. One compiled call replaces filterpy's dozen numpy calls and scipy's inverse (~35 us a fusion).
+    refused.
     """
     n, m = P.shape[0], H.shape[0]
     PHt = np.zeros((n, m))
