@@ -60,10 +60,10 @@ class Battery:
     @property
     def open_circuit_voltage_v(self) -> float:
         # linear between the table's points, as np.interp (which costs ~10x this on a scalar and two tuples)
-        soc = self.soc
+        soc = min(self.soc, 1.0)    # np.interp holds the end values outside the table
         i = min(max(bisect.bisect_right(SOC_POINTS, soc) - 1, 0), len(SOC_POINTS) - 2)
         x0, x1, v0, v1 = SOC_POINTS[i], SOC_POINTS[i + 1], OCV_CELL_V[i], OCV_CELL_V[i + 1]
-        return self.cells * (v0 + (v1 - v0) * (soc - x0) / (x1 - x0))
+        return self.cells * float(v0 + (v1 - v0) * (soc - x0) / (x1 - x0))
 
     @property
     def voltage_v(self) -> float:

@@ -77,6 +77,6 @@ def test_bad_construction_is_refused(kw):
 def test_open_circuit_voltage_interpolates_the_cell_table_linearly():
     from sim.battery import OCV_CELL_V, SOC_POINTS
     b = Battery()
-    for soc in np.linspace(0.0, 1.0, 401):
+    for soc in (*np.linspace(0.0, 1.0, 401), 1.1):     # above full (consumed_ah < 0): held, as np.interp
         b.consumed_ah = (1.0 - soc) * b.capacity_ah
         assert b.open_circuit_voltage_v == pytest.approx(4 * np.interp(soc, SOC_POINTS, OCV_CELL_V), abs=1e-12)

@@ -241,6 +241,10 @@ def test_the_compiled_update_refuses_beyond_the_gate_and_changes_nothing():
                              1.0, 0.0, 0.0, 0.0)
     assert ratio == pytest.approx(100.0 / 64.0) and tuple(q) == (1.0, 0.0, 0.0, 0.0)
     assert np.array_equal(P, P0) and np.array_equal(nom, nom0) and np.array_equal(R_nb, np.eye(3))
+    P[2, 2] = np.nan                 # a corrupted covariance: refused, not fused
+    ratio, *q = gated_update(nom, P, R_nb, H, np.eye(1), np.array([0.1]), 4.0 ** 2, 1e-12, np.full(15, 1e6),
+                             1.0, 0.0, 0.0, 0.0)
+    assert math.isnan(ratio) and np.array_equal(nom, nom0)
 
 
 def test_a_rejected_reading_reports_its_test_ratio():

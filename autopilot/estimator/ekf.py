@@ -376,7 +376,7 @@ class Estimator:
                                              self._gate2[kind], _VAR_MIN, _VAR_MAX, qw, qx, qy, qz)
         gate.ratio = ratio
         self._estimate = None
-        if ratio > 1.0:
+        if not ratio <= 1.0:
             if gate.last_fused_t > -math.inf:   # a first reading that disagrees initialises instead
                 gate.rejected += 1
             if gate.streak == 0:

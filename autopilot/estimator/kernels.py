@@ -86,7 +86,7 @@ def gated_update(nom, P, R_nb, H, R, y, gate2, var_min, var_max, qw, qx, qy, qz)
     H (m x 15) and R (m x m) are the measurement Jacobian and noise, y the innovation z - h(x) (m), gate2 the
     gate in sigmas squared. EKF3's test ratio on the summed innovation variances,
         ratio = y.y / (gate2 * trace(S)),  S = H P H^T + R,
-    refuses the reading when above 1 (nothing changes). Otherwise, as filterpy's ExtendedKalmanFilter.update
+    refuses the reading when above 1 or nan (nothing changes). Otherwise, as filterpy's ExtendedKalmanFilter.update
     (the test suite holds the two equal): K = P H^T S^-1, dx = K y and the Joseph form
         P <- (I - K H) P (I - K H)^T + K R K^T
     (Bar-Shalom et al. (2001) eq. 5.2.3-18; symmetric and positive for any gain), then dx is injected as
@@ -114,7 +114,7 @@ def gated_update(nom, P, R_nb, H, R, y, gate2, var_min, var_max, qw, qx, qy, qz)
     for a in range(m):
         yy += y[a] * y[a]
     ratio = yy / (gate2 * trace)
-    if ratio > 1.0:
+    if not ratio <= 1.0:        # nan (a corrupted P) is refused too
         return ratio, qw, qx, qy, qz
     K = PHt @ _inverse(S)
     dx = K @ y
