@@ -49,6 +49,12 @@ class Progress:
         self.stream.flush()
 
 
+def _first_index(times: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """For each of the sorted, distinct `wanted` times (all present in `times`), the index of its first sample."""
+    order = np.argsort(times, kind="stable")
+    return order[np.searchsorted(times[order], wanted)]
+
+
 def mode_at(rec: Recording, t: np.ndarray) -> np.ndarray:
     """The vehicle's mode number at times t: the last status frame at or before each (-1 before the first)."""
     status = rec["status"]
@@ -62,17 +68,18 @@ def tracking(rec: Recording, all_modes: bool = False) -> dict:
     (n, 3), 'error' (n, 3), 'source' ('truth' or 'estimate'), 'modes' ('auto' or 'all')}, samples with all
     three set-points only, and in AUTO only when there are AUTO samples (unless all_modes)."""
     loops = [rec[f"control/{a}"] for a in AXES]
-    t = loops[0]["t"]
-    n = min(len(loop["t"]) for loop in loops)
-    t = t[:n]
-    reference = np.column_stack([loop["setpoint"][:n] for loop in loops])
+    # The ticks that all three loops recorded: a recording starts and stops at any moment, between one tick's
+    # control/x and control/z frames too, so the arrays are paired by time, not by position.
+    t = np.intersect1d(np.intersect1d(loops[0]["t"], loops[1]["t"]), loops[2]["t"])
+    at = [_first_index(loop["t"], t) for loop in loops]
+    reference = np.column_stack([loop["setpoint"][i] for loop, i in zip(loops, at)])
     if "truth" in rec:
         truth = rec["truth"]
         order = np.argsort(truth["t"])
         actual = np.column_stack([np.interp(t, truth["t"][order], truth["eta"][order, i]) for i in range(3)])
         source = "truth"
     else:
-        actual = np.column_stack([loop["measurement"][:n] for loop in loops])
+        actual = np.column_stack([loop["measurement"][i] for loop, i in zip(loops, at)])
         source = "estimate"
     keep = np.all(np.isfinite(reference), axis=1)
     modes = "all"

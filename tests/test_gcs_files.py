@@ -124,8 +124,9 @@ def test_bad_client_settings_are_refused():
     assert v.heartbeat_period() == pytest.approx(1.0)             # never below 1 Hz of wall time
 
 
-def _synthetic_recording(tmp_path):
-    """A recording built through Recorder with telemetry Messages (as the zenoh callback gets them)."""
+def _synthetic_recording(tmp_path, missing=()):
+    """A recording built through Recorder with telemetry Messages (as the zenoh callback gets them);
+    `missing` lists (axis, tick index) control frames left out."""
     from gcs_tools.telemetry import Message
     rec = record.Recorder(sysid=2, endpoint="tcp/127.0.0.1:1")
     t = np.arange(0.0, 10.0, 0.02)
@@ -137,6 +138,8 @@ def _synthetic_recording(tmp_path):
         rec._on_message(Message("truth", ti, i, {"eta": eta, "nu": np.zeros(6), "nu_dot": np.zeros(6),
                                                  "current_ned": np.zeros(3)}))
         for k, a in enumerate("xyz"):
+            if (a, i) in missing:
+                continue
             rec._on_message(Message(f"control/{a}", ti, i, {"setpoint": ref[i, k], "measurement": eta[k],
                                                             "error": 0.0, "p": 0.0, "i": 0.0, "d": 0.0,
                                                             "ff": 0.0, "output": 0.0}))
@@ -158,6 +161,16 @@ def test_recording_format_and_tracking_figures(tmp_path):
     assert merit["rms_3d_m"] == pytest.approx(math.sqrt(np.sum(expected ** 2)), rel=1e-9)
     with pytest.raises(KeyError, match="no 'thrusters' topic"):
         rec["thrusters"]
+
+
+def test_tracking_pairs_the_axes_by_tick_time(tmp_path):
+    """A recording that starts after one tick's control/x and stops before another's control/z (zenoh frames
+    of a tick arrive one by one): the axes are paired on the ticks all three hold, never shifted by one."""
+    path, noise = _synthetic_recording(tmp_path, missing={("z", 0), ("x", 499), ("y", 250)})
+    track = plot.tracking(record.load(path))
+    kept = np.setdiff1d(np.arange(500), [0, 250, 499])
+    assert np.array_equal(track["t"], np.arange(0.0, 10.0, 0.02)[kept])
+    np.testing.assert_allclose(-track["error"], noise[kept], atol=1e-12)
 
 
 def test_not_a_recording_is_refused(tmp_path):

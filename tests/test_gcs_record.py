@@ -113,8 +113,10 @@ def test_plots_hold_the_recorded_data(flight):
         assert np.std(image[..., :3]) > 0.05                         # not a blank canvas
     # tracking.json against the error computed here from the raw arrays.
     rec = record.load(flight["rec"])
-    ref = np.column_stack([rec[f"control/{a}"]["setpoint"] for a in "xyz"])
-    t = rec["control/x"]["t"]
+    # the ticks all three loops recorded (the recording may stop between one tick's control/x and control/z)
+    by_t = [dict(zip(rec[f"control/{a}"]["t"].tolist(), rec[f"control/{a}"]["setpoint"].tolist())) for a in "xyz"]
+    t = np.array(sorted(set(by_t[0]) & set(by_t[1]) & set(by_t[2])))
+    ref = np.array([[axis[ti] for axis in by_t] for ti in t])
     actual = np.column_stack([np.interp(t, rec["truth"]["t"], rec["truth"]["eta"][:, i]) for i in range(3)])
     status = rec["status"]
     last_status = np.searchsorted(status["t"], t, side="right") - 1
