@@ -247,6 +247,16 @@ def test_the_compiled_update_refuses_beyond_the_gate_and_changes_nothing():
     assert math.isnan(ratio) and np.array_equal(nom, nom0)
 
 
+def test_heading_innovations_wrap_across_180_degrees():
+    """A declination near 180 deg (close to a magnetic pole): the measured field's direction flips between +-180
+    deg with the noise, and the innovation must wrap, or every other reading looks 360 deg off and is refused."""
+    ss = dataclasses.replace(SENSORS, mag_ned=(-0.2, 0.0005, 0.45))     # declination 179.86 deg
+    est = Estimator(default_params(ss))
+    fl = fly(est, MAN, make_samples(MAN, 40.0, ss, seed=8))
+    assert est.estimate.rejected["mag"] == 0
+    assert np.all(fl.rms("attitude", SETTLE) < math.radians(1.0))
+
+
 def test_a_rejected_reading_reports_its_test_ratio():
     est = Estimator(default_params(SENSORS))
     for _, s in make_samples(MAN, 10.0, SENSORS, seed=4):
