@@ -3,7 +3,8 @@
 One call fills [t, eta, q, nu, nu_dot, current, seafloor, thrust, current_a] (layout in sim/truth.py)
 without allocating, so the plant can afford a snapshot at every step the sensors fall due; on every
 step it also integrates the IMU's true angular rate and specific force (the IMU delivers their mean
-at its own, lower rate), so steps where no sensor falls due never leave compiled code.
+at its own, lower rate), so on steps where no sensor falls due only the battery and the schedule
+check run in Python (Plant.advance).
 The maths is the one of sim/kinematics.py (euler_from_quat) and sim/plant.py (the floor's reaction),
 written out in scalars; tests compare the two.
 """

@@ -13,6 +13,7 @@ import numpy as np
 from sim import _rk4, _snapshot
 from sim.environment import CurrentVariation, WaterCurrent, seafloor_limit
 from sim.kinematics import quat_from_euler
+from sim.sensors.noise import EPS_T
 from sim.truth import ETA, NU_DOT, QUAT, TrueState, vector_size
 from sim.vehicle import VehicleModel, load_vehicle
 
@@ -81,9 +82,6 @@ class Plant:
             sensors = SensorSuite(config, seed=int(sensor_seq.generate_state(1)[0]))
         self.sensors = sensors or None
         self._imu = None if self.sensors is None else self.sensors["imu"]   # its integration runs in step_sense
-        if self.sensors is not None:
-            from sim.sensors.noise import EPS_T
-            self._eps_t = EPS_T           # advance tests the IMU's due time as the suite does
         self.reset()
 
     # ----- state ------------------------------------------------------------------------------
@@ -161,7 +159,7 @@ class Plant:
             raise ValueError(f"Plant.advance: u must have {self._n} commands, got shape {u.shape}")
         # Find the stop in Python on the very clock Plant.step keeps (t += dt, same rounding), asking
         # what Plant.step asks after each step; leaking cannot change inside the call.
-        leaking, imu_due, eps_t = self.leaking, self._imu.due, self._eps_t
+        leaking, imu_due, eps_t = self.leaking, self._imu.due, EPS_T
         t, k, due = self._t, 0, False
         while k < max_steps:
             t += dt

@@ -146,7 +146,7 @@ class SimulatedVehicle:
         """A control tick if one is due (and the control hooks), then plant steps up to the next tick or `end`
         [s] (one step if end is None, or after a tick when one_after_tick), their samples handed to the
         autopilot, then the tick hooks. Plant.advance stops after the first step at whose end a sensor falls
-        due. True when a tick ran."""
+        due, or, with no sample hooks (samples held to the tick), where the IMU does. True when a tick ran."""
         plant = self.plant
         t = plant.t
         ticked = t + 1e-9 >= self._next_tick

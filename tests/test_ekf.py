@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from filterpy.kalman import ExtendedKalmanFilter
 
 from ekf_truth import Manoeuvre, SensorSet, default_params, fly, make_samples
 from autopilot.estimator import Estimate, Estimator
+from autopilot.estimator.kernels import gated_update, inject_error
 from autopilot.estimator import quaternion as qt
 from autopilot.estimator.params import PARAMS
 from autopilot.hal import BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix, PressureSample
@@ -202,8 +204,6 @@ def test_a_wild_reading_is_rejected_and_counted(kind, flight):
 def test_the_compiled_update_is_filterpys_ekf_update(m):
     """kernels.gated_update against filterpy's ExtendedKalmanFilter.update (Joseph form) on random SPD
     covariances, Jacobians and noises: the same P and the same error injected into the nominal state."""
-    from filterpy.kalman import ExtendedKalmanFilter
-    from autopilot.estimator.kernels import gated_update, inject_error
     rng = np.random.default_rng(m)
     var_min, var_max = 1e-12, np.full(15, 1e6)
     for _ in range(20):
@@ -231,7 +231,6 @@ def test_the_compiled_update_is_filterpys_ekf_update(m):
 
 
 def test_the_compiled_update_refuses_beyond_the_gate_and_changes_nothing():
-    from autopilot.estimator.kernels import gated_update
     P0, nom0 = np.diag(np.arange(1.0, 16.0)), np.arange(15.0)
     H = np.zeros((1, 15))
     H[0, 2] = 1.0

@@ -16,6 +16,7 @@ import numba
 from numba import types
 
 from autopilot.control.pid import pid_reset, pid_saturated, pid_step, pid_step_from
+from autopilot.estimator.quaternion import wrap_pi
 
 # cfg: structure and switches, nominal W - B, BG and W, speed limits, outer-loop gains and rate limits.
 (CFG_CASCADE, CFG_RESTORE, CFG_FF_DAMP, CFG_NET_WEIGHT, CFG_BG, CFG_W, CFG_VXY_MAX, CFG_VZ_MAX,
@@ -42,9 +43,7 @@ _SIGNATURE = types.Tuple((types.UniTuple(types.float64, 6), types.int64))(
     _IN, _IN, types.boolean)                        # last tau, allocator's delivered wrench, learn from it
 
 
-@numba.njit(cache=True)
-def _wrap_pi(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+_wrap_pi = numba.njit(cache=True)(wrap_pi)     # the autopilot's one angle wrap, compiled for the kernel
 
 
 @numba.njit(cache=True)

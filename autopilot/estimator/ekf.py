@@ -113,6 +113,7 @@ class Estimator:
         self._kf = _ErrorStateEKF(dim_x=N_STATES, dim_z=1)
         self._F = np.eye(N_STATES)          # its dt, -S(R f dt) and -R dt blocks are rewritten every prediction
         self._Q = np.zeros((N_STATES, N_STATES))
+        self._kf.F, self._kf.Q = self._F, self._Q    # filterpy reads them at each predict; kernels fill them
         self._R_nb = np.eye(3)          # rotation body -> NED of the nominal attitude
         self._H_depth = np.zeros((1, N_STATES))
         self._H_depth[0, 2] = 1.0
@@ -339,11 +340,8 @@ class Estimator:
         qw, qx, qy, qz = self._q
         self._q = predict_nominal(self._nom, self._R_nb, self._disp, self._F, self._Q, self._q_rate,
                                   qw, qx, qy, qz, dax, day, daz, dvx, dvy, dvz, self._dt_acc)
-        kf = self._kf
-        kf.F = self._F
-        kf.Q = self._Q
-        kf.predict()
-        condition_P(kf.P, _VAR_MIN, _VAR_MAX, True)
+        self._kf.predict()
+        condition_P(self._kf.P, _VAR_MIN, _VAR_MAX, True)
         self.t = self._t_imu
         self._clear_delta()
         self._record_history()

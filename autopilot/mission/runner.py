@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 
+from autopilot.estimator.quaternion import wrap_pi
 from autopilot.geo import GeoOrigin
 from autopilot.mission.helix import Helix
 from autopilot.mission.items import GLOBAL_FRAMES, RELATIVE_FRAMES, MavCmd, MavFrame, MissionItem
@@ -50,10 +51,6 @@ YAW_SLEW_DEFAULT = math.radians(60.0)   # CONDITION_YAW with param2 = 0 (AC_Auto
 YAW_REACHED = math.radians(2.0)         # Copter verify_yaw: within 2 deg
 _SEVERITY_INFO = 6
 _SEVERITY_WARNING = 4
-
-
-def _wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class _Line:
@@ -269,7 +266,7 @@ class MissionRunner:
             if item.param4 == 1.0:
                 delta = math.radians(item.param1) * (-1.0 if item.param3 == -1.0 else 1.0)
             else:
-                delta = _wrap_pi(math.radians(item.param1) - yaw0)
+                delta = wrap_pi(math.radians(item.param1) - yaw0)
                 if item.param3 != 0.0 and delta * item.param3 < 0.0:
                     delta += 2.0 * math.pi * item.param3      # go round the way asked
             rate = math.radians(item.param2) if item.param2 > 0.0 else YAW_SLEW_DEFAULT
@@ -296,13 +293,13 @@ class MissionRunner:
         t0, yaw0, delta, rate = self._yaw_slew
         if t - t0 < abs(delta) / rate:
             return False
-        return abs(_wrap_pi(float(estimate.euler[2]) - (yaw0 + delta))) <= YAW_REACHED
+        return abs(wrap_pi(float(estimate.euler[2]) - (yaw0 + delta))) <= YAW_REACHED
 
     def _update_yaw(self, t: float, path=None, s: float = 0.0, turn_rate: float = 0.0) -> None:
         if self._yaw_slew is not None:
             t0, yaw0, delta, rate = self._yaw_slew
             done = min(abs(delta), rate * (t - t0))
-            self._yaw = _wrap_pi(yaw0 + math.copysign(done, delta))
+            self._yaw = wrap_pi(yaw0 + math.copysign(done, delta))
             self._yaw_rate = math.copysign(rate, delta) if done < abs(delta) else 0.0
         elif path is not None and math.isfinite(path.heading(s)):
             self._yaw = path.heading(s)

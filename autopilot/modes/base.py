@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.control.setpoint import Setpoint
+from autopilot.estimator.quaternion import wrap_pi  # noqa: F401 - the modes' angle wrap, imported from here
 from autopilot.hal import PilotInput
 
 NAN3 = np.full(3, np.nan)
@@ -72,11 +73,6 @@ class Mode:
 
     def update(self, ctx: ModeContext) -> Setpoint:
         raise NotImplementedError
-
-
-def wrap_pi(angle: float) -> float:
-    """Wrap an angle to [-pi, pi) [rad]."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def deadzone(x: float, width: float = 0.05) -> float:

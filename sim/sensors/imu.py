@@ -42,7 +42,7 @@ def ned_to_body(qw: float, qx: float, qy: float, qz: float, a: float, b: float, 
     return (r00 * a + r10 * b + r20 * c, r01 * a + r11 * b + r21 * c, r02 * a + r12 * b + r22 * c)
 
 
-BLOCK_ROWS = 256     # samples drawn per numpy call
+BLOCK_ROWS = 256     # outputs (of k rate_hz samples each) whose noise one numpy call draws
 
 
 class Imu(Sensor):
