@@ -31,7 +31,7 @@ bench: $(STAMP)
 clean:
 	rm -rf $(VENV) build *.egg-info
 
-# The seed's helix (seed eq. 16 shape, a tenth of its size) flown with rov-gcs, recorded and plotted.
+# the paper's helix (paper eq. 16 shape, a tenth of its size) flown with rov-gcs, recorded and plotted.
 # Ports: MAVLink commands on DEMO_PORT, the recorder's tlog on DEMO_PORT+1, zenoh on DEMO_ZENOH.
 DEMO_DIR   ?= demo-out
 DEMO_PORT  ?= 14550

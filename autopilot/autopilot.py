@@ -22,7 +22,7 @@ from autopilot.failsafe import Action, Failsafes, Inputs
 from autopilot.geo import GeoOrigin
 from autopilot.mission import Mission, MissionRunner
 from autopilot.modes import MODE_CLASSES, GuidedTargets, ModeContext, mode_class
-from autopilot.estimator.quaternion import euler_from_quat
+from autopilot.rotations import euler_from_quat
 from autopilot.modes.base import wrap_pi
 from autopilot.modes.surface import Surface
 

@@ -2,7 +2,7 @@
 
 Like ArduPilot's AP_HAL and PX4's uORB topics, these small typed values are all the autopilot ever
 sees of the world (sensor samples in) and all it says to it (thruster commands out). A real vehicle
-would fill them from drivers; `sim/sitl.py` fills them from the simulated plant.
+would fill them from drivers; `sim/sitl/vehicle.py` fills them from the simulated plant.
 
 Conventions for every field: SI units, radians, time in seconds on the vehicle clock (simulated
 time in SITL), body frame FRD (x forward, y starboard, z down), earth frame NED.

@@ -25,11 +25,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pymavlink import mavutil  # noqa: E402
 
-from autopilot.mavlink import MavlinkEndpoint, framing, telemetry  # noqa: E402
+from autopilot.mavlink import MavlinkEndpoint, framing, messages  # noqa: E402
 from sim.sitl import SimulatedVehicle  # noqa: E402
 
 SIM_S = 5.0
-_build, _encode = telemetry.build_values, framing.FrameEncoder.encode_values   # the streams' path
+_build, _encode = messages.build_values, framing.FrameEncoder.encode_values   # the streams' path
 
 
 def _pinned_build():
@@ -53,7 +53,7 @@ def _pinned_encode():
 
 
 def ms_per_sim_s(config: str, poll_costs=None) -> float:
-    telemetry.build_values = _pinned_build() if config in ("free build", "free both") else _build
+    messages.build_values = _pinned_build() if config in ("free build", "free both") else _build
     framing.FrameEncoder.encode_values = _pinned_encode() if config in ("free encode", "free both") else _encode
     v = SimulatedVehicle()
     listener = ep = None
@@ -78,7 +78,7 @@ def ms_per_sim_s(config: str, poll_costs=None) -> float:
         v.run(SIM_S)
         return (time.perf_counter() - t0) / SIM_S * 1e3
     finally:
-        telemetry.build_values, framing.FrameEncoder.encode_values = _build, _encode
+        messages.build_values, framing.FrameEncoder.encode_values = _build, _encode
         if ep is not None:
             ep.close()
             listener.close()

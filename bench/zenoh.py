@@ -132,10 +132,10 @@ def main() -> None:
 
 
 def real_time_factor(seconds: float) -> None:
-    """The whole vehicle (sim.sitl) run flat out, without and with its telemetry attached (sim/sitl_telemetry.py)."""
+    """The whole vehicle (sim.sitl) run flat out, without and with its telemetry attached (sim/sitl/telemetry.py)."""
     try:
         from sim.sitl import SimulatedVehicle
-        from sim.sitl_telemetry import attach_telemetry
+        from sim.sitl.telemetry import attach_telemetry
     except ImportError as e:
         print(f"real-time factor: not measured, the vehicle does not import yet ({e})")
         return

@@ -41,8 +41,8 @@ MODES = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "CIRC
 MODE_NAMES = {v: k for k, v in MODES.items()}
 ARM_FORCE = 2989                  # ArduPilot: COMPONENT_ARM_DISARM param2 that forces arming
 DISARM_FORCE = 21196              # ... and that forces either
-SEED_RADIUS_M = 100.0             # seed eq. 16: x = 100 cos t, y = 100 sin t
-SEED_DEPTH_PER_TURN_M = 4.0 * math.pi   # seed eq. 16: z = -2 t, 2 m per radian
+PAPER_RADIUS_M = 100.0             # paper eq. 16: x = 100 cos t, y = 100 sin t
+PAPER_DEPTH_PER_TURN_M = 4.0 * math.pi   # paper eq. 16: z = -2 t, 2 m per radian
 HOLDABLE_SPEED_M_S = 0.5          # path speed the BlueROV2 Heavy holds with margin (tops out near 0.85 m/s)
 STATE_NAMES = {getattr(M, n): n[len("MAV_STATE_"):] for n in dir(M) if n.startswith("MAV_STATE_")
                and n != "MAV_STATE_ENUM_END"}
@@ -627,15 +627,15 @@ class Vehicle:
         return Waypoint(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, x=h.latitude / 1e7, y=h.longitude / 1e7,
                         z=h.altitude / 1000.0)
 
-    def helix(self, centre: tuple[float, float] | None = None, radius: float = SEED_RADIUS_M,
-              depth_per_turn: float = SEED_DEPTH_PER_TURN_M, turns: float = 1.0,
+    def helix(self, centre: tuple[float, float] | None = None, radius: float = PAPER_RADIUS_M,
+              depth_per_turn: float = PAPER_DEPTH_PER_TURN_M, turns: float = 1.0,
               speed: float = HOLDABLE_SPEED_M_S, clockwise: bool = True, start: bool = True,
               timeout: float | None = None) -> dict:
         """Upload a helix mission (DO_CHANGE_SPEED, then NAV_LOITER_TURNS in LOCAL_NED) and start it.
 
-        Defaults: the seed's eq. 16 geometry (100 m radius, 2 m of depth per radian, descending) at a path
+        Defaults: the paper's eq. 16 geometry (100 m radius, 2 m of depth per radian, descending) at a path
         speed the vehicle can hold. centre (north, east) [m]: default one radius south of the vehicle, so it
-        starts on the circle at the seed's t = 0 point (x = R, y = 0 from the centre). The vehicle must be
+        starts on the circle at the paper's t = 0 point (x = R, y = 0 from the centre). The vehicle must be
         armed to start (MISSION_START refuses otherwise)."""
         for label, v in (("radius", radius), ("turns", turns), ("speed", speed)):
             if not (math.isfinite(v) and v > 0):

@@ -1,7 +1,7 @@
-"""PNG figures from a recording (gcs_tools.record), after the seed paper's trajectory test.
+"""PNG figures from a recording (gcs_tools.record), after the paper's trajectory test.
 
-- trajectory.png: 3-D path against the reference (seed Fig. 9)
-- errors.png:     per-axis position errors in time and their histograms (seed Fig. 10)
+- trajectory.png: 3-D path against the reference (paper Fig. 9)
+- errors.png:     per-axis position errors in time and their histograms (paper Fig. 10)
 - attitude.png:   roll, pitch, yaw and depth: set-point against response
 - thrusters.png:  each thruster's command u in [-1, 1]
 - tracking.json:  the tracking figures (RMS, max, mean of the error per axis) the plots show
@@ -106,7 +106,7 @@ def figures_of_merit(track: dict) -> dict:
 
 
 def fig_trajectory(track: dict) -> Figure:
-    """3-D path against the reference, depth axis pointing down (seed Fig. 9)."""
+    """3-D path against the reference, depth axis pointing down (paper Fig. 9)."""
     fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     r, p = track["reference"], track["actual"]
@@ -122,7 +122,7 @@ def fig_trajectory(track: dict) -> Figure:
 
 
 def fig_errors(track: dict, bins: int = 40) -> Figure:
-    """Per-axis position error in time (top row) and its histogram (bottom row) (seed Fig. 10)."""
+    """Per-axis position error in time (top row) and its histogram (bottom row) (paper Fig. 10)."""
     fig = Figure(figsize=(12, 6), layout="constrained")
     axes = fig.subplots(2, 3)
     for i, label in enumerate(AXIS_LABELS):

@@ -81,7 +81,7 @@ def _deriv(x, p, fc, vcx, vcy, vcz, out, s):
     R21 = 2.0 * (qy * qz + qx * qw)
     R22 = 1.0 - 2.0 * (qx * qx + qy * qy)
     u, v, w, pr, qr, rr = x[7], x[8], x[9], x[10], x[11], x[12]
-    # p_dot = R nu1 (seed eq. 12); q_dot = 1/2 q (x) [0, omega]
+    # p_dot = R nu1 (paper eq. 12); q_dot = 1/2 q (x) [0, omega]
     out[0] = R00 * u + R01 * v + R02 * w
     out[1] = R10 * u + R11 * v + R12 * w
     out[2] = R20 * u + R21 * v + R22 * w
@@ -144,7 +144,7 @@ def _deriv(x, p, fc, vcx, vcy, vcz, out, s):
     rhs[3] -= m * (gy * wv2 - gz * wv1) - (l1 * rr - l2 * qr)
     rhs[4] -= m * (gz * wv0 - gx * wv2) - (l2 * pr - l0 * rr)
     rhs[5] -= m * (gx * wv1 - gy * wv0) - (l0 * qr - l1 * pr)
-    # - g(eta): g = -[(W - B) k; r_G x W k - r_B x B k], k = R^T e_z (seed eq. 10, Fossen's sign)
+    # - g(eta): g = -[(W - B) k; r_G x W k - r_B x B k], k = R^T e_z (paper eq. 10, Fossen's sign)
     frac = min(1.0, max(0.0, x[2] / p[P_H] + 0.5))      # buoyancy fades out above the surface
     W = p[P_W]
     B = p[P_B] * frac

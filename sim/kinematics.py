@@ -1,4 +1,4 @@
-"""Kinematics: skew matrix, zyx Euler transforms (seed eq. 12-13) and unit quaternions.
+"""Kinematics: skew matrix, zyx Euler transforms (paper eq. 12-13) and unit quaternions.
 
 Quaternions are [w, x, y, z] and rotate body FRD vectors into NED: v_ned = R(q) v_body.
 Angles in radians. These are the readable reference functions; the plant's fast kernel
@@ -12,13 +12,13 @@ import numpy as np
 
 
 def S(a) -> np.ndarray:
-    """Skew-symmetric matrix with S(a) b = a x b and S(a) = -S(a)^T (seed eq. 7 text)."""
+    """Skew-symmetric matrix with S(a) b = a x b and S(a) = -S(a)^T (paper eq. 7 text)."""
     a0, a1, a2 = np.asarray(a, dtype=float)
     return np.array([[0.0, -a2, a1], [a2, 0.0, -a0], [-a1, a0, 0.0]])
 
 
 def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:
-    """J1(eta2): body-to-NED rotation for zyx Euler angles (seed eq. 13; Fossen 2021 eq. 2.18)."""
+    """J1(eta2): body-to-NED rotation for zyx Euler angles (paper eq. 13; Fossen 2021 eq. 2.18)."""
     cphi, sphi = np.cos(phi), np.sin(phi)
     cth, sth = np.cos(theta), np.sin(theta)
     cpsi, spsi = np.cos(psi), np.sin(psi)
@@ -30,7 +30,7 @@ def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def Tzyx(phi: float, theta: float) -> np.ndarray:
-    """J2(eta2): body rates [p, q, r] to Euler-angle rates. Singular at theta = +-90 deg (seed eq. 13 text)."""
+    """J2(eta2): body rates [p, q, r] to Euler-angle rates. Singular at theta = +-90 deg (paper eq. 13 text)."""
     cth = np.cos(theta)
     if abs(cth) < 1e-12:
         raise ValueError("Tzyx is singular at theta = +-90 deg; integrate a quaternion instead")
@@ -43,7 +43,7 @@ def Tzyx(phi: float, theta: float) -> np.ndarray:
 
 
 def J(eta) -> np.ndarray:
-    """J(eta) = blockdiag(J1, J2), so eta_dot = J(eta) nu (seed eq. 12-13)."""
+    """J(eta) = blockdiag(J1, J2), so eta_dot = J(eta) nu (paper eq. 12-13)."""
     eta = np.asarray(eta, dtype=float)
     out = np.zeros((6, 6))
     out[:3, :3] = Rzyx(eta[3], eta[4], eta[5])

@@ -1,4 +1,4 @@
-"""Kinetics (seed eq. 4-11; Fossen 2021 ch. 3-10) as plain, readable numpy functions.
+"""Kinetics (paper eq. 4-11; Fossen 2021 ch. 3-10) as plain, readable numpy functions.
 
 This is the reference model: the fast kernel in sim/_rk4.py repeats it in scalar form and the tests
 compare the two. Body FRD, origin CO, NED earth frame, SI units, radians.
@@ -7,7 +7,7 @@ Equation of motion with an irrotational current constant in NED (Fossen 2021 ch.
     M_RB nu_dot + C_RB(nu) nu + M_A nu_r_dot + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau
 with nu_r = nu - nu_c, nu_c = [R^T v_c; 0], and, since v_c is constant in NED, nu_c_dot = [-omega x nu_c1; 0].
 C_RB uses the linear-velocity-independent form, for which M_RB nu_dot + C_RB(nu) nu equals the same
-expression in nu_r (Property 10.1); so the model is equally the seed's eq. 5 written in nu_r.
+expression in nu_r (Property 10.1); so the model is equally the paper's eq. 5 written in nu_r.
 
 Full state x = [p_ned (3), q (4, [w, x, y, z] body to NED), nu (6), thrust (n, N)].
 """
@@ -21,14 +21,14 @@ from sim.thrusters import ThrusterArrays, lag_derivative, steady_thrust
 
 
 def M_RB(mass: float, r_G, I_b) -> np.ndarray:
-    """Rigid-body mass matrix about CO (seed eq. 7): [[m I3, -m S(r_G)], [m S(r_G), I_b]]."""
+    """Rigid-body mass matrix about CO (paper eq. 7): [[m I3, -m S(r_G)], [m S(r_G), I_b]]."""
     s = S(r_G)
     return np.block([[mass * np.eye(3), -mass * s], [mass * s, np.asarray(I_b, dtype=float)]])
 
 
 def C_RB(mass: float, r_G, I_b, nu) -> np.ndarray:
     """Rigid-body Coriolis-centripetal matrix, linear-velocity-independent form (Fossen 2021 ch. 3):
-    [[m S(nu2), -m S(nu2) S(r_G)], [m S(r_G) S(nu2), -S(I_b nu2)]]; skew-symmetric. Seed eq. 8 is this form."""
+    [[m S(nu2), -m S(nu2) S(r_G)], [m S(r_G) S(nu2), -S(I_b nu2)]]; skew-symmetric. Paper eq. 8 is this form."""
     w = np.asarray(nu, dtype=float)[3:]
     sw, sg = S(w), S(r_G)
     return np.block([[mass * sw, -mass * sw @ sg], [mass * sg @ sw, -S(np.asarray(I_b) @ w)]])
@@ -44,12 +44,12 @@ def C_A(M_A, nu_r) -> np.ndarray:
 
 
 def D(D_lin, D_quad, nu_r) -> np.ndarray:
-    """Damping matrix D(nu_r) = D_lin + diag(D_quad |nu_r|) (seed eq. 9 plus quadratic drag, Fossen 2021 ch. 6)."""
+    """Damping matrix D(nu_r) = D_lin + diag(D_quad |nu_r|) (paper eq. 9 plus quadratic drag, Fossen 2021 ch. 6)."""
     return np.asarray(D_lin, dtype=float) + np.diag(np.asarray(D_quad) * np.abs(nu_r))
 
 
 def g_restoring(W: float, B: float, r_G, r_B, R) -> np.ndarray:
-    """Restoring forces g(eta) (seed eq. 10 with Fossen's sign, so it sits on the left of eq. 5):
+    """Restoring forces g(eta) (paper eq. 10 with Fossen's sign, so it sits on the left of eq. 5):
     g = -[f_G + f_B; r_G x f_G + r_B x f_B], f_G = R^T [0, 0, W], f_B = -R^T [0, 0, B]; R = J1(eta2)."""
     k = np.asarray(R, dtype=float)[2, :]          # R^T e_z: NED down expressed in body axes
     f_G, f_B = W * k, -B * k
@@ -57,7 +57,7 @@ def g_restoring(W: float, B: float, r_G, r_B, R) -> np.ndarray:
 
 
 def g_special(W: float, z_G: float, z_B: float, phi: float, theta: float) -> np.ndarray:
-    """Seed eq. 11: g for W = B and x_G = x_B = y_G = y_B = 0."""
+    """Paper eq. 11: g for W = B and x_G = x_B = y_G = y_B = 0."""
     return np.array([0.0, 0.0, 0.0, (z_G - z_B) * W * np.cos(theta) * np.sin(phi),
                      (z_G - z_B) * W * np.sin(theta), 0.0])
 
@@ -90,10 +90,10 @@ def state_derivative(vehicle, x, u, current_ned) -> np.ndarray:
     q, nu, thrust = x[3:7], x[7:13], x[13:13 + n]
     R = rotation_from_quat(q)
     arrays = ThrusterArrays.of(vehicle.thrusters)
-    tau = vehicle.configuration_matrix() @ thrust               # tau = T f (seed eq. 15 generalised)
+    tau = vehicle.configuration_matrix() @ thrust               # tau = T f (paper eq. 15 generalised)
     B = vehicle.B * submerged_fraction(x[2], vehicle.hull_height)
     return np.concatenate([
-        R @ nu[:3],                                              # p_dot = J1 nu1 (seed eq. 12)
+        R @ nu[:3],                                              # p_dot = J1 nu1 (paper eq. 12)
         quat_derivative(q, nu[3:]),                              # q_dot = 1/2 q (x) [0, omega]
         nu_dot(vehicle, R, nu, current_ned, tau, B),
         lag_derivative(arrays, thrust, steady_thrust(arrays, u)),

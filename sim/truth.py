@@ -1,6 +1,6 @@
 """The plant's true state, as one immutable snapshot: what sensors sample and tests compare against.
 
-Frames: earth NED, body FRD. SI units, radians. The autopilot never sees this (only `sim/sitl.py`
+Frames: earth NED, body FRD. SI units, radians. The autopilot never sees this (only `sim/sitl/vehicle.py`
 passes sensor samples across); tests and the Zenoh truth topic do.
 
 The same state also exists as one flat "truth vector" (layout below): the plant fills it with one

@@ -21,7 +21,7 @@ class VehicleFileError(ValueError):
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
-    # S(a) b = a x b (seed eq. 7 notation); kept local so the loader has no dependency on kinematics.
+    # S(a) b = a x b (paper eq. 7 notation); kept local so the loader has no dependency on kinematics.
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
@@ -73,7 +73,7 @@ def _symmetric(a: np.ndarray, key: str) -> None:
 class ThrusterModel:
     """One thruster. position [m] of its centre in body FRD; direction: unit thrust vector in body FRD.
 
-    Thrust for command u in [-1, 1] (seed eq. 15 maps thrusts to tau; this maps commands to thrusts):
+    Thrust for command u in [-1, 1] (paper eq. 15 maps thrusts to tau; this maps commands to thrusts):
     zero inside |u| < deadband, else max_forward_n (u > 0) or max_reverse_n (u < 0) times
     (u^2 - deadband^2) / (1 - deadband^2), a quadratic through zero at the dead-band edge and the
     datasheet figure at full command. time_constant_s: first-order lag [s]; max_current_a at full thrust.
@@ -172,7 +172,7 @@ class VehicleModel:
 
     @property
     def B(self) -> float:
-        """Buoyancy rho g V [N] when fully submerged (seed eq. 10 text)."""
+        """Buoyancy rho g V [N] when fully submerged (paper eq. 10 text)."""
         return self.rho * self.g * self.volume
 
     @property
@@ -183,7 +183,7 @@ class VehicleModel:
 
     @property
     def M_RB(self) -> np.ndarray:
-        """Rigid-body mass matrix about CO, seed eq. 7: [[m I, -m S(r_G)], [m S(r_G), I_b]]."""
+        """Rigid-body mass matrix about CO, paper eq. 7: [[m I, -m S(r_G)], [m S(r_G), I_b]]."""
         s = _skew(self.r_G)
         m = self.mass
         return np.block([[m * np.eye(3), -m * s], [m * s, self.inertia_CO]])
@@ -195,11 +195,11 @@ class VehicleModel:
 
     @property
     def M(self) -> np.ndarray:
-        """M = M_RB + M_A (seed eq. 4-5, M_UROV)."""
+        """M = M_RB + M_A (paper eq. 4-5, M_UROV)."""
         return self.M_RB + self.M_A
 
     def configuration_matrix(self) -> np.ndarray:
-        """T (6 x n): column i = [e_i; r_i x e_i], so tau = T f (seed eq. 15 is one instance)."""
+        """T (6 x n): column i = [e_i; r_i x e_i], so tau = T f (paper eq. 15 is one instance)."""
         cols = [np.concatenate([t.direction, np.cross(t.position, t.direction)]) for t in self.thrusters]
         return np.array(cols).T
 
@@ -224,9 +224,13 @@ def _check_keys(table, allowed: set[str], where: str, required: set[str] | None 
         raise VehicleFileError(f"{where}: missing key(s) {missing}")
 
 
+# Old names of shipped vehicles, so existing command lines keep working (the paper was once called "the seed").
+VEHICLE_ALIASES = {"seed_5thruster": "paper_5thruster"}
+
+
 def resolve_vehicle_path(name_or_path: str | Path) -> Path:
-    """A bare name means sim/vehicles/<name>.toml; anything else is a path."""
-    text = str(name_or_path)
+    """A bare name means sim/vehicles/<name>.toml (or an old name in VEHICLE_ALIASES); anything else is a path."""
+    text = VEHICLE_ALIASES.get(str(name_or_path), str(name_or_path))
     if "/" not in text and "\\" not in text and not text.endswith(".toml"):
         return VEHICLE_DIR / f"{text}.toml"
     return Path(text)

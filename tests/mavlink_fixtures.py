@@ -16,7 +16,7 @@ from pymavlink import mavutil
 
 from autopilot.mavlink import MavlinkEndpoint
 from sim.sitl import SimulatedVehicle
-from sim.sitl_main import run_paced
+from sim.sitl.main import run_paced
 
 GCS_SYSID = 255
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from autopilot.control.allocation import Allocator
-from autopilot.control.frames import SEED_BETA, SEED_DELTA, frame
+from autopilot.control.frames import PAPER_BETA, PAPER_DELTA, frame
 from autopilot.params import Params
 
 
@@ -85,7 +85,7 @@ def test_seed_frame_couples_sway_and_roll_by_delta_over_sin_beta():
     a = allocator(7)
     assert a.rank == 5
     assert a.coupled == (("y", "roll"),) and a.uncontrollable == ()
-    k = SEED_DELTA / math.sin(SEED_BETA)
+    k = PAPER_DELTA / math.sin(PAPER_BETA)
     assert a.coupling_factor("y", "roll") == pytest.approx(k)
     rng = np.random.default_rng(7)
     for _ in range(50):                                     # every achievable wrench obeys K = k Y
@@ -120,7 +120,7 @@ def test_six_thruster_bluerov2_cannot_pitch():
 
 def test_nominal_frames_agree_with_the_simulator_vehicle_files():
     sim = pytest.importorskip("sim")
-    for name, config in (("bluerov2_heavy", 2), ("seed_5thruster", 7)):
+    for name, config in (("bluerov2_heavy", 2), ("paper_5thruster", 7)):
         assert np.allclose(sim.load_vehicle(name).configuration_matrix(), frame(config).B, atol=1e-12)
     true_b = sim.load_vehicle("bluerov2").configuration_matrix()
     nominal = frame(1).B

@@ -1,6 +1,6 @@
 """The six-DOF controller: frames and wrapping, feed-forward, manual axes, anti-windup, bumpless transfer,
 and closed-loop steps on the nonlinear plant (estimate built from the plant's true state) against the
-seed's targets: rise <= 2 s, settling (5 % band) <= 5 s, steady error <= 5 %, overshoot <= 30 %."""
+the paper's targets: rise <= 2 s, settling (5 % band) <= 5 s, steady error <= 5 %, overshoot <= 30 %."""
 from __future__ import annotations
 
 import math
@@ -11,7 +11,7 @@ import pytest
 
 from autopilot.control import Allocator, Controller, Setpoint
 from autopilot.params import Params
-from sim.sitl_lab import Feedback
+from sim.sitl.lab import Feedback
 
 LOOP_HZ = 50.0               # SCHED_LOOP_RATE default
 PLANT_DT = 0.005             # sim.DEFAULT_DT
@@ -24,7 +24,7 @@ TrueEstimate = Feedback
 
 
 def estimate_at(eta, nu=np.zeros(6)) -> TrueEstimate:
-    from autopilot.estimator.quaternion import quat_from_euler, rotation_from_quat
+    from autopilot.rotations import quat_from_euler, rotation_from_quat
     q = np.array(quat_from_euler(*eta[3:]))
     R = rotation_from_quat(q)
     eta, nu = np.asarray(eta, float), np.asarray(nu, float)

@@ -11,7 +11,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 from ekf_truth import Manoeuvre, SensorSet, default_params, fly, make_samples
 from autopilot.estimator import Estimate, Estimator
 from autopilot.estimator.kernels import gated_update, inject_error
-from autopilot.estimator import quaternion as qt
+from autopilot import rotations as qt
 from autopilot.estimator.params import PARAMS
 from autopilot.hal import BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix, PressureSample
 
@@ -354,7 +354,7 @@ def test_a_fix_older_than_the_history_is_refused(flight):
 def test_params_are_valid_and_the_real_store_works():
     names = [d.name for d in PARAMS]
     assert len(names) == len(set(names)) and all(len(n) <= 16 for n in names)
-    from autopilot.params.params import Params
+    from autopilot.params.values import Params
     p = Params()
     est = Estimator(p)
     p["EK_PREDICT_HZ"] = 25.0          # a change is picked up through subscribe

@@ -1,4 +1,4 @@
-"""The seed eq. 16 helix: consistent derivatives, right geometry, constant speed, sane at 100 m radius."""
+"""The paper eq. 16 helix: consistent derivatives, right geometry, constant speed, sane at 100 m radius."""
 import math
 
 import numpy as np
@@ -66,8 +66,8 @@ def test_rests_outside_its_time_span():
 
 
 def test_seed_100m_helix_is_sane():
-    h = Helix.seed_eq16(speed=0.5, turns=2.0, centre_ned=(0.0, 0.0, 2.0))
-    # seed eq. 16: x = 100 cos t, y = 100 sin t, |dz/dt| = 2 with t the angle
+    h = Helix.paper_eq16(speed=0.5, turns=2.0, centre_ned=(0.0, 0.0, 2.0))
+    # paper eq. 16: x = 100 cos t, y = 100 sin t, |dz/dt| = 2 with t the angle
     for angle in (0.0, 1.0, 2.5, 7.0):
         s = angle * h.rho
         p, _, _ = h.state_at(s, 0.0)

@@ -1,4 +1,4 @@
-"""Kinematics and restoring forces: S, J1, J2, quaternions, seed eq. 10-11."""
+"""Kinematics and restoring forces: S, J1, J2, quaternions, paper eq. 10-11."""
 import numpy as np
 import pytest
 

@@ -49,7 +49,7 @@ def test_input_matrix_is_the_inverse_inertia_and_the_models_are_second_order():
     assert len(models["z"]["den"]) == 3
 
 
-@pytest.mark.parametrize("vehicle, rank, coupled", [("bluerov2_heavy", 6, []), ("seed_5thruster", 5, [["y", "roll"]]),
+@pytest.mark.parametrize("vehicle, rank, coupled", [("bluerov2_heavy", 6, []), ("paper_5thruster", 5, [["y", "roll"]]),
                                                     ("bluerov2", 5, [["x", "pitch"]])])
 def test_controllability_names_the_coupled_dofs(vehicle, rank, coupled):
     c = controllability(linearize(vehicle))

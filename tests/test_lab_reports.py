@@ -7,7 +7,7 @@ import math
 import pytest
 
 from gcs_tools.lab.cli import main
-from gcs_tools.lab.seed import DOFS, fmt
+from gcs_tools.lab.paper import DOFS, fmt
 
 
 def _run(tmp_path, name, *extra):
@@ -27,7 +27,7 @@ def test_step_report_and_json(tmp_path):
         assert _finite(data[d][k] for k in keys), data[d]
         assert fmt(data[d]["rise_time_s"]) in text
     assert (out / "table3_steps.png").stat().st_size > 1000 and (out / "fig8b.png").exists()
-    # Without control the attitude does not follow the step (seed Fig. 8a, red); with control it does.
+    # Without control the attitude does not follow the step (paper Fig. 8a, red); with control it does.
     assert data["fig8a"]["off"]["roll"]["steady_error_pct"] > 50.0
     assert data["fig8a"]["on"]["roll"]["steady_error_pct"] < 5.0
 
@@ -54,7 +54,7 @@ def test_helix_report_and_json(tmp_path):
 
 
 def test_linearize_json_and_bad_input(tmp_path):
-    _, data, _ = _run(tmp_path, "linearize", "--vehicle", "seed_5thruster")
+    _, data, _ = _run(tmp_path, "linearize", "--vehicle", "paper_5thruster")
     assert data["controllability"]["rank"] == 5
     assert main(["linearize", "--vehicle", "no_such_vehicle", "--out", str(tmp_path / "x"), "--quiet"]) == 1
     with pytest.raises(SystemExit):

@@ -1,11 +1,11 @@
-"""rov-lab tune: gains that meet the seed's targets on the linear model, and the committed tuning on the plant."""
+"""rov-lab tune: gains that meet the paper's targets on the linear model, and the committed tuning on the plant."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
 
-from gcs_tools.lab.seed import TARGETS
+from gcs_tools.lab.paper import TARGETS
 from gcs_tools.lab.steps import step_run
 from gcs_tools.lab.tune import tune
 

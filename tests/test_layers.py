@@ -8,11 +8,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 OURS = {"sim", "autopilot", "gcs_tools"}
-BRIDGES = {"sim/sitl.py", "sim/sitl_main.py", "sim/sitl_telemetry.py", "sim/sitl_lab.py"}
-# The lab (gcs_tools/lab) reproduces the seed's experiments on the plant itself: it may use sim's public
-# API (load_vehicle, Plant, BatchPlant from `sim`) and the bridges sim.sitl / sim.sitl_lab; the rest of
+# The one bridge rule: nothing in sim/ outside the package sim/sitl/ imports autopilot.
+BRIDGE_PACKAGE = "sim/sitl/"
+# The lab (gcs_tools/lab) reproduces the paper's experiments on the plant itself: it may use sim's public
+# API (load_vehicle, Plant, BatchPlant from `sim`) and the bridges sim.sitl / sim.sitl.lab; the rest of
 # gcs_tools talks to the vehicle only over MAVLink and Zenoh.
-LAB_SIM_MODULES = {"sim", "sim.sitl", "sim.sitl_lab"}
+LAB_SIM_MODULES = {"sim", "sim.sitl", "sim.sitl.lab"}
 
 
 def imported_packages(path: Path) -> set[str]:
@@ -32,7 +33,7 @@ def files(package: str) -> list[Path]:
 
 
 def allowed(rel: str) -> set[str]:
-    if rel in BRIDGES:
+    if rel.startswith(BRIDGE_PACKAGE):
         return {"sim", "autopilot"}
     top = rel.split("/")[0]
     if top == "sim":

@@ -122,7 +122,7 @@ def test_values_a_message_cannot_carry_raise_and_do_not_use_a_sequence_number():
 def test_streamed_values_of_every_telemetry_builder_make_the_requested_message_frame():
     """The streams send each builder's values without a message object; a REQUEST_MESSAGE builds the
     pymavlink message from the same values. Both must be the same frame, for every builder."""
-    from autopilot.mavlink.telemetry import BUILDERS, build_values
+    from autopilot.mavlink.messages import BUILDERS, build_values
     from sim.sitl import SimulatedVehicle
     v = SimulatedVehicle(eta=[0, 0, 2.0, 0, 0, 0])
     v.run(3.0)

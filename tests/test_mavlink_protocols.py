@@ -14,7 +14,7 @@ from autopilot.mavlink import ftp
 from autopilot.mavlink.mission_protocol import MissionProtocol, item_from_message, message_from_item
 from autopilot.mavlink.param_protocol import ParamProtocol
 from autopilot.mavlink.streams import StreamScheduler
-from autopilot.mavlink.telemetry import BUILDERS
+from autopilot.mavlink.messages import BUILDERS
 from autopilot.mission import Mission, MissionItem
 from autopilot.params import Params
 

@@ -420,7 +420,7 @@ def test_loiter_turns_at_entry_depth_is_a_circle():
 
 
 def test_seed_100m_helix_flies_as_a_mission_item():
-    # seed eq. 16: R = 100 m, 2 m of depth per radian; one turn from 2 m to 2 + 4 pi m at 0.5 m/s
+    # paper eq. 16: R = 100 m, 2 m of depth per radian; one turn from 2 m to 2 + 4 pi m at 0.5 m/s
     p = params(WPNAV_SPEED=50.0, WPNAV_ACCEL=50.0, WPNAV_SPEED_DN=30.0)
     end_depth = 2.0 + 4 * math.pi
     m = mission_of([WP(1, 100.0, 0.0, 2.0), _turns(2, 0.0, 0.0, end_depth, 100.0, 1.0)])

@@ -38,7 +38,7 @@ def zero_crossings(t, y):
 
 
 # ----- the fast kernel is the reference model ----------------------------------------------------
-@pytest.mark.parametrize("name", ["bluerov2_heavy", "bluerov2", "seed_5thruster"])
+@pytest.mark.parametrize("name", ["bluerov2_heavy", "bluerov2", "paper_5thruster"])
 def test_kernel_derivative_equals_reference_model(name):
     rng = np.random.default_rng(7)
     base = load_vehicle(name)
@@ -104,7 +104,7 @@ def test_kinetic_energy_never_increases_without_thrust_current_or_restoring():
 @pytest.mark.parametrize("axis,inertia_index", [(3, 0), (4, 1)])
 def test_roll_and_pitch_oscillate_at_the_restoring_frequency_and_decay(axis, inertia_index):
     v = HEAVY
-    k = v.r_G[2] * v.W - v.r_B[2] * v.B              # restoring stiffness [N m / rad] from seed eq. 10
+    k = v.r_G[2] * v.W - v.r_B[2] * v.B              # restoring stiffness [N m / rad] from paper eq. 10
     inertia = v.inertia[inertia_index, inertia_index] + v.added_mass[axis, axis]
     omega_n = math.sqrt(k / inertia)
     assert omega_n == pytest.approx({3: 1.72, 4: 1.91}[axis], abs=0.015)     # the reference's figures

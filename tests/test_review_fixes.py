@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from autopilot.autopilot import Autopilot
-from autopilot.mavlink import telemetry
+from autopilot.mavlink import messages
 from autopilot.params import Params, registry
 
 
@@ -16,7 +16,7 @@ def test_home_position_reports_the_home_set_by_the_mission():
     ap = _autopilot()
     north_east = ap.origin.geo_from_ned([10.0, -5.0, 0.0])
     ap.home = north_east                  # what DO_SET_HOME in a mission does (Autopilot._mission_events)
-    msg = telemetry.build(telemetry.M.MAVLINK_MSG_ID_HOME_POSITION, ap, 1.0)
+    msg = messages.build(messages.M.MAVLINK_MSG_ID_HOME_POSITION, ap, 1.0)
     assert msg.latitude == round(north_east[0] * 1e7) and msg.longitude == round(north_east[1] * 1e7)
     assert (msg.x, msg.y, msg.z) == pytest.approx((10.0, -5.0, 0.0), abs=0.02)
 

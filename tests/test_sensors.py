@@ -361,7 +361,7 @@ BIAS = {"imu": ("gyro", np.array([0.1, -0.2, 0.3])), "mag": ("field", 0.05), "pr
 
 
 def twin_runs(name, fault, seconds=3.5, fault_at=1.0, clear_at=2.0):
-    """One seed run twice, a fault injected in the second between fault_at and clear_at.
+    """One seeded run twice, a fault injected in the second between fault_at and clear_at.
     Returns [(t, samples of that sensor in run a, in run b)] for every step."""
     a, b, battery = SensorSuite(seed=5), SensorSuite(seed=5), Battery()
     rows = []

@@ -1,6 +1,6 @@
 """Closed loop on the nonlinear plant with the EKF in the loop (never truth feedback): holds and steps.
 
-The seed's targets (section 2.3): rise time <= 2 s, settling <= 5 s, steady error <= 5 %, overshoot <= 30 %,
+the paper's targets (section 2.3): rise time <= 2 s, settling <= 5 s, steady error <= 5 %, overshoot <= 30 %,
 for 10 deg steps in roll, pitch and yaw and 1 m steps in x, y and z, measured on the true motion.
 """
 from __future__ import annotations
@@ -32,7 +32,7 @@ def test_depth_and_heading_hold_under_current():
 @pytest.mark.parametrize("dof", ["x", "y", "z", "yaw"])
 def test_position_and_yaw_steps_meet_seed_targets(dof):
     """z and yaw are judged on the true motion. x and y are judged on the feedback the loop closes on (the
-    EKF's position, as the seed judged its loops), because the acoustic fixes leave the estimate with about
+    EKF's position, as the paper judged its loops), because the acoustic fixes leave the estimate with about
     8 cm of one-sigma error, more than the 5 cm steady error a 1 m step allows; the true position must then
     end within the estimate's own 3-sigma of the target."""
     v = aligned_vehicle(depth=5.0, align_s=20.0)

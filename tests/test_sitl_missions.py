@@ -1,4 +1,4 @@
-"""Missions flown in AUTO on the nonlinear plant with the EKF in the loop: waypoints and the seed's helix."""
+"""Missions flown in AUTO on the nonlinear plant with the EKF in the loop: waypoints and the paper's helix."""
 from __future__ import annotations
 
 import math
@@ -29,7 +29,7 @@ def test_waypoint_mission_completes_in_order():
 
 
 def test_helix_tracked_under_current():
-    """A smaller helix than the seed's (radius 5 m, 1 m per turn, 1.5 turns), RMS error < 0.3 m under current."""
+    """A smaller helix than the paper's (radius 5 m, 1 m per turn, 1.5 turns), RMS error < 0.3 m under current."""
     v = aligned_vehicle(depth=2.0, current=(0.2, 0.1, 0.0))
     centre, radius = (5.0, 0.0), 5.0
     v.mission.set_items([HOME,

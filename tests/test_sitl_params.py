@@ -42,7 +42,7 @@ def test_bad_param_file_refused_with_line_numbers(tmp_path):
 
 def test_frame_follows_vehicle_unless_stored(tmp_path):
     assert SimulatedVehicle(vehicle="bluerov2").params["FRAME_CONFIG"] == 1
-    assert SimulatedVehicle(vehicle="seed_5thruster").params["FRAME_CONFIG"] == 7
+    assert SimulatedVehicle(vehicle="paper_5thruster").params["FRAME_CONFIG"] == 7
     with pytest.raises(ValueError, match="thrusters"):
         SimulatedVehicle(vehicle="bluerov2", param_values={"FRAME_CONFIG": 2})
 

@@ -12,8 +12,8 @@ HEAVY_TEXT = (VEHICLE_DIR / "bluerov2_heavy.toml").read_text()
 
 
 def test_shipped_vehicles_load():
-    assert {"bluerov2_heavy", "bluerov2", "seed_5thruster"} <= set(vehicle_names())
-    for name, n in (("bluerov2_heavy", 8), ("bluerov2", 6), ("seed_5thruster", 5)):
+    assert {"bluerov2_heavy", "bluerov2", "paper_5thruster"} <= set(vehicle_names())
+    for name, n in (("bluerov2_heavy", 8), ("bluerov2", 6), ("paper_5thruster", 5)):
         v = load_vehicle(name)
         assert len(v.thrusters) == n and v.configuration_matrix().shape == (6, n)
         assert np.all(np.linalg.eigvalsh(v.M) > 0) and np.allclose(v.M, v.M.T)
@@ -37,7 +37,7 @@ def test_standard_bluerov2_cannot_pitch():
 
 
 def test_seed_layout_locks_sway_and_roll():
-    v = load_vehicle("seed_5thruster")
+    v = load_vehicle("paper_5thruster")
     T = v.configuration_matrix()
     assert np.linalg.matrix_rank(T) == 5
     beta, delta = np.radians(30.0), 0.15

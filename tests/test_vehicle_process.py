@@ -19,7 +19,7 @@ def free_udp_port() -> int:
 
 def start(tmp_path, *extra):
     port = free_udp_port()
-    cmd = [sys.executable, "-m", "sim.sitl_main", "--no-zenoh", "--speedup", "5", "--store", str(tmp_path / "store"),
+    cmd = [sys.executable, "-m", "sim.sitl", "--no-zenoh", "--speedup", "5", "--store", str(tmp_path / "store"),
            "--mavlink", f"udpout:127.0.0.1:{port}", *extra]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True), port
 

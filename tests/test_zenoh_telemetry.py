@@ -362,7 +362,7 @@ def test_sample_hook_attached_only_while_a_sensor_topic_has_a_subscriber():
     """Any sample hook makes the vehicle stop its plant at every sensor sample, so the telemetry attaches
     one only while someone listens to a sensors/ topic; that listener then receives the samples."""
     from sim.sitl import SimulatedVehicle
-    from sim.sitl_telemetry import MATCH_REFRESH_S, attach_telemetry
+    from sim.sitl.telemetry import MATCH_REFRESH_S, attach_telemetry
     endpoint = free_endpoint()
     v = SimulatedVehicle()
     close = attach_telemetry(v, listen=(endpoint,))

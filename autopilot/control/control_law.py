@@ -16,7 +16,7 @@ import numba
 from numba import types
 
 from autopilot.control.pid import pid_reset, pid_saturated, pid_step, pid_step_from
-from autopilot.estimator.quaternion import wrap_pi
+from autopilot.rotations import wrap_pi
 
 # cfg: structure and switches, nominal W - B, BG and W, speed limits, outer-loop gains and rate limits.
 (CFG_CASCADE, CFG_RESTORE, CFG_FF_DAMP, CFG_NET_WEIGHT, CFG_BG, CFG_W, CFG_VXY_MAX, CFG_VZ_MAX,

@@ -1,7 +1,7 @@
 """The six-DOF controller: estimate + set-point -> body wrench tau = [X, Y, Z, K, M, N] [N, N m], body FRD.
 
 Two structures (CTL_STRUCTURE):
-  0 single loop, one PID per DOF as in the seed's Fig. 5: a_k = PID_k(e_k), with D on the measured rate.
+  0 single loop, one PID per DOF as in the paper's Fig. 5: a_k = PID_k(e_k), with D on the measured rate.
   1 cascade as ArduSub: position P -> velocity PID (AC_PosControl), angle P -> rate PID (AC_AttitudeControl).
 Errors: position errors are formed in NED and rotated into the body frame, e_b = R(q)^T (p_ref - p)
 (Fossen 2021 eq. 2.18); Euler-angle errors (yaw wrapped to +-pi) are mapped to body axes with

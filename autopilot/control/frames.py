@@ -11,9 +11,9 @@ Sources (keep consistent with the simulator's vehicle files):
   uncontrollable). The real horizontals sit 0.085 m low, which the true plant feels as a pitch moment 0.085 X
   while surging; holding that lever arm here would instead tie pitch to surge, and attitude priority would
   then throttle surge to about a tenth.
-- Seed frame (seed eq. 15) with alpha = 0.15 m, beta = 30 deg, delta = 0.15 m, placed physically as in
-  sim/vehicles/seed_5thruster.toml (eq. 15 as printed is not r x e of any placement; the physical columns
-  keep what the seed relies on: rank 5, X, Z, M, N independent, K = (delta / sin beta) Y).
+- The paper's frame (paper eq. 15) with alpha = 0.15 m, beta = 30 deg, delta = 0.15 m, placed physically as in
+  sim/vehicles/paper_5thruster.toml (eq. 15 as printed is not r x e of any placement; the physical columns
+  keep what the paper relies on: rank 5, X, Z, M, N independent, K = (delta / sin beta) Y).
 - All three frames carry the von Benzon hull figures (M, D), as the simulator's three vehicle files do.
 - T200 at 16 V: 51.4 N forward, 39.9 N reverse, dead band 1472..1528 us (28/400 of the command).
 
@@ -36,11 +36,11 @@ _M_DIAG = (13.5 + 6.36, 13.5 + 7.12, 13.5 + 18.68, 0.26 + 0.189, 0.23 + 0.135, 0
 _D_LIN = (13.7, 0.0, 33.0, 0.0, 0.8, 0.0)
 _D_QUAD = (141.0, 217.0, 190.0, 1.19, 0.47, 1.5)
 
-# Seed eq. 15 geometry: alpha longitudinal arm of the vertical group [m], beta tilt of T3, T4 from the
-# vertical [rad], delta yaw arm of the surge pair and roll arm of T3, T4 [m] (sim/vehicles/seed_5thruster.toml).
-SEED_ALPHA = 0.15
-SEED_BETA = np.deg2rad(30.0)
-SEED_DELTA = 0.15
+# Paper eq. 15 geometry: alpha longitudinal arm of the vertical group [m], beta tilt of T3, T4 from the
+# vertical [rad], delta yaw arm of the surge pair and roll arm of T3, T4 [m] (sim/vehicles/paper_5thruster.toml).
+PAPER_ALPHA = 0.15
+PAPER_BETA = np.deg2rad(30.0)
+PAPER_DELTA = 0.15
 
 _S = 0.7071067811865476
 _HEAVY_THRUSTERS = (
@@ -58,13 +58,13 @@ _BLUEROV2_THRUSTERS = tuple((name, (r[0], r[1], 0.0), e) for name, r, e in _HEAV
     ("T5 vertical starboard", (0.0, 0.218, 0.0), (0.0, 0.0, -1.0)),
     ("T6 vertical port", (0.0, -0.218, 0.0), (0.0, 0.0, -1.0)),
 )
-_SB, _CB = float(np.sin(SEED_BETA)), float(np.cos(SEED_BETA))
+_SB, _CB = float(np.sin(PAPER_BETA)), float(np.cos(PAPER_BETA))
 _SEED_THRUSTERS = (
-    ("T1 port surge", (0.0, -SEED_DELTA, 0.0), (1.0, 0.0, 0.0)),
-    ("T2 starboard surge", (0.0, SEED_DELTA, 0.0), (1.0, 0.0, 0.0)),
-    ("T3 aft starboard tilted", (-SEED_ALPHA, SEED_DELTA / _CB, 0.0), (0.0, _SB, _CB)),
-    ("T4 aft port tilted", (-SEED_ALPHA, -SEED_DELTA / _CB, 0.0), (0.0, -_SB, _CB)),
-    ("T5 forward vertical", (SEED_ALPHA, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ("T1 port surge", (0.0, -PAPER_DELTA, 0.0), (1.0, 0.0, 0.0)),
+    ("T2 starboard surge", (0.0, PAPER_DELTA, 0.0), (1.0, 0.0, 0.0)),
+    ("T3 aft starboard tilted", (-PAPER_ALPHA, PAPER_DELTA / _CB, 0.0), (0.0, _SB, _CB)),
+    ("T4 aft port tilted", (-PAPER_ALPHA, -PAPER_DELTA / _CB, 0.0), (0.0, -_SB, _CB)),
+    ("T5 forward vertical", (PAPER_ALPHA, 0.0, 0.0), (0.0, 0.0, 1.0)),
 )
 
 
@@ -119,7 +119,7 @@ def _frame(config: int, name: str, names: tuple[str, ...], B: np.ndarray) -> Fra
 
 
 FRAME_NAMES = {1: "BlueROV2 vectored (6 thrusters)", 2: "BlueROV2 Heavy vectored 6DOF (8 thrusters)",
-               7: "seed eq. 15 (5 thrusters)"}
+               7: "paper eq. 15 (5 thrusters)"}
 
 
 def frame(config: int) -> Frame:

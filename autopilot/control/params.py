@@ -9,7 +9,7 @@ one DOF):  M_kk x_ddot + d_k x_dot + k_k x = tau_k,  a1 = d_k / M_kk, a0 = k_k /
 damping and k_k = BG B the restoring stiffness in roll and pitch (0 when CTL_RESTORE cancels it, the default,
 and always in translation and yaw).
 
-Single loop (CTL_STRUCTURE 0, seed Fig. 5): a = P e + I int(e) - D x_dot gives
+Single loop (CTL_STRUCTURE 0, paper Fig. 5): a = P e + I int(e) - D x_dot gives
     s^3 + (a1 + D) s^2 + (a0 + P) s + I = (s + c w)(s^2 + 2 zeta w s + w^2)
     =>  D = (c + 2 zeta) w - a1,   P = (1 + 2 zeta c) w^2 - a0,   I = c w^3.
 The slow real pole c w sits near the PI zero I / P, so it adds little overshoot and removes steady error.
@@ -91,7 +91,7 @@ def _rate_loop(prefix: str, axis: str, label: str, w: float, units: str, imax: f
 
 PARAMS: tuple[ParamDef, ...] = (
     ParamDef("CTL_STRUCTURE", INT8, 1, 0, 1, "",
-             "Control structure: 0 the seed's single-loop PID per DOF (seed Fig. 5), 1 cascade as ArduSub "
+             "Control structure: 0 the paper's single-loop PID per DOF (paper Fig. 5), 1 cascade as ArduSub "
              "(position P -> velocity PID, angle P -> rate PID). Default chosen by measurement "
              "(bench/control.py).", values={0: "Single loop (seed)", 1: "Cascade (ArduSub)"}),
     ParamDef("CTL_RESTORE", INT8, 1, 0, 1, "",

@@ -36,7 +36,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from autopilot.estimator.estimate import Estimate
 from autopilot.estimator.kernels import condition_P, gated_update, predict_nominal
-from autopilot.estimator.quaternion import (euler_from_quat, quat_from_euler, quat_normalize, rotation_from_quat,
+from autopilot.rotations import (euler_from_quat, quat_from_euler, quat_normalize, rotation_from_quat,
                                             wrap_pi)
 from autopilot.hal import (BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix,
                            PressureSample)

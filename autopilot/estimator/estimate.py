@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.estimator.quaternion import rotation_from_quat
+from autopilot.rotations import rotation_from_quat
 
 
 @dataclass(frozen=True, slots=True)

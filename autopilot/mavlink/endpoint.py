@@ -1,4 +1,4 @@
-"""MavlinkEndpoint: the vehicle's MAVLink face, composing links, streams, telemetry, commands, control,
+"""MavlinkEndpoint: the vehicle's MAVLink face, composing links, streams, messages, commands, targets,
 parameters, missions and MAVFTP.
 
     endpoint = MavlinkEndpoint(host, ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"])
@@ -25,7 +25,7 @@ from collections.abc import Iterable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mavlink import commands, control, telemetry
+from autopilot.mavlink import commands, messages, targets
 from autopilot.mavlink.ftp import FtpServer
 from autopilot.mavlink.links import Link, Signing, key_from_bytes, load_signing_key, open_link
 from autopilot.mavlink.mission_protocol import MissionProtocol
@@ -83,7 +83,7 @@ class MavlinkEndpoint:
         except (OSError, ValueError):
             self.close()
             raise
-        self.streams = {link: StreamScheduler(telemetry.BUILDERS) for link in self.links}
+        self.streams = {link: StreamScheduler(messages.BUILDERS) for link in self.links}
         self.params_protocol = ParamProtocol()
         self.missions = MissionProtocol(self.system, COMPONENT, clock)
         self.ftp = FtpServer()
@@ -239,17 +239,17 @@ class MavlinkEndpoint:
         if ap.mode.number != self._last_mode or ap.armed != self._last_armed:
             # ArduSub sends a HEARTBEAT at once after a mode change (and arming state).
             self._last_mode, self._last_armed = ap.mode.number, ap.armed
-            self.broadcast_values(*telemetry.heartbeat(ap, t))
+            self.broadcast_values(*messages.heartbeat(ap, t))
         if ap.mission.changed != self._last_mission_change:
             self._last_mission_change = ap.mission.changed
-            self.broadcast_values(*telemetry.mission_current(ap, t))
+            self.broadcast_values(*messages.mission_current(ap, t))
         for link in self.links:
             due = self.streams[link].due(t)
             if not due or not link.peers:
                 continue
             for msg_id in due:
                 if msg_id not in built:
-                    built[msg_id] = telemetry.build_values(msg_id, ap, t)
+                    built[msg_id] = messages.build_values(msg_id, ap, t)
                 message = built[msg_id]
                 if message is not None:
                     link.broadcast_values(*message)
@@ -272,9 +272,9 @@ class MavlinkEndpoint:
         queues it); False if we cannot make it."""
         ap = self.host.autopilot
         if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            msg = telemetry.autopilot_version(ap, self.host.time_s, self.system)
+            msg = messages.autopilot_version(ap, self.host.time_s, self.system)
         else:
-            msg = telemetry.build(msg_id, ap, self.host.time_s)
+            msg = messages.build(msg_id, ap, self.host.time_s)
         if msg is None:
             return False
         self.reply_after_ack(peer, msg)
@@ -365,7 +365,7 @@ class MavlinkEndpoint:
             return
         ap = self.autopilot
         ap.gcs_heartbeat(t)
-        res = control.manual_control(ap, t, msg)
+        res = targets.manual_control(ap, t, msg)
         if not res.ok:
             self.refusal(f"MANUAL_CONTROL refused: {res.reason}", peer)
 
@@ -374,13 +374,13 @@ class MavlinkEndpoint:
             self.refusal(f"{name} refused: {res.reason}", peer)
 
     def _on_SET_POSITION_TARGET_LOCAL_NED(self, link, peer, msg, trusted, t):
-        self._control(peer, "position target", control.set_position_target_local_ned(self.autopilot, msg))
+        self._control(peer, "position target", targets.set_position_target_local_ned(self.autopilot, msg))
 
     def _on_SET_POSITION_TARGET_GLOBAL_INT(self, link, peer, msg, trusted, t):
-        self._control(peer, "position target", control.set_position_target_global_int(self.autopilot, msg))
+        self._control(peer, "position target", targets.set_position_target_global_int(self.autopilot, msg))
 
     def _on_SET_ATTITUDE_TARGET(self, link, peer, msg, trusted, t):
-        self._control(peer, "attitude target", control.set_attitude_target(self.autopilot, msg))
+        self._control(peer, "attitude target", targets.set_attitude_target(self.autopilot, msg))
 
     # parameters
     def _on_PARAM_REQUEST_LIST(self, link, peer, msg, trusted, t):

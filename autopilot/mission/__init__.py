@@ -1,4 +1,4 @@
-"""Missions: the stored item list, the runner that flies it, and the seed eq. 16 helix."""
+"""Missions: the stored item list, the runner that flies it, and the paper eq. 16 helix."""
 from autopilot.mission.helix import Helix
 from autopilot.mission.items import MavCmd, MavFrame, MissionItem
 from autopilot.mission.mission import Mission, MissionError

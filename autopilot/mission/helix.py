@@ -1,8 +1,8 @@
-"""The helix of seed eq. 16 as a reference generator: position, velocity and acceleration feed-forward.
+"""The helix of paper eq. 16 as a reference generator: position, velocity and acceleration feed-forward.
 
-The seed (section 3) tracks x(t) = 100 cos t, y(t) = 100 sin t, z(t) = -2 t: a 100 m radius helix
-with 2 m of height per radian (4 pi = 12.6 m a turn; the seed's text says "-50 m pitch", which the
-equation does not give: we follow the equation). In the seed's scaling t is the angle itself, so
+The paper (section 3) tracks x(t) = 100 cos t, y(t) = 100 sin t, z(t) = -2 t: a 100 m radius helix
+with 2 m of height per radian (4 pi = 12.6 m a turn; the paper's text says "-50 m pitch", which the
+equation does not give: we follow the equation). In the paper's scaling t is the angle itself, so
 the vehicle would run at sqrt(100^2 + 2^2) = 100 m/s. Here the same curve is travelled at a
 constant speed along the path that an ROV can hold (0.5 m/s say): tangential plus vertical
 components make up `speed`.
@@ -22,10 +22,10 @@ so for a point moving with path speed s_dot and path acceleration s_ddot
     v = dp/ds s_dot,   a = d2p/ds2 s_dot^2 + dp/ds s_ddot,   d2p/ds2 = -(R cos theta, R sin theta, 0) / rho^2
 
 The centripetal term is kappa s_dot^2 = R s_dot^2 / rho^2 (0.0025 m/s^2 at 0.5 m/s on the 100 m
-circle). Nothing here assumes R small: the 100 m seed helix and a 2 m test helix use the same code,
+circle). Nothing here assumes R small: the 100 m paper helix and a 2 m test helix use the same code,
 and the angle is formed from s, not accumulated, so there is no drift over long runs.
-The seed's x, y map to north, east (t increasing is then clockwise from above), and its z = -2 t is
-read as altitude: the seed helix descends (depth_change > 0), as a helix begun at the surface must.
+the paper's x, y map to north, east (t increasing is then clockwise from above), and its z = -2 t is
+read as altitude: the paper's helix descends (depth_change > 0), as a helix begun at the surface must.
 """
 from __future__ import annotations
 
@@ -33,8 +33,8 @@ import math
 
 import numpy as np
 
-SEED_RADIUS_M = 100.0          # seed eq. 16
-SEED_DEPTH_PER_RAD_M = 2.0     # seed eq. 16: |dz/dt| = 2 with t the angle
+PAPER_RADIUS_M = 100.0          # paper eq. 16
+PAPER_DEPTH_PER_RAD_M = 2.0     # paper eq. 16: |dz/dt| = 2 with t the angle
 
 
 def _positive(name: str, value: float) -> float:
@@ -80,10 +80,10 @@ class Helix:
         self.duration = self.length / self.speed                    # [s] at constant speed
 
     @classmethod
-    def seed_eq16(cls, speed: float = 0.5, turns: float = 1.0, centre_ned=(0.0, 0.0, 0.0)) -> Helix:
-        """Seed eq. 16: radius 100 m, 2 m of depth per radian (descending), clockwise from north's
+    def paper_eq16(cls, speed: float = 0.5, turns: float = 1.0, centre_ned=(0.0, 0.0, 0.0)) -> Helix:
+        """Paper eq. 16: radius 100 m, 2 m of depth per radian (descending), clockwise from north's
         x-axis start (x = 100, y = 0 at t = 0), travelled at `speed` m/s along the path."""
-        return cls(centre_ned, SEED_RADIUS_M, SEED_DEPTH_PER_RAD_M * 2.0 * math.pi * turns, turns, speed,
+        return cls(centre_ned, PAPER_RADIUS_M, PAPER_DEPTH_PER_RAD_M * 2.0 * math.pi * turns, turns, speed,
                    clockwise=True, start_angle=0.0)
 
     # --- geometry along the arc length s [m] ---

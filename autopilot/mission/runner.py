@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from autopilot.estimator.quaternion import wrap_pi
+from autopilot.rotations import wrap_pi
 from autopilot.geo import GeoOrigin
 from autopilot.mission.helix import Helix
 from autopilot.mission.items import GLOBAL_FRAMES, RELATIVE_FRAMES, MavCmd, MavFrame, MissionItem

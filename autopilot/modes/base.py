@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.control.setpoint import Setpoint
-from autopilot.estimator.quaternion import wrap_pi  # noqa: F401 - the modes' angle wrap, imported from here
+from autopilot.rotations import wrap_pi  # noqa: F401 - the modes' angle wrap, imported from here
 from autopilot.hal import PilotInput
 
 NAN3 = np.full(3, np.nan)

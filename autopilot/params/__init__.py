@@ -6,7 +6,7 @@ ArduPilot's AP_Param is the model: each subsystem declares `PARAMS: tuple[ParamD
 """
 from autopilot.params.definition import ParamDef, ParamDefinitionError, ParamType
 from autopilot.params.files import ParamFileError
-from autopilot.params.params import LoadResult, Params, UnknownParameterError
+from autopilot.params.values import LoadResult, Params, UnknownParameterError
 from autopilot.params.storage import ParamStore, StoreLockedError
 
 __all__ = ["LoadResult", "ParamDef", "ParamDefinitionError", "ParamFileError", "ParamStore", "ParamType",

@@ -20,11 +20,11 @@ INT8, INT16, INT32, REAL32 = ParamType.INT8, ParamType.INT16, ParamType.INT32, P
 # ArduSub defines.h: FS_GCS_DISABLED .. FS_GCS_SURFACE.
 _FS_GCS_VALUES = {0: "Disabled", 1: "Warn only", 2: "Disarm", 3: "Enter depth hold mode",
                   4: "Enter surface mode"}
-# ArduSub Parameters.cpp FRAME_CONFIG @Values; 7 Custom is how we select the seed paper's 5-thruster layout.
+# ArduSub Parameters.cpp FRAME_CONFIG @Values; 7 Custom is how we select the paper's 5-thruster layout.
 _FRAME_VALUES = {0: "BlueROV1", 1: "Vectored (BlueROV2, 6 thrusters)",
                  2: "Vectored 6DOF (BlueROV2 Heavy, 8 thrusters)", 3: "Vectored 6DOF 90",
                  4: "SimpleROV-3", 5: "SimpleROV-4", 6: "SimpleROV-5",
-                 7: "Custom (the seed paper's 5-thruster layout, seed eq. 15)"}
+                 7: "Custom (the paper's 5-thruster layout, paper eq. 15)"}
 
 PARAMS: tuple[ParamDef, ...] = (
     # --- identity (GCS.cpp; the MAV_ names replaced SYSID_THISMAV / SYSID_MYGCS in 2025) ---

@@ -1,1 +1,1 @@
-"""The lab: linearise the plant, tune the PIDs, and reproduce the seed paper's experiments."""
+"""The lab: linearise the plant, tune the PIDs, and reproduce the paper's experiments."""

@@ -1,4 +1,4 @@
-"""`rov-lab`: linearise, tune and reproduce the seed paper's experiments (docs/lab.md).
+"""`rov-lab`: linearise, tune and reproduce the paper's experiments (docs/lab.md).
 
     rov-lab linearize [--vehicle V] [--depth M]
     rov-lab tune      [--rise S --settle S --steady PCT --overshoot PCT --margin F --parm FILE]
@@ -52,7 +52,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None)
     p.add_argument("--band", type=float, default=1.0, help="a run stops once within +-band %% of its step ...")
     p.add_argument("--tail", type=float, default=2.0, help="... for this many seconds")
-    p = sub.add_parser("helix", help="seed eq. 16 under current, Fig. 9-10")
+    p = sub.add_parser("helix", help="paper eq. 16 under current, Fig. 9-10")
     _common(p, "helix")
     p.add_argument("--radius", type=float, default=10.0)
     p.add_argument("--depth-per-rad", type=float, default=0.2)

@@ -1,16 +1,16 @@
-"""`rov-lab helix`: seed eq. 16 and Fig. 9-10, the helix against a water current.
+"""`rov-lab helix`: paper eq. 16 and Fig. 9-10, the helix against a water current.
 
-The seed's helix, x = 100 cos t, y = 100 sin t, z = -2 t, is 100 m in radius with 2 m of depth per radian; it
+the paper's helix, x = 100 cos t, y = 100 sin t, z = -2 t, is 100 m in radius with 2 m of depth per radian; it
 is flown here as the autopilot flies helices, a NAV_LOITER_TURNS mission in AUTO with the EKF in the loop
-(sim.sitl_lab.fly_helix), at a speed an ROV holds. The full size takes 628 m a turn (21 min at 0.5 m/s), so the
-default is the seed's helix scaled by 1/10 (radius 10 m, 0.2 m per radian: the same shape) for one turn;
-`--radius 100 --depth-per-rad 2` flies the seed's own.
-Current: the seed's is "equivalent to a 10 m displacement in all the directions". We read it as the current
+(sim.sitl.lab.fly_helix), at a speed an ROV holds. The full size takes 628 m a turn (21 min at 0.5 m/s), so the
+default is the paper's helix scaled by 1/10 (radius 10 m, 0.2 m per radian: the same shape) for one turn;
+`--radius 100 --depth-per-rad 2` flies the paper's own.
+Current: the paper's is "equivalent to a 10 m displacement in all the directions". We read it as the current
 that would carry an uncontrolled vehicle `displacement` metres along each of x, y and z over the helix's
 duration: v_c = displacement / duration on each NED axis (0.079 m/s each for the default).
 Figures: the error e = true position - the autopilot's reference at the same time, sampled every 0.1 s along
-the helix; per axis its RMS and standard deviation, and the seed's "path correction", 100 (1 - std / displacement)
-(the seed's 76.5 % = 1 - 2.35 m / 10 m); histogram as Fig. 10.
+the helix; per axis its RMS and standard deviation, and the paper's "path correction", 100 (1 - std / displacement)
+(the paper's 76.5 % = 1 - 2.35 m / 10 m); histogram as Fig. 10.
 """
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ import math
 import numpy as np
 
 from gcs_tools.lab.report import Report, write_json
-from gcs_tools.lab.seed import HELIX_PATH_CORRECTION_PCT, HELIX_STD_M, fmt
-from sim.sitl_lab import fly_helix
+from gcs_tools.lab.paper import HELIX_PATH_CORRECTION_PCT, HELIX_STD_M, fmt
+from sim.sitl.lab import fly_helix
 
 AXES = ("x", "y", "z")
 
@@ -55,7 +55,7 @@ def run(args) -> dict:
 
 def _report(args, data, r, err) -> None:
     import matplotlib.pyplot as plt
-    rep = Report(args.out, "Helix under current (seed eq. 16, Fig. 9-10)")
+    rep = Report(args.out, "Helix under current (paper eq. 16, Fig. 9-10)")
     rep.text(__doc__.split("\n", 1)[1].strip())
     s = data["settings"]
     rep.text(f"This run: radius {s['radius_m']:g} m, {s['depth_per_rad_m']:g} m per radian, {s['turns']:g} turns at "

@@ -1,13 +1,13 @@
-"""`rov-lab linearize`: the nonlinear plant linearised at hover (seed Fig. 6), per-DOF models, controllability.
+"""`rov-lab linearize`: the nonlinear plant linearised at hover (paper Fig. 6), per-DOF models, controllability.
 
 Equilibrium: at rest (nu = 0) at `depth`, level, with the trimmed wrench tau0 = g(eta0) (Fossen 2021 eq. 4.6)
 that cancels W - B. Numerical Jacobian by central differences of the reference model (sim/kinetics.py,
-through sim.sitl_lab.plant_derivative) in Fossen's coordinates x = [eta; nu] (12), input tau (6):
+through sim.sitl.lab.plant_derivative) in Fossen's coordinates x = [eta; nu] (12), input tau (6):
     x_dot ~ A (x - x0) + B (tau - tau0),   A = d[J(eta) nu; nu_dot] / dx,   B = d(...) / dtau.
-Per-DOF model k (the seed's "other outputs at equilibrium"): states (eta_k, nu_k), input tau_k:
+Per-DOF model k (the paper's "other outputs at equilibrium"): states (eta_k, nu_k), input tau_k:
     A_k = [[0, 1], [-c_k, -d_k]],  B_k = [0, b_k]  ->  G_k(s) = b_k / (s^2 + d_k s + c_k)
 with the thrusters' first-order lag 1 / (T s + 1) in series (sim/vehicles/*.toml time_constant_s).
-Controllability: rank of the configuration matrix T (6 x n, tau = T f, seed eq. 15); the left null space of T
+Controllability: rank of the configuration matrix T (6 x n, tau = T f, paper eq. 15); the left null space of T
 names the DOFs no thrust can move alone (uncontrollable) and the ones tied together (coupled), and the
 Kalman rank of (A, B T) confirms which states the thrusters reach.
 """
@@ -18,9 +18,9 @@ import scipy.linalg
 import scipy.signal
 
 from gcs_tools.lab.report import Report
-from gcs_tools.lab.seed import DOFS
+from gcs_tools.lab.paper import DOFS
 from sim import load_vehicle
-from sim.sitl_lab import plant_derivative, trim_wrench
+from sim.sitl.lab import plant_derivative, trim_wrench
 
 _TOL = 1e-9
 
@@ -98,7 +98,7 @@ def run(args) -> dict:
             "dofs": {d: {"b": m["b"], "d": m["d"], "c": m["c"], "num": m["num"].tolist(), "den": m["den"].tolist(),
                          "A": m["A"].tolist(), "B": m["B"].tolist()} for d, m in models.items()},
             "controllability": ctrl}
-    rep = Report(args.out, f"Linearisation of {lin['model'].name} at {args.depth:g} m (seed Fig. 6)")
+    rep = Report(args.out, f"Linearisation of {lin['model'].name} at {args.depth:g} m (paper Fig. 6)")
     rep.text("Numerical Jacobian (central differences) of the reference model sim/kinetics.py at rest, level, "
              f"with the trimmed wrench tau0 = g(eta0) = {np.round(lin['tau0'], 4).tolist()} [N, N m]. "
              f"Equilibrium residual |x_dot| = {np.max(np.abs(lin['residual'])):.2e}. Thruster lag "

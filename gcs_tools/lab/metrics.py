@@ -1,4 +1,4 @@
-"""Step-response figures as MATLAB's stepinfo computes them (the seed's Table 3 uses these).
+"""Step-response figures as MATLAB's stepinfo computes them (the paper's Table 3 uses these).
 
 rise time: 10 % to 90 % of the step; overshoot: peak beyond the final value, percent of the step;
 settling time: last time the response is outside a band of +-settle_pct % of the step around the
@@ -25,7 +25,7 @@ class StepInfo:
         return asdict(self)
 
     def meets(self, rise_s=2.0, settle_s=5.0, steady_pct=5.0, overshoot_pct=30.0) -> bool:
-        """The seed's targets (section 2.3): rise 2 s, settling 5 s, steady error 5 %, overshoot 30 %."""
+        """the paper's targets (section 2.3): rise 2 s, settling 5 s, steady error 5 %, overshoot 30 %."""
         return (self.rise_time_s <= rise_s and self.settling_time_s <= settle_s
                 and self.steady_error_pct <= steady_pct and self.overshoot_pct <= overshoot_pct)
 
@@ -33,7 +33,7 @@ class StepInfo:
 def step_info(t, y, initial: float, target: float, settle_pct: float = 5.0, tail_s: float = 2.0) -> StepInfo:
     """Figures of a step from `initial` to `target` sampled as (t [s] from the step, y).
 
-    peak is normalised to the step (1.0 = exactly the target), as the seed's "peak amplitude".
+    peak is normalised to the step (1.0 = exactly the target), as the paper's "peak amplitude".
     Values that never happen are inf (rise never reached) or 0 (no overshoot).
     """
     t = np.asarray(t, dtype=float)

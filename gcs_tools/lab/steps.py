@@ -1,8 +1,8 @@
-"""`rov-lab step`: the seed's Table 3, the combined attitude step of Fig. 8a and the noisy feedback of Fig. 8b.
+"""`rov-lab step`: the paper's Table 3, the combined attitude step of Fig. 8a and the noisy feedback of Fig. 8b.
 
-One run (`step_run`): a LabVehicle (sim.sitl_lab) at 5 m with the EKF aligned, the `active` DOFs' controllers
+One run (`step_run`): a LabVehicle (sim.sitl.lab) at 5 m with the EKF aligned, the `active` DOFs' controllers
 holding the start for `pre_s`, then a step `delta` [m, rad] on some DOFs, recorded for `seconds` on the true
-motion. Table 3: one DOF at a time with the other five controllers off, as the seed did (section 3). Fig. 8a:
+motion. Table 3: one DOF at a time with the other five controllers off, as the paper did (section 3). Fig. 8a:
 (roll, pitch, yaw) = (10, 10, -10) deg with all six on, and with none (the "not activated" curve). Fig. 8b:
 the same step with Gaussian noise on the controller's feedback at the three angles and at all six channels.
 """
@@ -14,8 +14,8 @@ import numpy as np
 
 from gcs_tools.lab.metrics import step_info
 from gcs_tools.lab.report import Report, run_all, write_json
-from gcs_tools.lab.seed import DOFS, FIG8A_OVERSHOOT_PCT, FIG8A_STEP_DEG, FIG8B_DIFF_PCT, TABLE3, TARGETS, fmt
-from sim.sitl_lab import LabVehicle
+from gcs_tools.lab.paper import DOFS, FIG8A_OVERSHOOT_PCT, FIG8A_STEP_DEG, FIG8B_DIFF_PCT, TABLE3, TARGETS, fmt
+from sim.sitl.lab import LabVehicle
 
 STEP_M, STEP_DEG = 1.0, 10.0
 KEYS = ("rise_time_s", "peak", "peak_time_s", "overshoot_pct", "settling_time_s", "steady_error_pct")
@@ -100,14 +100,14 @@ def run(args) -> dict:
 
 def _report(args, data, results) -> None:
     import matplotlib.pyplot as plt
-    rep = Report(args.out, "Step responses (seed Table 3, Fig. 8)")
+    rep = Report(args.out, "Step responses (paper Table 3, Fig. 8)")
     rep.text(__doc__.split("\n", 1)[1].strip(),
              f"Feedback: {args.feedback}; steps {STEP_M:g} m and {STEP_DEG:g} deg; seed {args.seed}; figures on "
              "the true motion (metrics.step_info: rise 10-90 %, settling 5 % band, peak normalised to the step), "
              "except x and y with the EKF: those on the EKF position the loop closes on, after 20 s of "
              "convergence, with the true end error in the JSON (`truth_end_error_m`). "
-             "The seed's Table 3 is shown as printed (its 'settling time (ms)' row is seconds).")
-    rep.heading("Table 3: each DOF alone (ours / seed / target)")
+             "the paper's Table 3 is shown as printed (its 'settling time (ms)' row is seconds).")
+    rep.heading("Table 3: each DOF alone (ours / paper / target)")
     rows = []
     for key in KEYS:
         rows.append([key] + [f"{fmt(data[d][key])} / {fmt(TABLE3.get(key, {}).get(d, '-'))}"

@@ -1,8 +1,8 @@
-"""`rov-lab sweep`: the seed's Table 4, the average settling error over many set points per axis.
+"""`rov-lab sweep`: the paper's Table 4, the average settling error over many set points per axis.
 
 Set points as the seed: -90..+90 deg in 5 deg steps for roll, pitch and yaw (0 is no step and is left out),
 10..90 m in 5 m steps for x, y and z: 36 x 3 + 17 x 3 = 159 runs. Each run holds all six DOFs (the stepped
-one moves; the seed does not say whether the others were on for Table 4) and stops once the response has stayed
+one moves; the paper does not say whether the others were on for Table 4) and stops once the response has stayed
 within +-`band` % of the step for `tail_s` (or after the time a run that long could need); the settling
 error is |mean of the last tail_s - target| in percent of the step (metrics.step_info's steady error).
 Feedback: by default the EKF's estimate, the autopilot as it flies (159 runs in about 45 s on 2 workers);
@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from gcs_tools.lab.report import Report, run_all, write_json
-from gcs_tools.lab.seed import ANGLES, DOFS, TABLE4, fmt
+from gcs_tools.lab.paper import ANGLES, DOFS, TABLE4, fmt
 from gcs_tools.lab.steps import step_run
 
 ANGLE_SET_DEG = [a for a in range(-90, 95, 5) if a != 0]
@@ -82,10 +82,10 @@ def run(args) -> dict:
 
 def _report(args, data, by_dof) -> None:
     import matplotlib.pyplot as plt
-    rep = Report(args.out, "Set-point sweep (seed Table 4)")
+    rep = Report(args.out, "Set-point sweep (paper Table 4)")
     rep.text(__doc__.split("\n", 1)[1].strip(), f"This run: feedback {args.feedback}, band {args.band:g} %, "
              f"tail {args.tail:g} s, seed {args.seed}, {len(data['runs'])} runs.")
-    rep.table(["axis", "average error % (ours)", "max error %", "average settling time s", "seed % (Table 4)"],
+    rep.table(["axis", "average error % (ours)", "max error %", "average settling time s", "paper % (Table 4)"],
               [[d, fmt(data["avg_error_pct"][d]), fmt(data["max_error_pct"][d]),
                 fmt(data["avg_settling_time_s"][d]), fmt(TABLE4[d])] for d in by_dof])
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))

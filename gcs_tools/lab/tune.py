@@ -16,7 +16,7 @@ Method (least effort that meets the specs with a margin, at pidtune's phase marg
   for 60 deg). So the result is close to pidtune's design philosophy with the crossover chosen by the specs.
   x and y share PSC_POSXY_P / PSC_VELXY_* and are tuned together (the worse DOF's cost counts).
 Verification: each DOF stepped on the nonlinear plant with the EKF in the loop and all six controllers on
-(sim.sitl_lab.LabVehicle), 1 m or 10 deg, figures on the true motion.
+(sim.sitl.lab.LabVehicle), 1 m or 10 deg, figures on the true motion.
 """
 from __future__ import annotations
 
@@ -30,9 +30,9 @@ import scipy.signal
 from gcs_tools.lab import linearize as lz
 from gcs_tools.lab.metrics import step_info
 from gcs_tools.lab.report import Report, run_all, write_json
-from gcs_tools.lab.seed import DOFS, TARGETS, fmt
+from gcs_tools.lab.paper import DOFS, TARGETS, fmt
 from gcs_tools.lab.steps import STEP_DEG, STEP_M, step_run
-from sim.sitl_lab import controller_nominal
+from sim.sitl.lab import controller_nominal
 
 # Parameter names per DOF group: cascade (outer P, inner P, inner I), single loop (P, I, D).
 GROUPS = {"xy": ("x", "y"), "z": ("z",), "roll": ("roll",), "pitch": ("pitch",), "yaw": ("yaw",)}
@@ -235,7 +235,7 @@ def _report(out, data, result, verified, vehicle) -> None:
     import matplotlib.pyplot as plt
     rep = Report(out, f"PID tuning for {vehicle} (CTL_STRUCTURE {data['structure']})")
     rep.text(__doc__.split("Method", 1)[1].split("Verification")[0].join(["Method", ""]).replace("\n  ", "\n"),
-             f"Written: `{data['parm']}`. Targets (seed section 2.3): " +
+             f"Written: `{data['parm']}`. Targets (paper section 2.3): " +
              ", ".join(f"{k} {v:g}" for k, v in data["targets"].items()) + f"; margin {data['margin']:g}.")
     rep.heading("Gains")
     rep.table(["group", "gains", "cost"], [[g, ", ".join(f"{n} = {v:g}" for n, v in r["gains"].items()),

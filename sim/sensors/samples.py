@@ -1,6 +1,6 @@
 """The sensor samples the simulated hardware produces, one dataclass per kind.
 
-Class names and fields match `autopilot/hal.py` one to one, so `sim/sitl.py` converts them
+Class names and fields match `autopilot/hal.py` one to one, so `sim/sitl/vehicle.py` converts them
 field by field (sim/ may not import autopilot: see docs/architecture.md, import rules).
 Units SI, radians, time in seconds of simulated time; body frame FRD, earth frame NED.
 Arrays are numpy float64, fresh for every sample; receivers must not mutate them.

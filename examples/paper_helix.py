@@ -1,8 +1,8 @@
-"""The seed paper's helix (seed eq. 16: x = 100 cos t, y = 100 sin t, z = -2 t), flown as a
+"""the paper's helix (paper eq. 16: x = 100 cos t, y = 100 sin t, z = -2 t), flown as a
 NAV_LOITER_TURNS mission at a path speed the vehicle holds, and the tracking error reported.
 
-    python examples/seed_helix.py                 # the seed's 100 m radius: 1257 s of vehicle time a turn
-    python examples/seed_helix.py --scale 0.1     # the same shape at a tenth of the size
+    python examples/paper_helix.py                 # the paper's 100 m radius: 1257 s of vehicle time a turn
+    python examples/paper_helix.py --scale 0.1     # the same shape at a tenth of the size
 
 Record it alongside with `rov-gcs record helix.npz` and plot it with `rov-gcs plot helix.npz --out plots`.
 """
@@ -12,7 +12,7 @@ import argparse
 import math
 import sys
 
-from gcs_tools.client import DEFAULT_URL, SEED_DEPTH_PER_TURN_M, SEED_RADIUS_M, GcsError, Vehicle
+from gcs_tools.client import DEFAULT_URL, PAPER_DEPTH_PER_TURN_M, PAPER_RADIUS_M, GcsError, Vehicle
 
 
 def main() -> int:
@@ -23,7 +23,7 @@ def main() -> int:
     p.add_argument("--speed", type=float, default=0.5, help="path speed [m/s]")
     p.add_argument("--depth", type=float, default=2.0, help="start depth [m]")
     args = p.parse_args()
-    radius, pitch = SEED_RADIUS_M * args.scale, SEED_DEPTH_PER_TURN_M * args.scale
+    radius, pitch = PAPER_RADIUS_M * args.scale, PAPER_DEPTH_PER_TURN_M * args.scale
     try:
         with Vehicle(args.connect, timeout=30) as v:
             v.wait_ready(timeout=60)
@@ -38,7 +38,7 @@ def main() -> int:
             n, e, d = v.position()
             v.disarm()
     except GcsError as err:
-        print(f"seed_helix: {err}", file=sys.stderr)
+        print(f"paper_helix: {err}", file=sys.stderr)
         return 1
     off_circle = math.hypot(n - h["centre_ne"][0], e - h["centre_ne"][1]) - radius
     print(f"ended {off_circle:+.3f} m off the circle, {d - h['end_depth']:+.3f} m off the final depth")

@@ -1,7 +1,7 @@
 """Fills the Zenoh telemetry topics (docs/telemetry.md) from a SimulatedVehicle, once per control tick.
 
 This is bridge code: it is the one place that sees both the plant's truth and the autopilot's insides,
-so it lives beside sim/sitl.py. The publisher rate-limits each topic on simulated time.
+so it lives beside sim/sitl/vehicle.py. The publisher rate-limits each topic on simulated time.
 
 A topic nobody subscribes to is not even assembled: which topics have subscribers is asked of zenoh
 every MATCH_REFRESH_S of simulated time, so a new subscriber starts receiving within that (events are

@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         closers.append(endpoint.close)
         log.info("MAVLink on %s (sysid %d)", ", ".join(urls), vehicle.params["MAV_SYSID"])
         if not args.no_zenoh:
-            from sim.sitl_telemetry import attach_telemetry
+            from sim.sitl.telemetry import attach_telemetry
             listen = args.zenoh_listen or ["tcp/127.0.0.1:7447"]
             closers.append(attach_telemetry(vehicle, listen=listen, connect=args.zenoh_connect,
                                             config_file=args.zenoh_config))

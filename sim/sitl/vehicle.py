@@ -30,7 +30,7 @@ from sim.kinematics import quat_from_euler
 from sim.sensors import samples as sim_samples
 
 # FRAME_CONFIG the autopilot should use for each shipped vehicle (ArduPilot SITL keeps such defaults per model).
-FRAME_FOR_VEHICLE = {"bluerov2_heavy": 2, "bluerov2": 1, "seed_5thruster": 7}
+FRAME_FOR_VEHICLE = {"bluerov2_heavy": 2, "bluerov2": 1, "paper_5thruster": 7}
 
 _HAL_TYPES = {name: getattr(hal, name) for name in (
     "ImuSample", "MagSample", "PressureSample", "DvlSample", "PositionFix", "BatterySample", "LeakSample")}

@@ -1,14 +1,14 @@
-"""The lab's bridge (like sim/sitl.py): the plant and the autopilot's own parts, driven the way the seed did.
+"""The lab's bridge (like sim/sitl/vehicle.py): the plant and the autopilot's own parts, driven the way the paper did.
 
-The autopilot's public modes always hold every DOF. The seed's experiments need what they cannot offer:
-  - only some DOFs' controllers running, the others off (seed Table 3: "with the other controllers deactivated");
-  - Gaussian noise added to the controller's feedback (seed Fig. 8b);
-  - no control at all (seed Fig. 8a, red);
-  - many short runs quickly (seed Table 4), with the true state as feedback instead of the EKF.
+The autopilot's public modes always hold every DOF. the paper's experiments need what they cannot offer:
+  - only some DOFs' controllers running, the others off (paper Table 3: "with the other controllers deactivated");
+  - Gaussian noise added to the controller's feedback (paper Fig. 8b);
+  - no control at all (paper Fig. 8a, red);
+  - many short runs quickly (paper Table 4), with the true state as feedback instead of the EKF.
 `LabVehicle` composes the real parts for that: sim.Plant (+ its sensors), the autopilot's Estimator (EKF),
 Controller and Allocator with their parameters; each control tick it forms the feedback (EKF estimate or true
 state, plus optional noise), asks the Controller for tau with a Setpoint that leaves the switched-off DOFs nan,
-allocates it, and steps the plant. `fly_helix` flies the seed's helix as an AUTO mission on SimulatedVehicle.
+allocates it, and steps the plant. `fly_helix` flies the paper's helix as an AUTO mission on SimulatedVehicle.
 `plant_derivative` gives the linearisation the reference model (sim/kinetics.py) in eta, nu coordinates.
 
 Frames: NED earth, body FRD; SI units, radians. Every random source is seeded.
@@ -31,7 +31,7 @@ from autopilot.params import Params
 from sim import Plant, load_vehicle
 from sim.kinematics import J, quat_from_euler, rotation_from_quat
 from sim.kinetics import g_restoring, nu_dot
-from sim.sitl import SimulatedVehicle, sitl_definitions, to_hal
+from sim.sitl.vehicle import SimulatedVehicle, sitl_definitions, to_hal
 
 DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
 FEEDBACKS = ("ekf", "truth")
@@ -41,8 +41,8 @@ FEEDBACKS = ("ekf", "truth")
 def plant_derivative(model, eta, nu, tau, current_ned=(0.0, 0.0, 0.0)) -> np.ndarray:
     """[eta_dot; nu_dot] (12) of the reference model for a body wrench tau [N, N m] applied directly.
 
-    eta_dot = J(eta) nu (seed eq. 6 / 12, Fossen 2021 eq. 2.53), nu_dot from the equation of motion
-    (sim/kinetics.py, seed eq. 5 with added mass, quadratic drag and current). Fully submerged.
+    eta_dot = J(eta) nu (paper eq. 6 / 12, Fossen 2021 eq. 2.53), nu_dot from the equation of motion
+    (sim/kinetics.py, paper eq. 5 with added mass, quadratic drag and current). Fully submerged.
     """
     eta = np.asarray(eta, dtype=float)
     R = rotation_from_quat(quat_from_euler(*eta[3:]))
@@ -73,7 +73,7 @@ class Feedback:
 
 
 def _feedback_with_noise(fb, noise_std: np.ndarray, rng: np.random.Generator) -> Feedback:
-    """fb with additive Gaussian white noise on eta's channels (seed Fig. 8b); quaternion kept consistent."""
+    """fb with additive Gaussian white noise on eta's channels (paper Fig. 8b); quaternion kept consistent."""
     n = rng.standard_normal(6) * noise_std
     euler = fb.euler + n[3:]
     return Feedback(position_ned=fb.position_ned + n[:3], velocity_ned=fb.velocity_ned,
@@ -209,13 +209,13 @@ class LabVehicle:
                         est.handle(to_hal(sample))
 
 
-# ----- the helix (seed eq. 16) as an AUTO mission --------------------------------------------------------------
+# ----- the helix (paper eq. 16) as an AUTO mission --------------------------------------------------------------
 def fly_helix(radius: float, depth_per_rad: float, turns: float, speed: float, current: Sequence[float],
               vehicle: str | Path = "bluerov2_heavy", seed: int = 0, params: str | Path | None = None,
               start_depth: float = 2.0, sample_s: float = 0.1) -> dict[str, np.ndarray]:
-    """Fly a NAV_LOITER_TURNS helix (centre north of the start, clockwise as seed eq. 16) in AUTO with the EKF.
+    """Fly a NAV_LOITER_TURNS helix (centre north of the start, clockwise as paper eq. 16) in AUTO with the EKF.
 
-    The vehicle starts on the helix's first point (x = R, y = 0 from the centre, the seed's t = 0), holds it
+    The vehicle starts on the helix's first point (x = R, y = 0 from the centre, the paper's t = 0), holds it
     for 5 s, then flies `turns` turns descending depth_per_rad * 2 pi * turns metres at WP speed `speed` [m/s]
     under `current` [m/s NED]. Returns samples every sample_s of t [s], the true position pos (n, 3) and the
     autopilot's reference ref (n, 3), NED [m], over the helix leg only.

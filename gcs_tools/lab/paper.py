@@ -1,7 +1,7 @@
-"""The seed paper's figures (000_53a11022bf1ebd29, sections 2.3 and 3), for the side-by-side tables.
+"""the paper's figures (000_53a11022bf1ebd29, sections 2.3 and 3), for the side-by-side tables.
 
-Units as printed by the seed; "N/A" where the seed gives none. Table 3's settling times are labelled
-"(ms)" in the seed but are clearly seconds (settling after a 32-243 s rise), and are kept as printed.
+Units as printed by the paper; "N/A" where the paper gives none. Table 3's settling times are labelled
+"(ms)" in the paper but are clearly seconds (settling after a 32-243 s rise), and are kept as printed.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ ANGLES = ("roll", "pitch", "yaw")
 # Section 2.3: targets for every controller.
 TARGETS = {"rise_time_s": 2.0, "settling_time_s": 5.0, "steady_error_pct": 5.0, "overshoot_pct": 30.0}
 
-# Table 2: the seed's PID gains (tuned on its own model, for its own units; shown for reference only).
+# Table 2: the paper's PID gains (tuned on its own model, for its own units; shown for reference only).
 TABLE2 = {"roll": (0.0, 7.61e4, 0.0), "pitch": (0.0, 3.16e5, 0.0), "yaw": (4.39, 1.03e-2, 4.15e2),
           "x": (9.88e5, 9.36e3, 6.29e6), "y": (1.18e6, 1.12e4, 7.51e6), "z": (1.12e5, 1.06e4, 7.15e6)}
 

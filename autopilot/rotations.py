@@ -1,4 +1,9 @@
-"""Small rotation helpers for the autopilot (which may not import sim/kinematics.py).
+"""The autopilot's rotation maths, one definition of each (ArduPilot's AP_Math is the model).
+
+The autopilot may not import sim/kinematics.py, which keeps the plant's own copy. Each function here is the
+readable reference; the compiled kernels (estimator/kernels.py, control/control_law.py) compile these same
+definitions with numba instead of keeping hand copies, and tests/test_rotations.py holds every compiled twin
+equal to its reference.
 
 Convention everywhere: unit quaternion q = [w, x, y, z] (Hamilton, scalar first) rotating body FRD
 vectors into NED, v_ned = R(q) v_body; Euler angles zyx (roll phi, pitch theta, yaw psi) [rad]
@@ -11,7 +16,7 @@ import math
 
 import numpy as np
 
-from autopilot.estimator.kernels import rotation_into
+import numba
 
 
 def skew(a, out: np.ndarray | None = None) -> np.ndarray:
@@ -52,17 +57,31 @@ def quat_normalize(q) -> tuple[float, float, float, float]:
     w, x, y, z = q
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if not n > 0.0:
-        raise ValueError(f"cannot normalise quaternion {q!r}")
+        raise ValueError("cannot normalise a zero or non-finite quaternion")
     if w < 0.0:
         n = -n
     return (w / n, x / n, y / n, z / n)
+
+
+def rotation_into(w: float, x: float, y: float, z: float, R: np.ndarray) -> None:
+    """R(q), body -> NED, Fossen (2021) eq. 2.72, written into the 3x3 array R."""
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
 def rotation_from_quat(q, out: np.ndarray | None = None) -> np.ndarray:
     """R(q), body -> NED, Fossen (2021) eq. 2.72 (written into `out` when given)."""
     w, x, y, z = q
     r = np.empty((3, 3)) if out is None else out
-    rotation_into(float(w), float(x), float(y), float(z), r)   # the EKF kernels' own formula
+    # The compiled twin: nine numpy item writes from Python cost ~3x one numba call.
+    rotation_into_fast(float(w), float(x), float(y), float(z), r)
     return r
 
 
@@ -89,3 +108,11 @@ def quat_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float
 def wrap_pi(angle: float) -> float:
     """angle wrapped to [-pi, pi) [rad]."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# ----- compiled twins (numba, cache=True): the definitions above, for the kernels and the hot paths -----------
+quat_multiply_fast = numba.njit(cache=True)(quat_multiply)
+quat_from_rotvec_fast = numba.njit(cache=True)(quat_from_rotvec)
+quat_normalize_fast = numba.njit(cache=True)(quat_normalize)
+rotation_into_fast = numba.njit(cache=True)(rotation_into)
+wrap_pi_fast = numba.njit(cache=True)(wrap_pi)

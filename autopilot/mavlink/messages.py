@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from autopilot import hal
-from autopilot.estimator.quaternion import quat_from_euler
+from autopilot.rotations import quat_from_euler
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 M = mavlink

@@ -1,0 +1,4 @@
+"""`python -m sim.sitl` is `rov-vehicle`."""
+from sim.sitl.main import main
+
+raise SystemExit(main())
