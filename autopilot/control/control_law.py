@@ -16,7 +16,7 @@ import numba
 from numba import types
 
 from autopilot.control.pid import pid_reset, pid_saturated, pid_step, pid_step_from
-from autopilot.rotations import wrap_pi
+from autopilot.rotations import wrap_pi_fast
 
 # cfg: structure and switches, nominal W - B, BG and W, speed limits, outer-loop gains and rate limits.
 (CFG_CASCADE, CFG_RESTORE, CFG_FF_DAMP, CFG_NET_WEIGHT, CFG_BG, CFG_W, CFG_VXY_MAX, CFG_VZ_MAX,
@@ -43,7 +43,7 @@ _SIGNATURE = types.Tuple((types.UniTuple(types.float64, 6), types.int64))(
     _IN, _IN, types.boolean)                        # last tau, allocator's delivered wrench, learn from it
 
 
-_wrap_pi = numba.njit(cache=True)(wrap_pi)     # the autopilot's one angle wrap, compiled for the kernel
+_wrap_pi = wrap_pi_fast     # the autopilot's one angle wrap (autopilot/rotations.py), compiled
 
 
 @numba.njit(cache=True)

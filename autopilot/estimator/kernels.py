@@ -14,6 +14,8 @@ import math
 import numba
 import numpy as np
 
+from autopilot.rotations import quat_from_rotvec_fast, quat_multiply_fast, quat_normalize_fast, rotation_into_fast
+
 GRAVITY = 9.80665   # [m/s^2], ArduPilot GRAVITY_MSS (as ekf.py)
 
 
@@ -58,8 +60,8 @@ def predict_nominal(nom, R, disp, F, Q, q_rate, qw, qx, qy, qz, dax, day, daz, d
         Q[i, i] = q_rate[i] * dt
 
     # q <- q (x) Exp(da - b_g dt): the increment is a body-frame rotation (Sola (2017) eq. 101).
-    ew, ex, ey, ez = _quat_from_rotvec(dax - bgx * dt, day - bgy * dt, daz - bgz * dt)
-    return _normalise_into(_quat_multiply(qw, qx, qy, qz, ew, ex, ey, ez), R)
+    ew, ex, ey, ez = quat_from_rotvec_fast(dax - bgx * dt, day - bgy * dt, daz - bgz * dt)
+    return _normalise_into(quat_multiply_fast((qw, qx, qy, qz), (ew, ex, ey, ez)), R)
 
 
 @numba.njit(cache=True)
@@ -73,8 +75,8 @@ def inject_error(nom, x, R, P, var_min, var_max, qw, qx, qy, qz):
         x[i] = 0.0
     ex, ey, ez = nom[6], nom[7], nom[8]
     nom[6] = nom[7] = nom[8] = 0.0
-    ew, ex, ey, ez = _quat_from_rotvec(ex, ey, ez)
-    q = _normalise_into(_quat_multiply(ew, ex, ey, ez, qw, qx, qy, qz), R)
+    ew, ex, ey, ez = quat_from_rotvec_fast(ex, ey, ez)
+    q = _normalise_into(quat_multiply_fast((ew, ex, ey, ez), (qw, qx, qy, qz)), R)
     condition_P(P, var_min, var_max, False)
     return q
 
@@ -154,49 +156,11 @@ def _inverse(S):
 
 
 @numba.njit(cache=True)
-def _quat_from_rotvec(rx, ry, rz):
-    """Exp map: the unit quaternion of a rotation by |r| [rad] about r/|r| (as quaternion.quat_from_rotvec)."""
-    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if angle < 1e-9:
-        # Second-order Taylor form keeps it exact to machine precision near zero.
-        return 1.0 - angle * angle / 8.0, 0.5 * rx, 0.5 * ry, 0.5 * rz
-    s = math.sin(0.5 * angle) / angle
-    return math.cos(0.5 * angle), rx * s, ry * s, rz * s
-
-
-@numba.njit(cache=True)
-def _quat_multiply(pw, px, py, pz, qw, qx, qy, qz):
-    """Hamilton product p (x) q (as quaternion.quat_multiply)."""
-    return (pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw)
-
-
-@numba.njit(cache=True)
 def _normalise_into(q, R):
-    """q / |q| with w >= 0 (as quaternion.quat_normalize), and R(q) (Fossen (2021) eq. 2.72) written into R."""
-    w, x, y, z = q
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    w, x, y, z = w / n, x / n, y / n, z / n
-    rotation_into(w, x, y, z, R)
+    """q / |q| with w >= 0, and R(q) written into R: rotations.quat_normalize then rotations.rotation_into."""
+    w, x, y, z = quat_normalize_fast(q)
+    rotation_into_fast(w, x, y, z, R)
     return w, x, y, z
-
-
-@numba.njit(cache=True)
-def rotation_into(w, x, y, z, R):
-    """R(q), body -> NED, Fossen (2021) eq. 2.72, written into R (shared with quaternion.rotation_from_quat)."""
-    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    R[0, 1] = 2.0 * (x * y - w * z)
-    R[0, 2] = 2.0 * (x * z + w * y)
-    R[1, 0] = 2.0 * (x * y + w * z)
-    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    R[1, 2] = 2.0 * (y * z - w * x)
-    R[2, 0] = 2.0 * (x * z - w * y)
-    R[2, 1] = 2.0 * (y * z + w * x)
-    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
 @numba.njit(cache=True)
