@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from autopilot.mavlink.streams import heartbeat_refusal
 
 M = mavlink
 ACCEPTED, DENIED, FAILED, UNSUPPORTED = (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED, M.MAV_RESULT_FAILED,
@@ -129,6 +130,9 @@ def request_message(ctx, peer, p):
 def set_message_interval(ctx, peer, p):
     if not _whole(p[0]) or not 0 <= p[0] < 2**24 or not math.isfinite(p[1]):
         return DENIED, "SET_MESSAGE_INTERVAL needs a message id and a finite interval"
+    refusal = heartbeat_refusal(int(p[0]), p[1])
+    if refusal:
+        return DENIED, refusal
     if not ctx.set_message_interval(peer, int(p[0]), p[1]):
         return FAILED, f"cannot stream message {int(p[0])} at interval {p[1]:g} us"
     return ACCEPTED, ""

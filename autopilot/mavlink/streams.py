@@ -55,6 +55,19 @@ UNGROUPED_RATES_HZ: dict[int, float] = {
 }
 
 MAX_RATE_HZ = 400.0   # no message faster than this (ArduPilot caps at its loop rate)
+# HEARTBEAT never slower than this on any link, whatever a peer asks: MAVLink's heartbeat protocol has every
+# component broadcast it regularly, and a ground station that connects later finds the vehicle by it.
+# ArduPilot lets SET_MESSAGE_INTERVAL silence it; we refuse (docs/mavlink.md).
+HEARTBEAT_MAX_INTERVAL_S = 1.0
+
+
+def heartbeat_refusal(msg_id: int, interval_us: float) -> str | None:
+    """Why an interval request for msg_id may not be granted (only HEARTBEAT slower than 1 Hz or stopped), or None."""
+    if msg_id != M.MAVLINK_MSG_ID_HEARTBEAT:
+        return None
+    if interval_us == -1 or interval_us > HEARTBEAT_MAX_INTERVAL_S * 1e6:
+        return "HEARTBEAT stays at 1 Hz or faster on every link (stop or slower refused)"
+    return None
 
 
 def default_intervals() -> dict[int, float]:
@@ -89,6 +102,8 @@ class StreamScheduler:
         """SET_MESSAGE_INTERVAL: interval [us]; 0 restores the default, -1 stops. False (and no change)
         for an unsupported id or a meaningless interval."""
         if msg_id not in self.supported or not math.isfinite(interval_us):
+            return False
+        if heartbeat_refusal(msg_id, interval_us):
             return False
         if interval_us == -1:
             self._interval.pop(msg_id, None)
