@@ -198,7 +198,7 @@ def rk4_step(x, u, vc, p, dt, work) -> float:
 
     Returns -1.0 and leaves x unchanged when dt or u is not finite (or dt <= 0).
     After the step: q renormalised; the sea floor (CO depth <= p[P_ZMAX]) is enforced by
-    projection, removing the velocity into the floor (an inelastic contact).
+    projection, removing the velocity into the floor (an inelastic contact: sim/kinetics.py floor_velocity).
     """
     n = int(p[P_N])
     nx = NX_BASE + n

@@ -5,8 +5,9 @@ without allocating, so the plant can afford a snapshot at every step the sensors
 step it also integrates the IMU's true angular rate and specific force (the IMU delivers their mean
 at its own, lower rate), so on steps where no sensor falls due only the battery and the schedule
 check run in Python (Plant.advance).
-The maths is the one of sim/kinematics.py (euler_from_quat) and sim/plant.py (the floor's reaction),
-written out in scalars; tests compare the two.
+The maths is the one of sim/kinematics.py (euler_from_quat) and sim/kinetics.py (floor_reaction), written
+out in scalars; tests/test_plant_physics.py holds the two equal (test_truth_snapshot_equals_the_readable_model,
+test_compiled_floor_contact_equals_the_readable_one).
 """
 from __future__ import annotations
 

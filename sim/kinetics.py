@@ -98,3 +98,32 @@ def state_derivative(vehicle, x, u, current_ned) -> np.ndarray:
         nu_dot(vehicle, R, nu, current_ned, tau, B),
         lag_derivative(arrays, thrust, steady_thrust(arrays, u)),
     ])
+
+
+# ----- the sea floor: an inelastic contact (sim/_rk4.rk4_step and sim/_snapshot.body_accel compile these) -----
+def floor_velocity(R, nu) -> np.ndarray:
+    """nu after touching the floor: the body velocity's component into it removed (an inelastic contact).
+
+    R: body-to-NED rotation; k = R^T e_z, the NED down axis in body axes (the third row of R, Fossen (2021)
+    eq. 2.72); only motion down (nu_1 . k > 0) is removed, so the vehicle can always lift off.
+    """
+    nu = np.array(nu, dtype=float)
+    k = np.asarray(R, dtype=float)[2]
+    down = k @ nu[:3]
+    if down > 0.0:
+        nu[:3] -= down * k
+    return nu
+
+
+def floor_reaction(R, nu, nu_dot_free) -> np.ndarray:
+    """nu_dot as the vehicle feels it resting on the floor: the floor's reaction removes the acceleration into it.
+
+    The body-frame acceleration of the CO is nu_dot_1 + omega x nu_1; its component along k = R^T e_z (down),
+    when positive, is what the floor pushes back, so a resting vehicle reads no acceleration.
+    """
+    nu, out = np.asarray(nu, dtype=float), np.array(nu_dot_free, dtype=float)
+    k = np.asarray(R, dtype=float)[2]
+    a_down = k @ (out[:3] + np.cross(nu[3:], nu[:3]))
+    if a_down > 0.0:
+        out[:3] -= a_down * k
+    return out

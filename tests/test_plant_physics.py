@@ -10,7 +10,8 @@ from sim import CurrentVariation, Plant, load_vehicle
 from sim import _rk4
 from sim.environment import WaterCurrent, submerged_fraction
 from sim.kinematics import Rzyx, euler_from_quat, quat_from_euler, rotation_from_quat
-from sim.kinetics import state_derivative
+from sim import _snapshot
+from sim.kinetics import floor_reaction, floor_velocity, state_derivative
 from sim.thrusters import ThrusterArrays, command_for_thrust, current_draw, steady_thrust
 
 DT = 0.005
@@ -267,6 +268,39 @@ def test_sea_floor_cannot_be_passed_and_holds_the_vehicle():
     assert plant.eta[2] < limit - 0.1
     with pytest.raises(ValueError, match="sea floor"):
         plant.reset(eta=[0, 0, floor, 0, 0, 0])
+
+
+def test_compiled_floor_contact_equals_the_readable_one():
+    """sim/_rk4.rk4_step's projection and sim/_snapshot.body_accel's reaction against sim/kinetics.py's
+    floor_velocity and floor_reaction, on tilted, spinning states driven into the floor and away from it."""
+    rng = np.random.default_rng(11)
+    n = len(HEAVY.thrusters)
+    work, xdot = np.zeros(_rk4.work_size(n)), np.zeros(13 + n)
+    moved = pressed = 0
+    for _ in range(40):
+        z_max = 7.0
+        x = np.concatenate([[1.0, -2.0, z_max], quat_from_euler(*rng.uniform(-0.6, 0.6, 3)),
+                            rng.normal(0, 0.5, 6), rng.uniform(-30, 30, n)])
+        x[9] = abs(x[9]) + 0.2 if rng.random() < 0.7 else -abs(x[9]) - 0.2      # mostly heading down
+        u, vc = rng.uniform(-1, 1, n), rng.normal(0, 0.3, 3)
+        p_floor, p_free = _rk4.pack_params(HEAVY, z_max), _rk4.pack_params(HEAVY, math.inf)
+        # the acceleration a vehicle on the floor feels
+        _snapshot.body_accel(x, u, vc, p_floor, work, xdot)
+        free = state_derivative(HEAVY, x, u, vc)[7:13]
+        R = rotation_from_quat(x[3:7])
+        expected = floor_reaction(R, x[7:13], free)
+        np.testing.assert_allclose(xdot[7:13], expected, rtol=1e-12, atol=1e-12)
+        pressed += not np.allclose(expected, free)
+        # one step into the floor: the free step, clipped to the floor and projected
+        on, off = x.copy(), x.copy()
+        _rk4.rk4_step(on, u, vc, p_floor, DT, work)
+        _rk4.rk4_step(off, u, vc, p_free, DT, work)
+        if off[2] > z_max:
+            moved += 1
+            off[2] = z_max
+            off[7:13] = floor_velocity(rotation_from_quat(off[3:7]), off[7:13])
+        np.testing.assert_allclose(on, off, rtol=1e-12, atol=1e-12)
+    assert moved > 10 and pressed > 10                  # both branches of both contacts were exercised
 
 
 # ----- thrusters -----------------------------------------------------------------------------------

@@ -1,8 +1,14 @@
 """The six-DOF control law of controller.py as one numba kernel: estimate + set-point arrays -> tau (6).
 
 controller.py explains the law (errors rotated into body axes, the two structures, feed-forward, restoring
-compensation, manual axes, anti-windup); this file is its arithmetic, in the same order so the results round
-as the plain-Python version did. The PID loops are pid.py's kernels on rows of the controller's arrays.
+compensation, manual axes, anti-windup); this file is its only implementation: there is no second,
+plain-Python copy to compare it with. Its reference is the closed forms the tests check it against,
+tests/test_controller.py: body-axis errors (test_position_error_is_formed_in_ned_and_rotated_into_the_body),
+the short-way yaw wrap, restoring compensation against Fossen eq. 4.6, feed-forward against M a + D_lin v +
+D_quad v|v|, manual axes against the frame's capability, anti-windup, bumpless transfer, refusal of bad input,
+and test_the_controllers_loops_are_the_pid_class (each loop is M_kk times a lone pid.PID, to 1e-12); the
+closed-loop steps there check the whole law on the plant. The PID loops are pid.py's kernels on rows of the
+controller's arrays.
 It runs once per control tick (50 Hz) and is compiled once (explicit signature, cache=True); its arguments
 are the controller's cached configuration `cfg` (CFG_* indices), the frame rows `frame6` (F_* rows), the
 selected structure's PID gains and states (6 x N_GAINS, 6 x N_STATE) and the per-DOF bookkeeping arrays.

@@ -20,6 +20,11 @@ One definition, two users: the arithmetic lives in the numba kernels `pid_step`,
 `pid_saturated` and `pid_reset`, which work on a gains row `g` (G_* indices) and a state row `s` (S_* indices).
 The `PID` class wraps them for a single axis; the controller's kernel (control_law.py) calls the same
 functions for its six loops, whose rows live in the controller's arrays (the PIDs it exposes are views on them).
+The kernels are the only implementation (no plain-Python twin); their reference is the closed forms that
+tests/test_pid.py checks each term against: P + I + FF with I = sum ki e dt, the D low-pass against
+1 - (1 - alpha)^k, the IMAX clamp, the back-calculation equilibrium of eq. 3.11, the output limit and the
+bumpless reset's output; tests/test_controller.py::test_the_controllers_loops_are_the_pid_class holds the
+controller's six loops equal to this class.
 """
 from __future__ import annotations
 
@@ -39,7 +44,7 @@ N_STATE = 10
 
 @numba.njit(cache=True)
 def _clamp(v, lo, hi):
-    # min(hi, max(lo, v)) with Python's semantics, so the kernels round exactly as the plain-Python PID did.
+    # min(hi, max(lo, v)) with Python's semantics: a NaN v gives lo, as min(hi, max(lo, nan)) does.
     v = v if v > lo else lo
     return v if v < hi else hi
 
