@@ -16,59 +16,62 @@ _I = ParamType.INT16
 
 PARAMS = (
     # Prediction (process noise), EKF3 names and units.
-    ParamDef("EK3_GYRO_P_NSE", _R, 0.003, 0.0001, 0.5, "rad/s",
-             "Gyro rate process noise: one sigma of the body rate averaged over 10 ms (EKF3 meaning)"),
-    ParamDef("EK3_ACC_P_NSE", _R, 0.05, 0.001, 10.0, "m/s/s",
-             "Accelerometer process noise: one sigma of the specific force averaged over 10 ms (EKF3 meaning)"),
-    ParamDef("EK3_GBIAS_P_NSE", _R, 5.0e-4, 0.0, 0.01, "rad/s/s",
-             "Gyro bias random walk: growth of the gyro bias uncertainty (density = NSE * 0.1 sqrt(s))"),
-    ParamDef("EK3_ABIAS_P_NSE", _R, 0.06, 0.0, 0.5, "m/s/s/s",
-             "Accelerometer bias random walk: growth of the accelerometer bias uncertainty "
-             "(density = NSE * 0.1 sqrt(s); 0.06 covers the ADIS16448-class 6e-3 m/s^3/sqrt(Hz))"),
-    ParamDef("EK_PREDICT_HZ", _R, 50.0, 5.0, 400.0, "Hz",
-             "Prediction rate: IMU delta angles and velocities are accumulated and the filter predicts at this "
-             "rate (at most the IMU rate); lower is cheaper"),
+    ParamDef(name="EK3_GYRO_P_NSE", type=_R, default=0.003, min=0.0001, max=0.5, units="rad/s",
+             description="Gyro rate process noise: one sigma of the body rate averaged over 10 ms (EKF3 meaning)"),
+    ParamDef(name="EK3_ACC_P_NSE", type=_R, default=0.05, min=0.001, max=10.0, units="m/s/s",
+             description="Accelerometer process noise: one sigma of the specific force averaged over 10 ms (EKF3 "
+                         "meaning)"),
+    ParamDef(name="EK3_GBIAS_P_NSE", type=_R, default=5.0e-4, min=0.0, max=0.01, units="rad/s/s",
+             description="Gyro bias random walk: growth of the gyro bias uncertainty (density = NSE * 0.1 sqrt(s))"),
+    ParamDef(name="EK3_ABIAS_P_NSE", type=_R, default=0.06, min=0.0, max=0.5, units="m/s/s/s",
+             description="Accelerometer bias random walk: growth of the accelerometer bias uncertainty (density = "
+                         "NSE * 0.1 sqrt(s); 0.06 covers the ADIS16448-class 6e-3 m/s^3/sqrt(Hz))"),
+    ParamDef(name="EK_PREDICT_HZ", type=_R, default=50.0, min=5.0, max=400.0, units="Hz",
+             description="Prediction rate: IMU delta angles and velocities are accumulated and the filter predicts "
+                         "at this rate (at most the IMU rate); lower is cheaper"),
     # Measurements.
-    ParamDef("EK3_ALT_M_NSE", _R, 0.02, 0.001, 5.0, "m",
-             "Depth (pressure sensor) measurement noise, one sigma"),
-    ParamDef("EK_DVL_M_NSE", _R, 0.02, 0.001, 2.0, "m/s",
-             "DVL body velocity measurement noise per axis, one sigma"),
-    ParamDef("EK3_POSNE_M_NSE", _R, 0.5, 0.05, 50.0, "m",
-             "Acoustic position fix horizontal noise, one sigma; the device's own accuracy is used when larger"),
-    ParamDef("EK3_YAW_M_NSE", _R, 0.05, 0.01, 1.0, "rad",
-             "Magnetometer heading (yaw) measurement noise, one sigma"),
+    ParamDef(name="EK3_ALT_M_NSE", type=_R, default=0.02, min=0.001, max=5.0, units="m",
+             description="Depth (pressure sensor) measurement noise, one sigma"),
+    ParamDef(name="EK_DVL_M_NSE", type=_R, default=0.02, min=0.001, max=2.0, units="m/s",
+             description="DVL body velocity measurement noise per axis, one sigma"),
+    ParamDef(name="EK3_POSNE_M_NSE", type=_R, default=0.5, min=0.05, max=50.0, units="m",
+             description="Acoustic position fix horizontal noise, one sigma; the device's own accuracy is used when "
+                         "larger"),
+    ParamDef(name="EK3_YAW_M_NSE", type=_R, default=0.05, min=0.01, max=1.0, units="rad",
+             description="Magnetometer heading (yaw) measurement noise, one sigma"),
     # Fusion decimation: EKF3 takes a reading of each sensor at most every sensorIntervalMin_ms (50 ms); here it is
     # a figure per sensor. Readings arriving sooner are dropped, not queued. Each fusion costs a gated update
     # (kernels.gated_update, ~5 us; ~35 us as filterpy's numpy update when these figures were chosen). Measured
     # (ALT_HOLD 60 s under 0.3 m/s current, seeds 1 and 2): depth and compass at 0.05 / 0.1 / 0.2 s give max depth
     # errors 0.015 / 0.016 / 0.017 m and max heading errors 1.2 / 1.6 / 1.6 deg, closed-loop estimate RMS
     # unchanged; 0.1 s halves their cost and keeps a margin on the 2 deg heading hold.
-    ParamDef("EK_HGT_INTV", _R, 0.1, 0.0, 1.0, "s",
-             "Depth (pressure) readings are fused at most this often; 0 fuses every reading"),
-    ParamDef("EK_DVL_INTV", _R, 0.05, 0.0, 1.0, "s",
-             "DVL velocity readings are fused at most this often; 0 fuses every reading"),
-    ParamDef("EK_YAW_INTV", _R, 0.1, 0.0, 1.0, "s",
-             "Magnetometer heading readings are fused at most this often; 0 fuses every reading"),
+    ParamDef(name="EK_HGT_INTV", type=_R, default=0.1, min=0.0, max=1.0, units="s",
+             description="Depth (pressure) readings are fused at most this often; 0 fuses every reading"),
+    ParamDef(name="EK_DVL_INTV", type=_R, default=0.05, min=0.0, max=1.0, units="s",
+             description="DVL velocity readings are fused at most this often; 0 fuses every reading"),
+    ParamDef(name="EK_YAW_INTV", type=_R, default=0.1, min=0.0, max=1.0, units="s",
+             description="Magnetometer heading readings are fused at most this often; 0 fuses every reading"),
     # Innovation gates (EKF3: test ratio = innovation^2 / ((gate/100)^2 * innovation variance)).
-    ParamDef("EK3_VEL_I_GATE", _I, 500, 100, 1000, "",
-             "DVL velocity innovation gate in percent of one sigma (500 = 5 sigma)"),
-    ParamDef("EK3_POS_I_GATE", _I, 500, 100, 1000, "",
-             "Position fix innovation gate in percent of one sigma"),
-    ParamDef("EK3_HGT_I_GATE", _I, 500, 100, 1000, "",
-             "Depth innovation gate in percent of one sigma"),
-    ParamDef("EK3_YAW_I_GATE", _I, 300, 100, 1000, "",
-             "Magnetometer heading innovation gate in percent of one sigma"),
+    ParamDef(name="EK3_VEL_I_GATE", type=_I, default=500, min=100, max=1000, units="",
+             description="DVL velocity innovation gate in percent of one sigma (500 = 5 sigma)"),
+    ParamDef(name="EK3_POS_I_GATE", type=_I, default=500, min=100, max=1000, units="",
+             description="Position fix innovation gate in percent of one sigma"),
+    ParamDef(name="EK3_HGT_I_GATE", type=_I, default=500, min=100, max=1000, units="",
+             description="Depth innovation gate in percent of one sigma"),
+    ParamDef(name="EK3_YAW_I_GATE", type=_I, default=300, min=100, max=1000, units="",
+             description="Magnetometer heading innovation gate in percent of one sigma"),
     # Health flags.
-    ParamDef("EK_POS_STD_MAX", _R, 2.0, 0.1, 100.0, "m",
-             "Horizontal position is good (position modes allowed) while its one sigma is below this"),
-    ParamDef("EK_POS_TMO", _R, 5.0, 0.5, 60.0, "s",
-             "Velocity and horizontal position count as aided for this long after the last DVL or fix fusion"),
-    ParamDef("EK_HGT_TMO", _R, 1.0, 0.1, 30.0, "s",
-             "Depth is good for this long after the last depth fusion"),
+    ParamDef(name="EK_POS_STD_MAX", type=_R, default=2.0, min=0.1, max=100.0, units="m",
+             description="Horizontal position is good (position modes allowed) while its one sigma is below this"),
+    ParamDef(name="EK_POS_TMO", type=_R, default=5.0, min=0.5, max=60.0, units="s",
+             description="Velocity and horizontal position count as aided for this long after the last DVL or fix "
+                         "fusion"),
+    ParamDef(name="EK_HGT_TMO", type=_R, default=1.0, min=0.1, max=30.0, units="s",
+             description="Depth is good for this long after the last depth fusion"),
     # Sensor references (ArduPilot's AP_Baro and AP_Compass names).
-    ParamDef("BARO1_GND_PRESS", _R, 101300.0, 50000.0, 120000.0, "Pa",
-             "Pressure at the surface (zero depth); depth = (P - BARO1_GND_PRESS) / (9800 BARO_SPEC_GRAV)"),
-    ParamDef("COMPASS_DEC", _R, 0.05236, -3.142, 3.142, "rad",
-             "Magnetic declination: angle from true north to magnetic north, positive east. Default: "
-             "3 deg E, the simulated site's (northern mid-latitudes); set it for the place you dive"),
+    ParamDef(name="BARO1_GND_PRESS", type=_R, default=101300.0, min=50000.0, max=120000.0, units="Pa",
+             description="Pressure at the surface (zero depth); depth = (P - BARO1_GND_PRESS) / (9800 BARO_SPEC_GRAV)"),
+    ParamDef(name="COMPASS_DEC", type=_R, default=0.05236, min=-3.142, max=3.142, units="rad",
+             description="Magnetic declination: angle from true north to magnetic north, positive east. Default: 3 "
+                         "deg E, the simulated site's (northern mid-latitudes); set it for the place you dive"),
 )

@@ -28,107 +28,105 @@ _FRAME_VALUES = {0: "BlueROV1", 1: "Vectored (BlueROV2, 6 thrusters)",
 
 PARAMS: tuple[ParamDef, ...] = (
     # --- identity (GCS.cpp; the MAV_ names replaced SYSID_THISMAV / SYSID_MYGCS in 2025) ---
-    ParamDef("MAV_SYSID", INT16, 1, 1, 255, "",
-             "MAVLink system ID of this vehicle; also names its Zenoh topics (rov/<sysid>/...).",
+    ParamDef(name="MAV_SYSID", type=INT16, default=1, min=1, max=255, units="",
+             description="MAVLink system ID of this vehicle; also names its Zenoh topics (rov/<sysid>/...).",
              reboot_required=True),
-    ParamDef("MAV_GCS_SYSID", INT16, 255, 1, 255, "",
-             "MAVLink system ID of the ground station whose HEARTBEAT and MANUAL_CONTROL are obeyed "
-             "and reset the GCS failsafe timer."),
+    ParamDef(name="MAV_GCS_SYSID", type=INT16, default=255, min=1, max=255, units="",
+             description="MAVLink system ID of the ground station whose HEARTBEAT and MANUAL_CONTROL are obeyed and "
+                         "reset the GCS failsafe timer."),
     # Older ArduPilot (ArduSub 3.x/4.0) had SYSID_SW_TYPE, 40 for ArduSub; QGC's APM plugin names it as the
     # parameter that marks the autopilot component (getDefaultComponentIdParam). Harmless, so kept.
-    ParamDef("SYSID_SW_TYPE", INT8, 40, 0, 127, "",
-             "Software type ground stations use to recognise the firmware (read-only).", read_only=True,
+    ParamDef(name="SYSID_SW_TYPE", type=INT8, default=40, min=0, max=127, units="",
+             description="Software type ground stations use to recognise the firmware (read-only).", read_only=True,
              values={0: "ArduPlane", 4: "AntennaTracker", 10: "Copter", 20: "Rover", 40: "ArduSub"}),
     # --- frame (ArduSub Parameters.cpp) ---
-    ParamDef("FRAME_CONFIG", INT8, 2, 0, 7, "",
-             "Thruster layout the allocator assumes (the nominal frame; it may differ from the true "
-             "vehicle).", reboot_required=True, values=_FRAME_VALUES),
+    ParamDef(name="FRAME_CONFIG", type=INT8, default=2, min=0, max=7, units="",
+             description="Thruster layout the allocator assumes (the nominal frame; it may differ from the true "
+                         "vehicle).", reboot_required=True, values=_FRAME_VALUES),
     # --- arming (AP_Arming.cpp) ---
-    ParamDef("ARMING_CHECK", INT32, 1, 0, 2**31 - 1, "",
-             "Pre-arm checks bitmask as ArduPilot: 0 none, 1 (bit 0) all; other bits select single "
-             "checks. A failed check refuses arming with its reason unless the arm is forced."),
+    ParamDef(name="ARMING_CHECK", type=INT32, default=1, min=0, max=2**31 - 1, units="",
+             description="Pre-arm checks bitmask as ArduPilot: 0 none, 1 (bit 0) all; other bits select single "
+                         "checks. A failed check refuses arming with its reason unless the arm is forced."),
     # --- GCS failsafe (ArduSub Parameters.cpp, config.h FS_GCS_TIMEOUT_S 5.0, defines.h) ---
-    ParamDef("FS_GCS_ENABLE", INT8, 2, 0, 4, "",
-             "Action when the GCS heartbeat is lost for FS_GCS_TIMEOUT (only once a GCS has been seen, "
-             "and while armed). Depth hold is ALT_HOLD; if the mode cannot be entered the vehicle disarms (ArduSub).",
-             values=_FS_GCS_VALUES),
-    ParamDef("FS_GCS_TIMEOUT", REAL32, 5.0, 0.1, 120.0, "s",
-             "Time without a GCS heartbeat before the GCS failsafe acts (simulated time)."),
+    ParamDef(name="FS_GCS_ENABLE", type=INT8, default=2, min=0, max=4, units="",
+             description="Action when the GCS heartbeat is lost for FS_GCS_TIMEOUT (only once a GCS has been seen, "
+                         "and while armed). Depth hold is ALT_HOLD; if the mode cannot be entered the vehicle "
+                         "disarms (ArduSub).", values=_FS_GCS_VALUES),
+    ParamDef(name="FS_GCS_TIMEOUT", type=REAL32, default=5.0, min=0.1, max=120.0, units="s",
+             description="Time without a GCS heartbeat before the GCS failsafe acts (simulated time)."),
     # --- EKF failsafe (ArduSub Parameters.cpp, config.h FS_EKF_ACTION_DEFAULT disabled, threshold 0.8) ---
-    ParamDef("FS_EKF_ACTION", INT8, 0, 0, 2, "",
-             "Action when the EKF's velocity or compass variance exceeds FS_EKF_THRESH.",
+    ParamDef(name="FS_EKF_ACTION", type=INT8, default=0, min=0, max=2, units="",
+             description="Action when the EKF's velocity or compass variance exceeds FS_EKF_THRESH.",
              values={0: "Disabled", 1: "Warn only", 2: "Disarm"}),
-    ParamDef("FS_EKF_THRESH", REAL32, 0.8, 0.0, 10.0, "",
-             "EKF failsafe threshold on the normalised innovation test ratios (1.0 = at the gate).",
+    ParamDef(name="FS_EKF_THRESH", type=REAL32, default=0.8, min=0.0, max=10.0, units="",
+             description="EKF failsafe threshold on the normalised innovation test ratios (1.0 = at the gate).",
              values={0.6: "Strict", 0.8: "Default", 1.0: "Relaxed"}),
     # --- leak, internal pressure and temperature (ArduSub Parameters.cpp, defines.h) ---
-    ParamDef("FS_LEAK_ENABLE", INT8, 1, 0, 2, "",
-             "Action when the leak detector reports water inside the enclosure.",
+    ParamDef(name="FS_LEAK_ENABLE", type=INT8, default=1, min=0, max=2, units="",
+             description="Action when the leak detector reports water inside the enclosure.",
              values={0: "Disabled", 1: "Warn only", 2: "Enter surface mode"}),
     # --- pilot input (ArduSub Parameters.cpp: default 2 Disarm, but ArduSub compiles the check out of
     #     SITL builds (failsafe.cpp #if CONFIG_HAL_BOARD != HAL_BOARD_SITL); we are a SITL whose
     #     missions and GUIDED tests fly without a joystick, so our default is Disabled) ---
-    ParamDef("FS_PILOT_INPUT", INT8, 0, 0, 2, "",
-             "Action when no pilot input (MANUAL_CONTROL) arrives for FS_PILOT_TIMEOUT while armed. "
-             "Default Disabled (ArduSub: Disarm, but its SITL never runs this check).",
+    ParamDef(name="FS_PILOT_INPUT", type=INT8, default=0, min=0, max=2, units="",
+             description="Action when no pilot input (MANUAL_CONTROL) arrives for FS_PILOT_TIMEOUT while armed. "
+                         "Default Disabled (ArduSub: Disarm, but its SITL never runs this check).",
              values={0: "Disabled", 1: "Warn only", 2: "Disarm"}),
-    ParamDef("FS_PILOT_TIMEOUT", REAL32, 3.0, 0.1, 3.0, "s",
-             "Time without pilot input before the pilot input failsafe acts."),
+    ParamDef(name="FS_PILOT_TIMEOUT", type=REAL32, default=3.0, min=0.1, max=3.0, units="s",
+             description="Time without pilot input before the pilot input failsafe acts."),
     # --- battery (AP_BattMonitor_Params.cpp). ArduSub's FS_BATT_ENABLE became BATT_FS_LOW_ACT
     #     (Parameters.cpp conversion_table); we use the current name. Defaults for the Blue Robotics
     #     14.8 V 18 Ah Li-ion pack (4 cells, 3.2 V a cell is low) instead of ArduPilot's 3300 mAh / 10.5 V. ---
-    ParamDef("BATT_CAPACITY", INT32, 18000, 0, 1_000_000, "mAh",
-             "Capacity of the pack when full (Blue Robotics 14.8 V 18 Ah Li-ion)."),
-    ParamDef("BATT_LOW_VOLT", REAL32, 12.8, 0.0, 100.0, "V",
-             "Low battery voltage (3.2 V a cell on the 4-cell pack); below it for 10 s the low-battery "
-             "failsafe acts. 0 disables the voltage check."),
-    ParamDef("BATT_LOW_MAH", INT32, 0, 0, 1_000_000, "mAh",
-             "Remaining capacity below which the low-battery failsafe acts. 0 disables it."),
-    ParamDef("BATT_FS_LOW_ACT", INT8, 0, 0, 3, "",
-             "Action on low battery (ArduSub's values; Sub has no 1). ArduSub's older name: FS_BATT_ENABLE.",
-             values={0: "Warn only", 2: "Disarm", 3: "Enter surface mode"}),
+    ParamDef(name="BATT_CAPACITY", type=INT32, default=18000, min=0, max=1_000_000, units="mAh",
+             description="Capacity of the pack when full (Blue Robotics 14.8 V 18 Ah Li-ion)."),
+    ParamDef(name="BATT_LOW_VOLT", type=REAL32, default=12.8, min=0.0, max=100.0, units="V",
+             description="Low battery voltage (3.2 V a cell on the 4-cell pack); below it for 10 s the low-battery "
+                         "failsafe acts. 0 disables the voltage check."),
+    ParamDef(name="BATT_LOW_MAH", type=INT32, default=0, min=0, max=1_000_000, units="mAh",
+             description="Remaining capacity below which the low-battery failsafe acts. 0 disables it."),
+    ParamDef(name="BATT_FS_LOW_ACT", type=INT8, default=0, min=0, max=3, units="",
+             description="Action on low battery (ArduSub's values; Sub has no 1). ArduSub's older name: "
+                         "FS_BATT_ENABLE.", values={0: "Warn only", 2: "Disarm", 3: "Enter surface mode"}),
     # --- depth (ArduSub Parameters.cpp, config.h SURFACE_DEPTH_DEFAULT -10 cm) ---
-    ParamDef("SURFACE_DEPTH", REAL32, -10.0, -100.0, 0.0, "cm",
-             "Depth reading at which the vehicle counts as surfaced (negative: below the surface); "
-             "SURFACE mode stops climbing here and depth targets shallower than it are refused."),
-    ParamDef("BARO_SPEC_GRAV", REAL32, 1.0, 0.9, 1.1, "",
-             "Specific gravity of the water for depth from pressure: depth = (P - P_ground) / "
-             "(9800 * BARO_SPEC_GRAV) as ArduSub's AP_Baro.",
-             values={1.0: "Freshwater", 1.024: "Saltwater"}),
+    ParamDef(name="SURFACE_DEPTH", type=REAL32, default=-10.0, min=-100.0, max=0.0, units="cm",
+             description="Depth reading at which the vehicle counts as surfaced (negative: below the surface); "
+                         "SURFACE mode stops climbing here and depth targets shallower than it are refused."),
+    ParamDef(name="BARO_SPEC_GRAV", type=REAL32, default=1.0, min=0.9, max=1.1, units="",
+             description="Specific gravity of the water for depth from pressure: depth = (P - P_ground) / (9800 * "
+                         "BARO_SPEC_GRAV) as ArduSub's AP_Baro.", values={1.0: "Freshwater", 1.024: "Saltwater"}),
     # --- waypoint navigation (AC_WPNav.cpp ranges). ArduPilot's defaults (500, 250, 150 cm/s) are
     #     copter figures far above the BlueROV2 Heavy's top speed (0.73-0.85 m/s surge); ours are
     #     speeds it can hold, so missions track their reference. ---
-    ParamDef("WPNAV_SPEED", REAL32, 50.0, 10.0, 2000.0, "cm/s",
-             "Horizontal speed along mission legs (ArduPilot default 500, too fast for an ROV)."),
-    ParamDef("WPNAV_RADIUS", REAL32, 50.0, 5.0, 1000.0, "cm",
-             "Distance to a waypoint at which it counts as reached, unless the item gives its own."),
-    ParamDef("WPNAV_SPEED_UP", REAL32, 30.0, 10.0, 1000.0, "cm/s",
-             "Climbing speed on mission legs (ArduPilot default 250)."),
-    ParamDef("WPNAV_SPEED_DN", REAL32, 30.0, 10.0, 500.0, "cm/s",
-             "Descending speed on mission legs (ArduPilot default 150)."),
-    ParamDef("WPNAV_ACCEL", REAL32, 50.0, 50.0, 500.0, "cm/s/s",
-             "Horizontal acceleration of the mission reference (ArduPilot default 100; its minimum "
-             "50 is ours too)."),
+    ParamDef(name="WPNAV_SPEED", type=REAL32, default=50.0, min=10.0, max=2000.0, units="cm/s",
+             description="Horizontal speed along mission legs (ArduPilot default 500, too fast for an ROV)."),
+    ParamDef(name="WPNAV_RADIUS", type=REAL32, default=50.0, min=5.0, max=1000.0, units="cm",
+             description="Distance to a waypoint at which it counts as reached, unless the item gives its own."),
+    ParamDef(name="WPNAV_SPEED_UP", type=REAL32, default=30.0, min=10.0, max=1000.0, units="cm/s",
+             description="Climbing speed on mission legs (ArduPilot default 250)."),
+    ParamDef(name="WPNAV_SPEED_DN", type=REAL32, default=30.0, min=10.0, max=500.0, units="cm/s",
+             description="Descending speed on mission legs (ArduPilot default 150)."),
+    ParamDef(name="WPNAV_ACCEL", type=REAL32, default=50.0, min=50.0, max=500.0, units="cm/s/s",
+             description="Horizontal acceleration of the mission reference (ArduPilot default 100; its minimum 50 is "
+                         "ours too)."),
     # --- pilot (ArduSub Parameters.cpp, config.h PILOT_VELZ_MAX 500, PILOT_SPEED_DEFAULT 200) ---
-    ParamDef("PILOT_SPEED_UP", REAL32, 500.0, 20.0, 500.0, "cm/s",
-             "Largest climbing speed the pilot may command in depth-holding modes."),
-    ParamDef("PILOT_SPEED_DN", REAL32, 0.0, 0.0, 500.0, "cm/s",
-             "Largest descending speed the pilot may command; 0 means use PILOT_SPEED_UP (ArduSub)."),
-    ParamDef("PILOT_SPEED", REAL32, 200.0, 10.0, 500.0, "cm/s",
-             "Largest horizontal speed the pilot may command in position-holding modes."),
-    ParamDef("JS_GAIN_DEFAULT", REAL32, 0.5, 0.1, 1.0, "",
-             "Joystick gain at boot: pilot inputs are scaled by it (ArduSub)."),
+    ParamDef(name="PILOT_SPEED_UP", type=REAL32, default=500.0, min=20.0, max=500.0, units="cm/s",
+             description="Largest climbing speed the pilot may command in depth-holding modes."),
+    ParamDef(name="PILOT_SPEED_DN", type=REAL32, default=0.0, min=0.0, max=500.0, units="cm/s",
+             description="Largest descending speed the pilot may command; 0 means use PILOT_SPEED_UP (ArduSub)."),
+    ParamDef(name="PILOT_SPEED", type=REAL32, default=200.0, min=10.0, max=500.0, units="cm/s",
+             description="Largest horizontal speed the pilot may command in position-holding modes."),
+    ParamDef(name="JS_GAIN_DEFAULT", type=REAL32, default=0.5, min=0.1, max=1.0, units="",
+             description="Joystick gain at boot: pilot inputs are scaled by it (ArduSub)."),
     # --- scheduling (AP_Scheduler.cpp SCHED_LOOP_RATE, values 50..400 Hz). ArduSub runs 400 Hz; we run
     #     50 Hz: the vehicle's fastest closed-loop dynamics are a few rad/s (roll/pitch restoring
     #     1.7-1.9 rad/s, thruster 20 ms time constant), so 50 Hz is still > 25x the bandwidth, and the
     #     whole vehicle must run >= 200x real time in Python (400 Hz would cost 8x the control work). ---
-    ParamDef("SCHED_LOOP_RATE", INT16, 50, 50, 400, "Hz",
-             "Rate of the control loop (estimator output, modes, PIDs, allocation). ArduSub: 400 Hz; "
-             "ours 50 Hz, ample for an ROV and cheap enough for fast simulation.",
-             reboot_required=True,
+    ParamDef(name="SCHED_LOOP_RATE", type=INT16, default=50, min=50, max=400, units="Hz",
+             description="Rate of the control loop (estimator output, modes, PIDs, allocation). ArduSub: 400 Hz; "
+                         "ours 50 Hz, ample for an ROV and cheap enough for fast simulation.", reboot_required=True,
              values={50: "50Hz", 100: "100Hz", 200: "200Hz", 250: "250Hz", 300: "300Hz", 400: "400Hz"}),
     # --- statistics (AP_Stats.cpp) ---
-    ParamDef("STAT_BOOTCNT", INT32, 0, 0, 2**31 - 1, "",
-             "Number of times this vehicle has started with its parameter store (counted by the store).",
+    ParamDef(name="STAT_BOOTCNT", type=INT32, default=0, min=0, max=2**31 - 1, units="",
+             description="Number of times this vehicle has started with its parameter store (counted by the store).",
              read_only=True),
 )
