@@ -5,7 +5,9 @@
     rov-lab step      [--feedback ekf|truth --noise-m M --noise-deg DEG]
     rov-lab sweep     [--feedback ekf|truth --axes x y ... --band PCT --tail S]
     rov-lab helix     [--radius M --depth-per-rad M --turns N --speed M/S --displacement M --current N E D]
-Every command: --json FILE, --out DIR (report.md + PNG), --workers N, --vehicle, --params FILE, --seed N, --quiet.
+    rov-lab campaign  SPEC.toml [--workers N | --scheduler tcp://HOST:8786] [--resume]   (docs/campaigns.md)
+    rov-lab campaign  replay RESULTS ROW
+The first five commands: --json FILE, --out DIR (report.md + PNG), --workers N, --vehicle, --params FILE, --seed N, --quiet.
 """
 from __future__ import annotations
 
@@ -52,6 +54,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None)
     p.add_argument("--band", type=float, default=1.0, help="a run stops once within +-band %% of its step ...")
     p.add_argument("--tail", type=float, default=2.0, help="... for this many seconds")
+    sub.add_parser("campaign", help="many seeded runs from a spec file on Dask (rov-lab campaign -h)")
     p = sub.add_parser("helix", help="paper eq. 16 under current, Fig. 9-10")
     _common(p, "helix")
     p.add_argument("--radius", type=float, default=10.0)
@@ -67,6 +70,10 @@ COMMANDS = {"linearize": linearize.run, "tune": tune.run, "step": steps.run, "sw
 
 
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["campaign"]:           # its own options (gcs_tools/lab/campaign/cli.py)
+        from gcs_tools.lab.campaign.cli import main as campaign_main
+        return campaign_main(argv[1:])
     args = parser().parse_args(argv)
     if args.workers < 1:
         print("rov-lab: --workers must be >= 1", file=sys.stderr)

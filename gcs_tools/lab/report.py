@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -80,23 +79,11 @@ def progress(done: int, total: int, label: str, stream=None) -> None:
 
 
 def run_all(fn: Callable, jobs: Sequence, workers: int = 1, label: str = "runs", quiet: bool = False) -> list:
-    """fn(job) for every job, in order, over `workers` processes (1: in this process); results in job order.
+    """fn(job) for every job, in order, on `workers` Dask worker processes (1: in this process; the lab's one
+    engine, gcs_tools/lab/campaign/engine.py); results in job order.
 
     Each job carries its own seed, so the results do not depend on the number of workers."""
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    results = []
+    from gcs_tools.lab.campaign.engine import run_all as engine_run_all
     if not quiet:
         progress(0, len(jobs), label)
-    if workers == 1 or len(jobs) <= 1:
-        for job in jobs:
-            results.append(fn(job))
-            if not quiet:
-                progress(len(results), len(jobs), label)
-        return results
-    with multiprocessing.get_context("fork").Pool(min(workers, len(jobs))) as pool:
-        for result in pool.imap(fn, jobs, chunksize=1):
-            results.append(result)
-            if not quiet:
-                progress(len(results), len(jobs), label)
-    return results
+    return engine_run_all(fn, jobs, workers, None if quiet else (lambda done: progress(done, len(jobs), label)))

@@ -28,9 +28,11 @@ from autopilot.control.setpoint import Setpoint
 from autopilot.estimator import Estimator
 from autopilot.mission import MissionItem
 from autopilot.params import Params
-from sim import Plant, load_vehicle
+from sim import Plant, VehicleModel, load_vehicle
 from sim.kinematics import J, quat_from_euler, rotation_from_quat
 from sim.kinetics import g_restoring, nu_dot
+from sim.sitl.conditions import (DROPOUT_SENSORS, NOISE_FIELDS, VEHICLE_SCALES, EnergyMeter, FaultPlan,  # noqa: F401
+                                  scaled_vehicle, sensor_suite)  # (the lab reaches the conditions through here)
 from sim.sitl.vehicle import SimulatedVehicle, sitl_definitions, to_hal
 
 DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -92,20 +94,24 @@ def _truth_feedback(plant: Plant) -> Feedback:
 class LabVehicle:
     """A plant with the autopilot's estimator, controller and allocator, some DOFs' controllers switched off.
 
-    vehicle: name in sim/vehicles/ or TOML path; params: a .parm file loaded over the SITL defaults;
-    param_values: {name: value} applied after it. feedback: "ekf" (plant sensors -> Estimator, as on the
+    vehicle: name in sim/vehicles/, TOML path or a VehicleModel (sim.sitl.conditions.scaled_vehicle);
+    params: a .parm file loaded over the SITL defaults; param_values: {name: value} applied after it. feedback: "ekf" (plant sensors -> Estimator, as on the
     vehicle) or "truth" (the true state; the plant then runs without sensors, ~10x faster).
     noise_std (6): std of Gaussian noise added to the feedback's [x, y, z, roll, pitch, yaw] [m, rad].
     depth: starting depth [m]; current: NED water current [m/s]; seafloor_depth [m] (the DVL needs a bottom
     within its range to aid the EKF; None: bottomless, as SimulatedVehicle's 50 m by default); align_s: seconds with the thrusters off
     for the EKF to settle before the clock of the experiment starts (ekf only). seed seeds plant, sensors
-    and noise. Bad input raises ValueError before anything runs.
+    and noise. Campaign conditions (sim/sitl/conditions.py): current_variation (std m/s, time constant s),
+    sensors (a SensorSuite in place of the default, ekf only), faults (a FaultPlan on the experiment's clock).
+    `energy_wh`: energy the thrusters drew since the experiment started. Bad input raises ValueError before
+    anything runs.
     """
 
     def __init__(self, vehicle: str | Path = "bluerov2_heavy", seed: int = 0, params: str | Path | None = None,
                  param_values: dict | None = None, feedback: str = "ekf", noise_std: Sequence[float] | None = None,
                  depth: float = 5.0, current: Sequence[float] = (0.0, 0.0, 0.0), align_s: float = 5.0,
-                 seafloor_depth: float | None = 50.0, dt: float = 0.005) -> None:
+                 seafloor_depth: float | None = 50.0, dt: float = 0.005, current_variation=None,
+                 sensors=None, faults: FaultPlan | None = None) -> None:
         if feedback not in FEEDBACKS:
             raise ValueError(f"feedback must be one of {FEEDBACKS}, got {feedback!r}")
         noise = np.zeros(6) if noise_std is None else np.asarray(noise_std, dtype=float)
@@ -113,7 +119,7 @@ class LabVehicle:
             raise ValueError(f"noise_std must be 6 finite numbers >= 0, got {noise_std!r}")
         if not (math.isfinite(align_s) and align_s >= 0 and math.isfinite(depth) and dt > 0):
             raise ValueError("align_s, depth must be finite (align_s >= 0) and dt > 0")
-        self.model = load_vehicle(vehicle)
+        self.model = vehicle if isinstance(vehicle, VehicleModel) else load_vehicle(vehicle)
         self.params = Params(definitions=sitl_definitions(self.model.name))
         if params is not None:
             self.params.load_file(params)
@@ -125,8 +131,11 @@ class LabVehicle:
         self.controller = Controller(self.params, self.allocator)
         self.feedback_kind = feedback
         self.estimator = Estimator(self.params) if feedback == "ekf" else None
-        self.plant = Plant(self.model, seed=seed, current=current, seafloor_depth=seafloor_depth,
-                           sensors=None if feedback == "ekf" else False)
+        self.plant = Plant(self.model, seed=seed, current=current, current_variation=current_variation,
+                           seafloor_depth=seafloor_depth,
+                           sensors=(sensors if feedback == "ekf" else False))
+        self.faults = faults or FaultPlan()
+        self._energy = EnergyMeter(self.model)
         self.plant.reset(eta=[0.0, 0.0, depth, 0.0, 0.0, 0.0])
         self.noise_std = noise
         self._rng = np.random.default_rng(np.random.SeedSequence([seed, 6]))   # the noise's own stream
@@ -165,6 +174,11 @@ class LabVehicle:
             self.controller.reset(self.feedback())
         self.control_on = bool(mask.any())
 
+    @property
+    def energy_wh(self) -> float:
+        """Energy the thrusters drew since the experiment started [Wh] (conditions.EnergyMeter)."""
+        return self._energy.wh
+
     # ----- the clock ---------------------------------------------------------------------------------------
     @property
     def t(self) -> float:
@@ -188,11 +202,13 @@ class LabVehicle:
                 self._next_tick += self.tick_dt
                 fb = self.feedback()        # the EKF predicts and fuses at every tick, as in Autopilot.update
                 if rec is not None:
+                    self.faults.apply_sensors(plant.sensors, self.t)
+                    self._energy.add(plant, self.tick_dt)
                     if noisy:
                         fb = _feedback_with_noise(fb, self.noise_std, self._rng)
                     if self.control_on:
                         tau = self.controller.update(self.tick_dt, fb, self.setpoint)
-                        self._u = self.allocator.allocate(tau)
+                        self._u = self.faults.command(self.allocator.allocate(tau))
                     else:
                         tau = np.zeros(6)
                         self._u = np.zeros_like(self._u)
@@ -209,48 +225,132 @@ class LabVehicle:
                         est.handle(to_hal(sample))
 
 
-# ----- the helix (paper eq. 16) as an AUTO mission --------------------------------------------------------------
-def fly_helix(radius: float, depth_per_rad: float, turns: float, speed: float, current: Sequence[float],
-              vehicle: str | Path = "bluerov2_heavy", seed: int = 0, params: str | Path | None = None,
-              start_depth: float = 2.0, sample_s: float = 0.1) -> dict[str, np.ndarray]:
-    """Fly a NAV_LOITER_TURNS helix (centre north of the start, clockwise as paper eq. 16) in AUTO with the EKF.
+# ----- missions in AUTO and depth hold on SimulatedVehicle (the helix is one) ------------------------------------
+class _Instruments:
+    """Campaign conditions on a SimulatedVehicle: the FaultPlan at every control tick (dropouts on the clock
+    from `t0`, a stuck thruster's command in place of the autopilot's), the energy the thrusters draw and the
+    failsafes the autopilot announces."""
 
-    The vehicle starts on the helix's first point (x = R, y = 0 from the centre, the paper's t = 0), holds it
-    for 5 s, then flies `turns` turns descending depth_per_rad * 2 pi * turns metres at WP speed `speed` [m/s]
-    under `current` [m/s NED]. Returns samples every sample_s of t [s], the true position pos (n, 3) and the
-    autopilot's reference ref (n, 3), NED [m], over the helix leg only.
-    """
-    for name, value in (("radius", radius), ("turns", turns), ("speed", speed), ("sample_s", sample_s)):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"helix {name} must be > 0, got {value!r}")
-    centre = (-radius, 0.0)                                 # start point at the origin, due north of the centre
-    end_down = start_depth + depth_per_rad * 2.0 * math.pi * turns
-    v = SimulatedVehicle(vehicle=vehicle, seed=seed, params=params, current=current,
-                         eta=[0.0, 0.0, start_depth, 0.0, 0.0, 0.0], seafloor_depth=end_down + 30.0,
-                         param_values={"WPNAV_SPEED": speed * 100.0})
-    v.run(5.0)
-    v.mission.set_items([MissionItem.waypoint_ned(0, 0.0, 0.0, 0.0),
-                         MissionItem.waypoint_ned(1, 0.0, 0.0, start_depth, hold_s=5.0, radius_m=0.2),
-                         MissionItem.helix_ned(2, centre[0], centre[1], end_down, radius_m=radius, turns=turns)])
-    for result in (v.set_mode("GUIDED"), v.arm(), v.autopilot.mission_start()):
-        if not result.ok:
-            raise RuntimeError(f"helix mission refused: {result.reason}")
-    if not v.run(60.0, until=lambda veh: veh.autopilot.runner.current == 2):
-        raise RuntimeError("the vehicle did not reach the helix's start within 60 s")
-    rows_t, rows_p, rows_r = [], [], []
-    next_sample = [v.t]
+    def __init__(self, v: SimulatedVehicle, faults: FaultPlan | None, t0: float) -> None:
+        self.faults, self.t0, self.energy = faults or FaultPlan(), t0, EnergyMeter(v.model)
+        self.dt = 1.0 / v.params["SCHED_LOOP_RATE"]
+        v.control_hooks.append(self._control)
+
+    def _control(self, v: SimulatedVehicle) -> None:
+        self.faults.apply_sensors(v.plant.sensors, v.t - self.t0)
+        if v.armed:
+            v._u = self.faults.command(v._u)      # the plant's command until the next tick (sim.sitl.vehicle)
+        self.energy.add(v.plant, self.dt)
+
+    @staticmethod
+    def failsafes(v: SimulatedVehicle) -> int:
+        return sum(1 for ev in v.autopilot.events_since(0)[0] if ev.kind == "failsafe")
+
+
+def _sampler(rows: dict, sample_s: float, target: Callable[[SimulatedVehicle], np.ndarray], start: float):
+    """A tick hook recording t, the true position and target(v) every sample_s from `start` into rows' lists."""
+    next_sample = [start]
 
     def sample(veh):
         if veh.t + 1e-9 >= next_sample[0]:
             next_sample[0] += sample_s
-            rows_t.append(veh.t)
-            rows_p.append(veh.plant.eta[:3])
-            rows_r.append(veh.autopilot.position_target.position_ned.copy())
-    v.tick_hooks.append(sample)
+            rows["t"].append(veh.t)
+            rows["pos"].append(veh.plant.eta[:3])
+            rows["ref"].append(target(veh))
+    return sample
+
+
+def _vehicle(vehicle, seed, params, current, eta, seafloor_depth, param_values, current_variation, sensors):
+    return SimulatedVehicle(vehicle=vehicle, seed=seed, params=params, current=current, eta=eta,
+                            seafloor_depth=seafloor_depth, param_values=param_values,
+                            current_variation=current_variation, sensors=sensors)
+
+
+def fly_mission(items: Sequence, vehicle: str | Path | VehicleModel = "bluerov2_heavy", seed: int = 0,
+                params: str | Path | None = None, param_values: dict | None = None,
+                current: Sequence[float] = (0.0, 0.0, 0.0), current_variation=None, sensors=None,
+                faults: FaultPlan | None = None, start_eta: Sequence[float] = (0.0, 0.0, 2.0, 0.0, 0.0, 0.0),
+                seafloor_depth: float | None = 50.0, sample_from: int = 0, sample_s: float = 0.1,
+                timeout_s: float = 600.0, align_s: float = 5.0) -> dict:
+    """Fly `items` (MissionItems, or anything with their fields, as gcs_tools.waypoints.Waypoint; item 0 is home) in AUTO with the EKF: align for align_s, GUIDED, arm, start the mission,
+    then record every sample_s from when the runner reaches item `sample_from` until the mission completes (or
+    timeout_s more). Returns t [s] (from the first sample), pos (n, 3) true NED position and ref (n, 3) the
+    autopilot's position target [m], complete (bool), failsafes (announced), energy_wh (thrusters, whole flight).
+    Conditions (sim/sitl/conditions.py): vehicle may be a scaled VehicleModel, sensors a SensorSuite, faults a
+    FaultPlan on the clock from the start of the mission."""
+    v = _vehicle(vehicle, seed, params, current, list(start_eta), seafloor_depth, param_values, current_variation,
+                 sensors)
+    v.run(align_s)
+    v.mission.set_items([i if isinstance(i, MissionItem) else MissionItem(
+        i.seq, i.frame, i.command, i.current, i.autocontinue, i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z)
+        for i in items])
+    inst = _Instruments(v, faults, v.t)
+    for result in (v.set_mode("GUIDED"), v.arm(), v.autopilot.mission_start()):
+        if not result.ok:
+            raise RuntimeError(f"mission refused: {result.reason}")
+    if sample_from > 0 and not v.run(60.0, until=lambda veh: veh.autopilot.runner.current >= sample_from):
+        raise RuntimeError(f"the vehicle did not reach mission item {sample_from} within 60 s")
+    rows: dict[str, list] = {"t": [], "pos": [], "ref": []}
+    v.tick_hooks.append(_sampler(rows, sample_s, lambda veh: veh.autopilot.position_target.position_ned.copy(),
+                               v.t))
+    complete = v.run(timeout_s, until=lambda veh: veh.autopilot.runner.complete)
+    t = np.array(rows["t"])
+    return {"t": t - t[0], "pos": np.array(rows["pos"]), "ref": np.array(rows["ref"]), "complete": bool(complete),
+            "failsafes": inst.failsafes(v), "energy_wh": inst.energy.wh}
+
+
+def hold_depth(depth: float, seconds: float, vehicle: str | Path | VehicleModel = "bluerov2_heavy", seed: int = 0,
+               params: str | Path | None = None, param_values: dict | None = None,
+               current: Sequence[float] = (0.0, 0.0, 0.0), current_variation=None, sensors=None,
+               faults: FaultPlan | None = None, seafloor_depth: float | None = 50.0, sample_s: float = 0.1,
+               align_s: float = 5.0) -> dict:
+    """ALT_HOLD at `depth` [m] for `seconds` with the sticks centred (the pilot away), from rest there. Returns
+    t, pos (true NED) and ref (the start position with the held depth) as fly_mission, failsafes, energy_wh."""
+    v = _vehicle(vehicle, seed, params, current, [0.0, 0.0, depth, 0.0, 0.0, 0.0], seafloor_depth, param_values,
+                 current_variation, sensors)
+    v.run(align_s)
+    inst = _Instruments(v, faults, v.t)
+    for result in (v.set_mode("ALT_HOLD"), v.arm()):
+        if not result.ok:
+            raise RuntimeError(f"depth hold refused: {result.reason}")
+    rows: dict[str, list] = {"t": [], "pos": [], "ref": []}
+    v.tick_hooks.append(_sampler(rows, sample_s, lambda veh: np.array([0.0, 0.0, depth]), v.t))
+    v.run(seconds)
+    t = np.array(rows["t"])
+    return {"t": t - t[0], "pos": np.array(rows["pos"]), "ref": np.array(rows["ref"]), "complete": True,
+            "failsafes": inst.failsafes(v), "energy_wh": inst.energy.wh}
+
+
+def helix_items(radius: float, depth_per_rad: float, turns: float, start_depth: float = 2.0) -> list[MissionItem]:
+    """The paper's eq. 16 helix as a mission: home, a waypoint at the start holding 5 s, NAV_LOITER_TURNS with its
+    centre `radius` south of the start (the start is the helix's first point, the paper's t = 0), clockwise."""
+    end_down = start_depth + depth_per_rad * 2.0 * math.pi * turns
+    return [MissionItem.waypoint_ned(0, 0.0, 0.0, 0.0),
+            MissionItem.waypoint_ned(1, 0.0, 0.0, start_depth, hold_s=5.0, radius_m=0.2),
+            MissionItem.helix_ned(2, -radius, 0.0, end_down, radius_m=radius, turns=turns)]
+
+
+def fly_helix(radius: float, depth_per_rad: float, turns: float, speed: float, current: Sequence[float],
+              vehicle: str | Path | VehicleModel = "bluerov2_heavy", seed: int = 0, params: str | Path | None = None,
+              start_depth: float = 2.0, sample_s: float = 0.1, param_values: dict | None = None,
+              **conditions) -> dict:
+    """Fly a NAV_LOITER_TURNS helix (centre north of the start, clockwise as paper eq. 16) in AUTO with the EKF.
+
+    The vehicle starts on the helix's first point (x = R, y = 0 from the centre, the paper's t = 0), holds it
+    for 5 s, then flies `turns` turns descending depth_per_rad * 2 pi * turns metres at WP speed `speed` [m/s]
+    under `current` [m/s NED]. Returns fly_mission's record over the helix leg only: t [s], the true position
+    pos (n, 3) and the autopilot's reference ref (n, 3), NED [m], complete, failsafes, energy_wh.
+    conditions: fly_mission's current_variation, sensors, faults.
+    """
+    for name, value in (("radius", radius), ("turns", turns), ("speed", speed), ("sample_s", sample_s)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"helix {name} must be > 0, got {value!r}")
+    items = helix_items(radius, depth_per_rad, turns, start_depth)
     expected = 2 * math.pi * turns * math.hypot(radius, depth_per_rad) / speed
-    v.run(expected * 1.5 + 30.0, until=lambda veh: veh.autopilot.runner.complete)
-    t = np.array(rows_t)
-    return {"t": t - t[0], "pos": np.array(rows_p), "ref": np.array(rows_r)}
+    return fly_mission(items, vehicle, seed, params, dict(param_values or {}, WPNAV_SPEED=speed * 100.0),
+                       current=current, start_eta=(0.0, 0.0, start_depth, 0.0, 0.0, 0.0),
+                       seafloor_depth=items[2].z + 30.0, sample_from=2, sample_s=sample_s,
+                       timeout_s=expected * 1.5 + 30.0, **conditions)
 
 
 def controller_nominal(vehicle: str | Path = "bluerov2_heavy", params: str | Path | None = None,

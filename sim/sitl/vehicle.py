@@ -25,7 +25,7 @@ import numpy as np
 from autopilot import hal
 from autopilot.autopilot import Autopilot, Result
 from autopilot.params import Params, registry
-from sim import Plant, load_vehicle
+from sim import Plant, VehicleModel, load_vehicle
 from sim.kinematics import quat_from_euler
 from sim.sensors import samples as sim_samples
 
@@ -70,7 +70,8 @@ def sitl_definitions(vehicle_name: str):
 class SimulatedVehicle:
     """Plant + sensors + autopilot in lockstep.
 
-    vehicle: a name in sim/vehicles/ or a TOML path. store: the autopilot's parameter directory (None: in memory).
+    vehicle: a name in sim/vehicles/, a TOML path or a VehicleModel (sensors: a SensorSuite for the plant,
+    None its default). store: the autopilot's parameter directory (None: in memory).
     params: a .parm/.params file loaded at boot (all or nothing). current: NED water current [m/s].
     eta: initial pose [x, y, z, phi, theta, psi] (NED m, rad). home: (lat deg, lon deg, alt m) of the NED origin.
     """
@@ -79,10 +80,10 @@ class SimulatedVehicle:
                  current: Sequence[float] = (0.0, 0.0, 0.0), params: str | Path | None = None,
                  eta: Sequence[float] | None = None, home: tuple[float, float, float] = (0.0, 0.0, 0.0),
                  seafloor_depth: float | None = 50.0, current_variation=None, dt: float = 0.005,
-                 param_values: dict | None = None) -> None:
-        self.model = load_vehicle(vehicle)
+                 param_values: dict | None = None, sensors=None) -> None:
+        self.model = vehicle if isinstance(vehicle, VehicleModel) else load_vehicle(vehicle)
         self.plant = Plant(self.model, seed=seed, current=current, current_variation=current_variation,
-                           seafloor_depth=seafloor_depth)
+                           seafloor_depth=seafloor_depth, sensors=sensors)
         self.plant.reset(eta=list(eta) if eta is not None else [0.0] * 6, nu=[0.0] * 6)
         self.dt = float(dt)
         self.home = home
