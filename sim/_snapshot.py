@@ -145,3 +145,42 @@ def step_sense_many(x, u, vc, p, dt, n_steps, t0, work, xdot, u_held, g, imu_sum
             first = total
         totals[i] = total
     return first
+
+
+@njit(cache=True)
+def step_felt(x, u, vc, p, dt, work, xdot, u_held, g, seafloor, out) -> float:
+    """One plant step (rk4_step) and what an external autopilot's own sensor models read at its end
+    (ArduPilot's JSON SITL interface, sim/ardupilot_json.py), into out (17 values):
+    gyro [rad/s, body FRD] (3), specific force [m/s^2, body FRD] (3, integrate_imu's formula), position
+    [m, NED] (3), velocity [m/s, NED] (3, R(q) times the body velocity), quaternion [w, x, y, z] body to NED
+    (4) and the range to the sea floor along the body's down axis [m] (nan without a floor or when the
+    vehicle is tilted past 60 deg). u_held receives u.
+    Returns the thrusters' total current [A]; -1.0 (x untouched) on bad dt or u; -2.0 when a value of
+    out is not finite (the state blew up)."""
+    total = _rk4.rk4_step(x, u, vc, p, dt, work)
+    if total < 0.0:
+        return total
+    for i in range(u.shape[0]):
+        u_held[i] = u[i]
+    body_accel(x, u, vc, p, work, xdot)
+    qw, qx, qy, qz = x[3], x[4], x[5], x[6]
+    u_, v_, w_, pr, qr, rr = x[7], x[8], x[9], x[10], x[11], x[12]
+    # R(q), Fossen (2021) eq. 2.72
+    r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
+    r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
+    r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+    out[0], out[1], out[2] = pr, qr, rr
+    out[3] = xdot[7] + qr * w_ - rr * v_ - g * r20
+    out[4] = xdot[8] + rr * u_ - pr * w_ - g * r21
+    out[5] = xdot[9] + pr * v_ - qr * u_ - g * r22
+    out[6], out[7], out[8] = x[0], x[1], x[2]
+    out[9] = r00 * u_ + r01 * v_ + r02 * w_
+    out[10] = r10 * u_ + r11 * v_ + r12 * w_
+    out[11] = r20 * u_ + r21 * v_ + r22 * w_
+    out[12], out[13], out[14], out[15] = qw, qx, qy, qz
+    # the body z axis is (r02, r12, r22) in NED: the range along it to a level floor
+    out[16] = (seafloor - x[2]) / r22 if r22 > 0.5 else math.nan
+    for i in range(16):
+        if not math.isfinite(out[i]):
+            return -2.0
+    return total

@@ -137,6 +137,34 @@ class Plant:
             tv = self._tv if fused else self._fill_truth()
             self._pending.extend(suite.update_vector(tv.tolist(), self.battery, self.leaking))
 
+    def step_felt(self, dt: float, u, out: np.ndarray) -> float:
+        """One step for an autopilot that models its own sensors (ArduPilot's JSON SITL interface,
+        sim/ardupilot_json.py): the plant and its battery advance dt [s] with thruster commands u (n
+        float64 values in [-1, 1]); our sensor suite is not sampled. out (17 float64): gyro [rad/s] and
+        specific force [m/s^2] in body FRD, position [m] and velocity [m/s] in NED, the quaternion
+        [w, x, y, z] body to NED, and the range to the sea floor along the body's down axis [m] (nan
+        without one), all at the step's end (sim/_snapshot.py step_felt). Returns the thrusters' total
+        current [A]. Bad dt or u raises ValueError and changes nothing; a state that is no longer finite
+        raises FloatingPointError (an autopilot fed a NaN dies of it)."""
+        if out.shape != (17,) or out.dtype != np.float64:
+            raise ValueError(f"Plant.step_felt: out must be 17 float64 values, got {out.shape} {out.dtype}")
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (self._n,):
+            raise ValueError(f"Plant.step_felt: u must have {self._n} commands, got shape {u.shape}")
+        total_a = _snapshot.step_felt(self._x, u, self._current.velocity_ned, self._p, float(dt), self._work,
+                                      self._xdot, self._u, self.vehicle.g, self._floor, out)
+        if total_a == -1.0:
+            raise ValueError(f"Plant.step_felt: dt must be finite and > 0 and u finite, got dt={dt!r}, "
+                             f"u={u.tolist()}")
+        self._t += dt
+        if total_a < 0.0:
+            raise FloatingPointError(f"Plant.step_felt: the state is no longer finite at t={self._t:.6f} s: "
+                                     f"{out.tolist()}")
+        if self._current.variation is not None:
+            self._current.step(dt)
+        self.battery.step(dt, total_a)
+        return total_a
+
     def advance(self, dt: float, u, max_steps: int, hold_samples: bool = False) -> int:
         """Advance up to max_steps steps of dt [s] with u held; returns the number taken (>= 1).
 

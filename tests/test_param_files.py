@@ -151,7 +151,9 @@ def test_parse_value_forms():
         files.parse_value("twelve")
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "params").glob("*.parm")), ids=lambda p: p.name)
+# params/ardusub_*.parm are for the real ArduSub (docs/ardupilot.md), not our autopilot: tests/test_ardupilot_json.py
+@pytest.mark.parametrize("path", sorted(p for p in (ROOT / "params").glob("*.parm") if not p.name.startswith("ardusub_")),
+                         ids=lambda p: p.name)
 def test_every_checked_in_parameter_file_loads(path):
     p = Params()
     p.load_file(path)

@@ -67,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="zenoh peer or router to connect to")
     p.add_argument("--zenoh-config", type=Path, help="zenoh JSON5 configuration file")
     p.add_argument("--no-zenoh", action="store_true", help="do not publish telemetry on zenoh")
+    p.add_argument("--ardupilot-json", nargs="?", const="127.0.0.1:9002", default=None, metavar="HOST:PORT",
+                   help="be the physics of a real ArduPilot SITL (its JSON interface, ArduSub --model JSON) on "
+                        "this UDP address (default 127.0.0.1:9002): no autopilot or MAVLink endpoint of ours, "
+                        "ArduPilot paces the lockstep (docs/ardupilot.md)")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -79,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    if args.ardupilot_json is not None:
+        return _serve_ardupilot(args)
     from sim.sitl import SimulatedVehicle  # imported late so --help stays fast
 
     sysid = args.sysid if args.sysid is not None else 1
@@ -114,13 +120,7 @@ def main(argv: list[str] | None = None) -> int:
             close()
         return 2
 
-    stop = {"now": False}
-
-    def on_signal(signum, _frame):
-        stop["now"] = True
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-
+    stop = _stop_on_signals()
     log.info("vehicle %s running at %s real time", vehicle.model.name,
              "max" if math.isinf(args.speedup) else f"{args.speedup:g}x")
     try:
@@ -136,6 +136,22 @@ def main(argv: list[str] | None = None) -> int:
                 log.exception("while closing")
     log.info("stopped at t=%.1f s", vehicle.t)
     return 0
+
+
+def _stop_on_signals() -> dict:
+    stop = {"now": False}
+
+    def on_signal(signum, _frame):
+        stop["now"] = True
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return stop
+
+
+def _serve_ardupilot(args) -> int:
+    """--ardupilot-json: the plant as ArduPilot's physics (sim/sitl/ardupilot.py)."""
+    from sim.sitl import ardupilot
+    return ardupilot.run(args, _stop_on_signals())
 
 
 STEPS_PER_CHECK = 10          # plant steps (5 ms each) between two looks at the wall clock
