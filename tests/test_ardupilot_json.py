@@ -6,6 +6,7 @@ frame of PWM gives the wrench the table says, and above/below 1500 us the opposi
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import re
@@ -302,6 +303,10 @@ def test_rov_vehicle_serves_frames_and_publishes_the_truth_on_zenoh():
                 except TimeoutError:
                     continue             # the process is still starting: SITL would resend too
         assert got and got[-1].time_s > 0.5, "no truth frames on zenoh"
+        sitl.settimeout(0.3)
+        with contextlib.suppress(TimeoutError):     # a late answer (a resend crossed it) is still queued
+            while True:
+                reply = sitl.recv(4096)
         state = parse(reply)
         truth = got[-1].fields
         assert truth["eta"][2] == pytest.approx(3.0, abs=0.05)             # --depth

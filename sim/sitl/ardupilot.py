@@ -33,6 +33,7 @@ class JsonTelemetry:
         self._next = 0.0
         lockstep.frame_hooks.append(self.on_frame)
         lockstep.reset_hooks.append(self.on_reset)
+        lockstep.plant.truth()      # compile (or load) the truth kernel now, not at SITL's first frame
 
     def on_frame(self, lockstep: Lockstep) -> None:
         t = lockstep.t
