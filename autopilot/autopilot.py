@@ -30,6 +30,7 @@ from autopilot.modes.surface import Surface
 MAV_STATE_BOOT, MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 1, 3, 4, 5
 MAX_GUIDED_SPEED = 5.0      # m/s: faster velocity targets are refused, not clamped
 MAX_TARGET_DISTANCE = 1e6   # m from the origin
+FLOOR_READING_MAX_AGE_S = 2.0   # a DVL altitude older than this no longer tells where the floor is
 EVENT_BACKLOG = 512
 
 
@@ -47,10 +48,15 @@ class Autopilot:
     """ArduSub-like autopilot on HAL messages.
 
     params: an autopilot.params.Params. home: (lat deg, lon deg, alt m) of the local NED origin.
+    gcs_clock: the clock [s] the GCS-loss failsafe measures silence on; None (the default) for the
+      autopilot's own time, as ArduSub (AP_HAL::millis). A SITL paced against wall time gives wall time
+      (time.monotonic): a ground station beats in wall seconds, so FS_GCS_TIMEOUT means wall seconds at
+      any --speedup (see gcs_silence).
     """
 
-    def __init__(self, params, home: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+    def __init__(self, params, home: tuple[float, float, float] = (0.0, 0.0, 0.0), gcs_clock=None) -> None:
         self.params = params
+        self.gcs_clock = gcs_clock
         self.origin = GeoOrigin(*home)
         self.home = tuple(home)              # HOME_POSITION (lat, lon, alt); DO_SET_HOME may move it
         self.estimator = Estimator(params)
@@ -69,6 +75,7 @@ class Autopilot:
         self.pilot = hal.PilotInput(t=-math.inf)
         self._centred = self.pilot               # the centred sticks that stand in for stale ones
         self.last_gcs_t = -math.inf
+        self._last_gcs_clock = -math.inf         # the same instant on gcs_clock
         self.last_samples: dict[str, hal.SensorSample] = {}   # latest of each kind (RAW_IMU, SCALED_PRESSURE2)
         self.battery = hal.BatterySample(t=-math.inf, voltage_v=math.nan, current_a=0.0, consumed_ah=0.0)
         self.leak = False
@@ -85,7 +92,7 @@ class Autopilot:
         self._tick_ctx = ModeContext(t=0.0, dt=0.0, estimate=None, pilot=self.pilot, params=params,
                                      guided=self.guided, mission=self.runner)
         self._fs_inputs = Inputs(t=0.0, armed=False, mode_needs_depth=False, mode_needs_position=False,
-                                 last_gcs_t=-math.inf, last_pilot_t=-math.inf, last_pressure_t=0.0,
+                                 gcs_seen=False, gcs_silent_s=math.inf, last_pilot_t=-math.inf, last_pressure_t=0.0,
                                  ekf_healthy=False, horiz_pos_ok=False, depth_ok=False, leak=False,
                                  battery_v=math.nan, battery_used_mah=0.0)
         store = getattr(params, "store", None)
@@ -114,6 +121,15 @@ class Autopilot:
     def gcs_heartbeat(self, t: float) -> None:
         """A heartbeat from the GCS (sysid MAV_GCS_SYSID): resets the GCS-loss failsafe timer."""
         self.last_gcs_t = t
+        self._last_gcs_clock = t if self.gcs_clock is None else self.gcs_clock()
+
+    def gcs_silence(self, t: float | None = None) -> float:
+        """Seconds since the last GCS heartbeat (inf if none yet), on gcs_clock (the autopilot's time at t,
+        default now, when it has none). ArduSub counts its own time; a paced SITL judges in wall time, so
+        that at --speedup 10 FS_GCS_TIMEOUT 5 still means 5 s of the ground station's life, not 0.5 s."""
+        if self.gcs_clock is not None:
+            return self.gcs_clock() - self._last_gcs_clock
+        return (self.t if t is None else t) - self.last_gcs_t
 
     # ----- the control tick ---------------------------------------------------------------------
     def update(self, t: float) -> hal.ThrusterCommand:
@@ -164,7 +180,8 @@ class Autopilot:
         est = self.estimator.estimate
         ratios = (est.velocity_test_ratio, est.position_test_ratio, est.mag_test_ratio)
         x, mode, battery = self._fs_inputs, self.mode, self.battery
-        x.t, x.armed, x.last_gcs_t, x.last_pilot_t = t, self.armed, self.last_gcs_t, self.pilot.t
+        x.t, x.armed, x.last_pilot_t = t, self.armed, self.pilot.t
+        x.gcs_seen, x.gcs_silent_s = self.last_gcs_t > -math.inf, self.gcs_silence(t)
         x.mode_needs_depth, x.mode_needs_position = mode.requires_depth, mode.requires_position
         x.last_pressure_t = self._sample_t("PressureSample", 0.0)
         x.ekf_healthy = est.attitude_ok and max(ratios) <= self.params["FS_EKF_THRESH"]
@@ -278,8 +295,8 @@ class Autopilot:
         v = np.zeros(3) if velocity_ned is None else np.asarray(velocity_ned, dtype=float)
         reason = self._guided_check() or _vector_check(p, "position", MAX_TARGET_DISTANCE) \
             or _vector_check(v, "velocity", MAX_GUIDED_SPEED) or _angle_check(yaw, yaw_rate)
-        if not reason and p[2] < -self.params["SURFACE_DEPTH"] / 100.0 - 1e-6:
-            reason = "target depth is above the surface"
+        if not reason:
+            reason = self.depth_target_check(float(p[2]))
         if reason:
             return Result(False, reason)
         self._set_guided("position", position_ned=p, velocity_ned=v, yaw=yaw, yaw_rate=yaw_rate)
@@ -291,8 +308,9 @@ class Autopilot:
         horizontal position."""
         if not math.isfinite(z):
             return Result(False, "depth must be finite")
-        if z < -self.params["SURFACE_DEPTH"] / 100.0 - 1e-6:
-            return Result(False, "target depth is above the surface")
+        reason = self.depth_target_check(z)
+        if reason:
+            return Result(False, reason)
         if self.mode.number == 2:
             self._modes[2].depth.reset(float(z))
             return Result(True)
@@ -300,6 +318,29 @@ class Autopilot:
             p = self.estimator.estimate.position_ned
             return self.set_guided_position((p[0], p[1], z), yaw=float(self.estimator.estimate.euler[2]))
         return Result(False, "depth targets need ALT_HOLD or GUIDED")
+
+    def depth_target_check(self, z: float) -> str:
+        """Why a target depth z [m, NED down] is refused ("" when it is not): above the surface (SURFACE_DEPTH),
+        deeper than NAV_DEPTH_MAX, or closer than NAV_FLOOR_MARGIN to the floor the DVL sees."""
+        if z < -self.params["SURFACE_DEPTH"] / 100.0 - 1e-6:
+            return "target depth is above the surface"
+        limit = self.params["NAV_DEPTH_MAX"]
+        if limit > 0 and z > limit + 1e-6:
+            return f"target depth {z:.1f} m is below NAV_DEPTH_MAX {limit:g} m"
+        floor = self.seafloor_depth()
+        margin = self.params["NAV_FLOOR_MARGIN"]
+        if z > floor - margin + 1e-6:
+            return (f"target depth {z:.1f} m is below the sea floor at {floor:.1f} m less "
+                    f"NAV_FLOOR_MARGIN {margin:g} m (DVL)")
+        return ""
+
+    def seafloor_depth(self) -> float:
+        """Depth of the sea floor below the vehicle [m]: estimated depth + the DVL's altitude, from a reading
+        under FLOOR_READING_MAX_AGE_S old; inf when the DVL does not see the bottom."""
+        dvl = self.last_samples.get("DvlSample")
+        if dvl is None or not math.isfinite(dvl.altitude_m) or self.t - dvl.t > FLOOR_READING_MAX_AGE_S:
+            return math.inf
+        return float(self.estimator.estimate.position_ned[2]) + dvl.altitude_m
 
     def set_guided_velocity(self, velocity_ned, yaw: float | None = None, yaw_rate: float | None = None) -> Result:
         """GUIDED velocity target [m/s NED]; stops after 3 s without a new one (ArduSub)."""

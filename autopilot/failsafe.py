@@ -6,7 +6,7 @@ that the MAVLink side sends as STATUSTEXT.
 
 | failsafe | trigger | parameters | actions |
 |---|---|---|---|
-| GCS | no GCS heartbeat for FS_GCS_TIMEOUT, once a GCS has been seen, while armed | FS_GCS_ENABLE | 1 warn, 2 disarm, 3 depth hold, 4 surface |
+| GCS | no GCS heartbeat for FS_GCS_TIMEOUT (wall seconds under rov-vehicle, see Autopilot.gcs_silence), once a GCS has been seen, while armed | FS_GCS_ENABLE | 1 warn, 2 disarm, 3 depth hold, 4 surface |
 | pilot input | no MANUAL_CONTROL for FS_PILOT_TIMEOUT, once seen, while armed | FS_PILOT_INPUT | 1 warn, 2 disarm |
 | EKF | estimate unhealthy (attitude lost, or test ratios above FS_EKF_THRESH) for 2 s | FS_EKF_ACTION | 1 warn, 2 disarm |
 | depth sensor | no pressure sample for 1 s | always on | depth/position modes fall back to MANUAL |
@@ -41,7 +41,8 @@ class Inputs:
     armed: bool
     mode_needs_depth: bool
     mode_needs_position: bool
-    last_gcs_t: float            # -inf when no GCS was ever seen
+    gcs_seen: bool               # a GCS heartbeat has been heard since boot
+    gcs_silent_s: float          # seconds since it (inf before), on the autopilot's GCS clock
     last_pilot_t: float          # -inf when no pilot input was ever seen
     last_pressure_t: float        # 0 (boot) until the first sample
     ekf_healthy: bool
@@ -120,10 +121,9 @@ class Failsafes:
 
     def _gcs(self, x: Inputs, p, actions: list[Action]) -> None:
         enable = p["FS_GCS_ENABLE"]
-        seen = x.last_gcs_t > -math.inf
         # Triggers only while armed; once triggered it stays until the GCS is heard again (ArduSub).
-        lost = (enable > 0 and seen and (x.armed or self.active["gcs"])
-                and (x.t - x.last_gcs_t) > p["FS_GCS_TIMEOUT"])
+        lost = (enable > 0 and x.gcs_seen and (x.armed or self.active["gcs"])
+                and x.gcs_silent_s > p["FS_GCS_TIMEOUT"])
         self._edge("gcs", lost, GCS_ACTIONS.get(int(enable)), "GCS Failsafe Cleared", actions)
 
     def _pilot(self, x: Inputs, p, actions: list[Action]) -> None:

@@ -53,7 +53,9 @@ PARAMS: tuple[ParamDef, ...] = (
                          "and while armed). Depth hold is ALT_HOLD; if the mode cannot be entered the vehicle "
                          "disarms (ArduSub).", values=_FS_GCS_VALUES),
     ParamDef(name="FS_GCS_TIMEOUT", type=REAL32, default=5.0, min=0.1, max=120.0, units="s",
-             description="Time without a GCS heartbeat before the GCS failsafe acts (simulated time)."),
+             description="Time without a GCS heartbeat before the GCS failsafe acts. rov-vehicle counts wall seconds "
+                         "at any --speedup (ArduSub SITL counts simulated ones); an in-process SimulatedVehicle, "
+                         "simulated seconds."),
     # --- EKF failsafe (ArduSub Parameters.cpp, config.h FS_EKF_ACTION_DEFAULT disabled, threshold 0.8) ---
     ParamDef(name="FS_EKF_ACTION", type=INT8, default=0, min=0, max=2, units="",
              description="Action when the EKF's velocity or compass variance exceeds FS_EKF_THRESH.",
@@ -108,6 +110,18 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef(name="WPNAV_ACCEL", type=REAL32, default=50.0, min=50.0, max=500.0, units="cm/s/s",
              description="Horizontal acceleration of the mission reference (ArduPilot default 100; its minimum 50 is "
                          "ours too)."),
+    # --- depth limits of targets. ArduSub refuses a GUIDED destination outside its fence (mode_guided.cpp
+    #     guided_set_destination -> AC_Fence check_location_within_fence, FENCE_ALT_MIN the deepest) and has
+    #     no sea floor parameter; ours are two plain limits, checked where a target is set, not a fence
+    #     with breach actions: the enclosure's rating, and a margin above the floor the DVL sees. ---
+    ParamDef(name="NAV_DEPTH_MAX", type=REAL32, default=100.0, min=0.0, max=1000.0, units="m",
+             description="Deepest depth target GUIDED and ALT_HOLD accept (the BlueROV2's 100 m depth rating); deeper "
+                         "ones are refused with the reason, as ArduSub refuses destinations outside FENCE_ALT_MIN. "
+                         "0: no limit."),
+    ParamDef(name="NAV_FLOOR_MARGIN", type=REAL32, default=1.0, min=0.0, max=20.0, units="m",
+             description="Depth targets must stay this far above the sea floor the DVL sees (estimated depth + DVL "
+                         "altitude, from a reading under 2 s old); deeper ones are refused. Without a DVL altitude "
+                         "only NAV_DEPTH_MAX applies."),
     # --- pilot (ArduSub Parameters.cpp, config.h PILOT_VELZ_MAX 500, PILOT_SPEED_DEFAULT 200) ---
     ParamDef(name="PILOT_SPEED_UP", type=REAL32, default=500.0, min=20.0, max=500.0, units="cm/s",
              description="Largest climbing speed the pilot may command in depth-holding modes."),

@@ -103,8 +103,9 @@ class ParamStore:
         self.directory = Path(directory)
         self.path = self.directory / STORE_FILE
         self.messages: list[str] = []  # short reports for STATUSTEXT, oldest first
+        self._key: str | None = None    # set first: __del__ runs even when the lock below is refused
         self.directory.mkdir(parents=True, exist_ok=True)
-        self._key: str | None = _acquire(self.directory)
+        self._key = _acquire(self.directory)
 
     def close(self) -> None:
         if self._key is not None:
@@ -118,7 +119,8 @@ class ParamStore:
         self.close()
 
     def __del__(self) -> None:
-        self.close()
+        if getattr(self, "_key", None) is not None:    # a store whose __init__ failed holds nothing
+            self.close()
 
     def _report(self, short: str, detail: str) -> None:
         log.warning("%s: %s", self.path, detail)
@@ -153,6 +155,19 @@ class ParamStore:
             except ValueError as err:
                 self._report(f"Param {e.name} invalid, default used", f"line {e.line}: {err}; default used")
         return values
+
+    def wipe(self) -> None:
+        """Erase the stored values (the file goes; the lock stays held): the next load finds defaults."""
+        try:
+            self.path.unlink()
+        except FileNotFoundError:
+            pass
+        dir_fd = os.open(self.directory, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)          # the removal itself is durable, as a write's rename is
+        finally:
+            os.close(dir_fd)
+        self._report("Param store wiped: defaults", "wiped (every parameter at its default)")
 
     def save(self, rows: Iterable[tuple[ParamDef, int | float]]) -> None:
         """Write the values that differ from their defaults (atomically; about 1 ms with fsync on ext4)."""

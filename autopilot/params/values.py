@@ -49,11 +49,13 @@ class Params:
     store: a ParamStore, or a directory path for one (then Params owns it and close() closes it),
       or None for values that live only in memory. With a store, the stored values are loaded and
       STAT_BOOTCNT counts this start; the store's `messages` tell of anything it had to skip.
+    wipe: erase the store's values first (ArduPilot SITL's -w: every parameter at its default, the
+      statistics from zero); the store's `messages` say so.
     Names are held sorted; a name's index (MAVLink param_index) is its position and is stable.
     """
 
     def __init__(self, definitions: Iterable[ParamDef] | None = None,
-                 store: ParamStore | str | Path | None = None):
+                 store: ParamStore | str | Path | None = None, wipe: bool = False):
         defs = registry.collect() if definitions is None else registry.check_unique(definitions)
         self._defs: dict[str, ParamDef] = {d.name: d for d in defs}
         self._names: tuple[str, ...] = tuple(self._defs)  # already sorted by check_unique/collect
@@ -63,6 +65,8 @@ class Params:
         self._owns_store = isinstance(store, (str, Path))
         self._store: ParamStore | None = ParamStore(store) if self._owns_store else store
         if self._store is not None:
+            if wipe:
+                self._store.wipe()
             self._values.update(self._store.load(self._defs))
             if BOOT_COUNT in self._defs:
                 d = self._defs[BOOT_COUNT]

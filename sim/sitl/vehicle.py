@@ -73,23 +73,31 @@ class SimulatedVehicle:
     vehicle: a name in sim/vehicles/, a TOML path or a VehicleModel (sensors: a SensorSuite for the plant,
     None its default). store: the autopilot's parameter directory (None: in memory).
     params: a .parm/.params file loaded at boot (all or nothing). current: NED water current [m/s].
-    eta: initial pose [x, y, z, phi, theta, psi] (NED m, rad). home: (lat deg, lon deg, alt m) of the NED origin.
+    eta: initial pose [x, y, z, phi, theta, psi] (NED m, rad); z >= 0 (at or below the surface) and above the
+    sea floor (seafloor_depth [m], None: bottomless). home: (lat deg, lon deg, alt m) of the NED origin.
+    wipe: erase the store's values at the first boot (ArduPilot SITL's -w). gcs_clock: the clock the GCS-loss
+    failsafe counts on (Autopilot's gcs_clock; None: simulated time; rov-vehicle gives wall time).
     """
 
     def __init__(self, vehicle: str | Path = "bluerov2_heavy", seed: int = 0, store: str | Path | None = None,
                  current: Sequence[float] = (0.0, 0.0, 0.0), params: str | Path | None = None,
                  eta: Sequence[float] | None = None, home: tuple[float, float, float] = (0.0, 0.0, 0.0),
                  seafloor_depth: float | None = 50.0, current_variation=None, dt: float = 0.005,
-                 param_values: dict | None = None, sensors=None) -> None:
+                 param_values: dict | None = None, sensors=None, wipe: bool = False, gcs_clock=None) -> None:
         self.model = vehicle if isinstance(vehicle, VehicleModel) else load_vehicle(vehicle)
+        eta = [0.0] * 6 if eta is None else [float(v) for v in eta]
+        _check_start(eta, seafloor_depth, self.model.hull_height)
         self.plant = Plant(self.model, seed=seed, current=current, current_variation=current_variation,
                            seafloor_depth=seafloor_depth, sensors=sensors)
-        self.plant.reset(eta=list(eta) if eta is not None else [0.0] * 6, nu=[0.0] * 6)
+        self.plant.reset(eta=eta, nu=[0.0] * 6)
         self.dt = float(dt)
         self.home = home
         self.store = None if store is None else Path(store)
         self.param_file = None if params is None else Path(params)
         self.param_values = dict(param_values or {})
+        self.gcs_clock = gcs_clock
+        self._wipe = bool(wipe)            # only the first boot wipes; a MAVLink reboot keeps the values
+        self.param_load = None             # the LoadResult of the boot's parameter file (None without one)
         # After each control tick's autopilot update, before the plant moves on (as ArduPilot's scheduler runs
         # its GCS tasks after the fast loop): for what reports the tick's instant rather than the plant's
         # response to it (the MAVLink endpoint, the Zenoh telemetry). They cost no extra plant call.
@@ -107,12 +115,13 @@ class SimulatedVehicle:
         old = getattr(self, "params", None)
         if old is not None:
             old.close()
-        self.params = Params(definitions=sitl_definitions(self.model.name), store=self.store)
+        self.params = Params(definitions=sitl_definitions(self.model.name), store=self.store, wipe=self._wipe)
+        self._wipe = False
         if self.param_file is not None:
-            self.params.load_file(self.param_file)
+            self.param_load = self.params.load_file(self.param_file)
         for name, value in self.param_values.items():
             self.params[name] = value
-        self.autopilot = Autopilot(self.params, home=self.home)
+        self.autopilot = Autopilot(self.params, home=self.home, gcs_clock=self.gcs_clock)
         n_frame, n_plant = self.autopilot.allocator.n_thrusters, len(self.model.thrusters)
         if n_frame != n_plant:
             raise ValueError(f"FRAME_CONFIG {self.params['FRAME_CONFIG']} has {n_frame} thrusters but vehicle "
@@ -263,6 +272,24 @@ class SimulatedVehicle:
     @property
     def mission(self):
         return self.autopilot.mission
+
+
+def _check_start(eta: list[float], seafloor_depth: float | None, hull_height: float) -> None:
+    """ValueError with the reason when the initial pose is not in the water: above the surface, or at or below
+    the sea floor (the hull's centre must clear the floor by half its height, where the plant stops it)."""
+    if len(eta) != 6 or not all(math.isfinite(v) for v in eta):
+        raise ValueError(f"initial pose must be six finite numbers, got {eta!r}")
+    depth = eta[2]
+    if depth < 0.0:
+        raise ValueError(f"initial depth {depth:g} m is above the surface (depth is metres down, 0 at the surface)")
+    if seafloor_depth is None:
+        return
+    if not (math.isfinite(seafloor_depth) and seafloor_depth > 0.0):
+        raise ValueError(f"sea floor depth {seafloor_depth:g} m is above the surface (use a depth > 0 m, "
+                         "or no sea floor)")
+    if depth > seafloor_depth - 0.5 * hull_height:
+        raise ValueError(f"initial depth {depth:g} m is at or below the sea floor at {seafloor_depth:g} m "
+                         f"(the hull needs {0.5 * hull_height:g} m above it)")
 
 
 # Every sim sample class must have its HAL twin: fail at import rather than mid-flight.

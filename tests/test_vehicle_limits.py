@@ -1,0 +1,100 @@
+"""The vehicle side of a newcomer's first hour, in process: a start in the water, depth targets inside the limits
+(NAV_DEPTH_MAX, NAV_FLOOR_MARGIN above the floor the DVL sees), the GCS-loss failsafe on wall time when
+rov-vehicle paces it, and a wiped store."""
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from autopilot.params import Params
+from sim.sitl import SimulatedVehicle
+from tests.sitl_helpers import aligned_vehicle, arm_in
+
+
+@pytest.mark.parametrize("kwargs,words", [
+    ({"eta": [0, 0, -5, 0, 0, 0]}, "above the surface"),
+    ({"seafloor_depth": -1.0}, "above the surface"),
+    ({"eta": [0, 0, 20, 0, 0, 0], "seafloor_depth": 10.0}, "below the sea floor"),
+])
+def test_a_start_out_of_the_water_is_refused_with_the_reason(kwargs, words):
+    with pytest.raises(ValueError, match=words):
+        SimulatedVehicle(store=None, **kwargs)
+
+
+def test_guided_targets_below_the_depth_limit_or_the_sea_floor_are_refused():
+    v = aligned_vehicle(depth=2.0)                 # sea floor at 50 m (the default), inside the DVL's range
+    arm_in(v, "GUIDED")
+    ap = v.autopilot
+    assert math.isclose(ap.seafloor_depth(), 50.0, abs_tol=0.5)
+    refused = v.set_target(position=(0.0, 0.0, 500.0))
+    assert not refused and "NAV_DEPTH_MAX" in refused.reason
+    v.params["NAV_DEPTH_MAX"] = 0                  # no rated depth: the floor still stops it
+    refused = v.set_target(position=(0.0, 0.0, 500.0))
+    assert not refused and "sea floor" in refused.reason
+    assert not v.set_target(position=(0.0, 0.0, 49.5))          # inside NAV_FLOOR_MARGIN (1 m)
+    assert v.set_target(position=(0.0, 0.0, 48.5))
+    assert ap.guided.position_ned[2] == 48.5       # the last accepted target is the one flown
+    v.set_mode("ALT_HOLD")
+    refused = ap.set_depth_target(60.0)
+    assert not refused and "sea floor" in refused.reason
+    assert ap.set_depth_target(10.0)
+
+
+def test_without_a_dvl_altitude_only_the_depth_limit_applies():
+    v = aligned_vehicle(depth=2.0)
+    v.plant.sensors["dvl"].inject("stop")
+    v.run(3.0)                                     # the last altitude ages past FLOOR_READING_MAX_AGE_S
+    assert v.autopilot.seafloor_depth() == math.inf
+    arm_in(v, "GUIDED")
+    assert v.set_target(position=(0.0, 0.0, 80.0))
+    assert not v.set_target(position=(0.0, 0.0, 101.0))
+
+
+def _armed_with_a_gcs(gcs_clock):
+    v = SimulatedVehicle(store=None, eta=[0, 0, 2.0, 0, 0, 0], gcs_clock=gcs_clock)
+    v.params["FS_GCS_TIMEOUT"] = 60.0
+    v.run(5.0)
+    v.gcs_heartbeat()
+    arm_in(v, "ALT_HOLD")
+    return v
+
+
+def test_gcs_loss_counts_wall_time_when_the_vehicle_is_paced_on_it():
+    # 70 s of simulated silence is a GCS lost on the simulated clock (ArduSub's), but less than a minute of
+    # wall time (70 s simulate in about a second here): on wall time the vehicle keeps flying.
+    on_sim = _armed_with_a_gcs(None)
+    on_sim.run(70.0)
+    assert not on_sim.armed
+    assert any("GCS Failsafe" in e.text for e in on_sim.autopilot.drain_events())
+    on_wall = _armed_with_a_gcs(time.monotonic)
+    t0 = time.monotonic()
+    on_wall.run(70.0)
+    assert time.monotonic() - t0 < 60.0
+    assert on_wall.armed and not on_wall.autopilot.failsafes.active["gcs"]
+
+
+def test_gcs_loss_on_wall_time_still_acts_when_the_gcs_goes_quiet():
+    v = _armed_with_a_gcs(time.monotonic)
+    v.params["FS_GCS_TIMEOUT"] = 0.2
+    time.sleep(0.3)                                # wall time passes, simulated time does not
+    v.run(0.1)
+    assert not v.armed
+    assert v.autopilot.gcs_silence() > 0.2
+
+
+def test_wipe_starts_on_defaults_and_says_so(tmp_path):
+    p = Params(store=tmp_path)
+    p["FS_GCS_TIMEOUT"] = 60.0
+    p.close()
+    kept = Params(store=tmp_path)
+    assert kept["FS_GCS_TIMEOUT"] == 60.0 and kept["STAT_BOOTCNT"] == 2
+    kept.close()
+    wiped = SimulatedVehicle(store=tmp_path, wipe=True)
+    assert wiped.params["FS_GCS_TIMEOUT"] == 5.0 and wiped.params["STAT_BOOTCNT"] == 1
+    assert "Param store wiped: defaults" in [e.text for e in wiped.autopilot.drain_events()]
+    wiped.params["FS_GCS_TIMEOUT"] = 30.0
+    wiped.reboot()                                 # a MAVLink reboot keeps the values: only the start wipes
+    assert wiped.params["FS_GCS_TIMEOUT"] == 30.0
+    wiped.params.close()
