@@ -28,6 +28,12 @@ def _value(d: ParamDef, v: float) -> str:
     return files.format_value(d, v) if d.type.is_integer else f"{v:g}"
 
 
+def table(defs) -> list[str]:
+    """The Markdown table of some definitions (Name, Type, Default, Range, Units, Flags, Description)."""
+    return (["| Name | Type | Default | Range | Units | Flags | Description |", "|---|---|---|---|---|---|---|"]
+            + [_row(d) for d in defs])
+
+
 def _row(d: ParamDef) -> str:
     flags = ", ".join(f for f, on in (("read-only", d.read_only), ("reboot", d.reboot_required)) if on)
     text = d.description
@@ -48,14 +54,14 @@ def reference_markdown(modules=registry.MODULES) -> str:
            "",
            f"{len(defs)} parameters. Type is the MAVLink MAV_PARAM_TYPE; integer parameters with values accept "
            "only those values. Flags: read-only (only the autopilot writes it), reboot (takes effect at the "
-           "next boot). Nothing out of range, NaN or infinite is ever accepted; nothing is clamped.", ""]
+           "next boot). Nothing out of range, NaN or infinite is ever accepted; nothing is clamped.", "",
+           "A simulated vehicle (`rov-vehicle`) also serves SITL's fault-injection parameters (`SIM_*`, as ArduPilot "
+           "SITL does): they are listed in [sim_parameters.md](sim_parameters.md).", ""]
     for module in modules:
         mine = [d for d in defs if where[d.name] == module]
         if not mine:
             continue
-        out += [f"## {module}", "", "| Name | Type | Default | Range | Units | Flags | Description |",
-                "|---|---|---|---|---|---|---|"]
-        out += [_row(d) for d in mine]
+        out += [f"## {module}", ""] + table(mine)
         out.append("")
     return "\n".join(out)
 

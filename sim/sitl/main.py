@@ -226,6 +226,10 @@ def main(argv: list[str] | None = None) -> int:
         vehicle.params.close()
         return 2
     log.info("vehicle %s, sysid %d, store %s", vehicle.model.name, vehicle.params["MAV_SYSID"], store)
+    active = vehicle.faults.active()
+    if active:
+        log.warning("SITL faults set (kept in the store): %s; `rov-gcs param set NAME 0` or -w clears them",
+                    ", ".join(f"{n} {v:g}" for n, v in active.items()))
     for line in connect_lines(urls, int(vehicle.params["MAV_SYSID"]), None if args.no_zenoh else listen):
         log.info(line)
 

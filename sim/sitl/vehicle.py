@@ -28,6 +28,7 @@ from autopilot.params import Params, registry
 from sim import Plant, VehicleModel, load_vehicle
 from sim.kinematics import quat_from_euler
 from sim.sensors import samples as sim_samples
+from sim.sitl import faults
 
 # FRAME_CONFIG the autopilot should use for each shipped vehicle (ArduPilot SITL keeps such defaults per model).
 FRAME_FOR_VEHICLE = {"bluerov2_heavy": 2, "bluerov2": 1, "paper_5thruster": 7}
@@ -58,13 +59,14 @@ def to_hal(sample, t_offset: float = 0.0) -> hal.SensorSample:
 
 
 def sitl_definitions(vehicle_name: str):
-    """The registry with SITL's per-vehicle defaults (FRAME_CONFIG matching the plant's thrusters).
+    """The registry with SITL's per-vehicle defaults (FRAME_CONFIG matching the plant's thrusters), and SITL's
+    own SIM_* fault parameters (sim/sitl/faults.py), served in the same list as ArduPilot SITL serves its own.
 
     Changing the default, not the value, keeps a FRAME_CONFIG the user stored or loaded in charge.
     """
     frame = FRAME_FOR_VEHICLE.get(vehicle_name)
     return tuple(replace(d, default=frame) if d.name == "FRAME_CONFIG" and frame is not None else d
-                 for d in registry.collect())
+                 for d in registry.collect()) + faults.PARAMS
 
 
 class SimulatedVehicle:
@@ -107,7 +109,9 @@ class SimulatedVehicle:
         self.reboot_hooks: list[Callable[[SimulatedVehicle], None]] = []    # after each reboot
         self._idle_u = np.zeros(len(self.model.thrusters))     # thrusters stopped (disarmed); never written
         self._u = self._idle_u
+        self.thrust_scale: np.ndarray | None = None     # per thruster, SIM_ENGINE_FAIL/_MUL (None: all healthy)
         self.boot()
+        self.faults = faults.FaultInjector(self)
 
     # ----- boot / reboot ------------------------------------------------------------------------
     def boot(self) -> None:
@@ -192,6 +196,8 @@ class SimulatedVehicle:
         """The autopilot's update at plant time t; its commands drive the plant until the next tick."""
         cmd = self.autopilot.update(t - self.boot_t)
         self._u = cmd.u if cmd.armed else self._idle_u
+        if self.thrust_scale is not None:
+            self._u = self._u * self.thrust_scale        # a failed thruster gives a fraction of its command
 
     def _steps_to_stop(self, end: float) -> int:
         """How many plant steps from now until the next control tick falls due or the run's end is reached:
