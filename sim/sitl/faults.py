@@ -32,26 +32,31 @@ from autopilot.params.definition import ParamDef, ParamType
 INT8, INT32, REAL32 = ParamType.INT8, ParamType.INT32, ParamType.REAL32
 _OFF_ON = {0: "Healthy", 1: "Failed"}
 
+def _fault(name: str, type_: ParamType, maximum: float, units: str, description: str, minimum: float = 0.0,
+           default: float = 0.0, **kw) -> ParamDef:
+    return ParamDef(name=name, type=type_, default=default, min=minimum, max=maximum, units=units,
+                    description="SITL fault: " + description, **kw)
+
+
 PARAMS: tuple[ParamDef, ...] = (
-    ParamDef("SIM_ENGINE_FAIL", INT32, 0, 0, 255, "",
-             "SITL fault: bitmask of the thrusters (bit 0 = thruster 1) whose thrust SIM_ENGINE_MUL scales "
-             "(ArduPilot SITL's engine fail mask). Bits past the vehicle's thrusters are ignored."),
-    ParamDef("SIM_ENGINE_MUL", REAL32, 1.0, 0.0, 1.0, "",
-             "SITL fault: thrust multiplier of the thrusters in SIM_ENGINE_FAIL: 0 dead, 1 healthy."),
-    ParamDef("SIM_DVL_DISABLE", INT8, 0, 0, 1, "", "SITL fault: 1 stops the DVL (dropout).", values=_OFF_ON),
-    ParamDef("SIM_DVL_VBIAS_X", REAL32, 0.0, -2.0, 2.0, "m/s", "SITL fault: bias on the DVL's forward velocity."),
-    ParamDef("SIM_DVL_VBIAS_Y", REAL32, 0.0, -2.0, 2.0, "m/s", "SITL fault: bias on the DVL's starboard velocity."),
-    ParamDef("SIM_DVL_VBIAS_Z", REAL32, 0.0, -2.0, 2.0, "m/s", "SITL fault: bias on the DVL's downward velocity."),
-    ParamDef("SIM_GPS_DISABLE", INT8, 0, 0, 1, "",
-             "SITL fault: 1 stops the position fix (ArduPilot SITL's SIM_GPS_DISABLE).", values=_OFF_ON),
-    ParamDef("SIM_POS_BIAS_N", REAL32, 0.0, -100.0, 100.0, "m", "SITL fault: bias on the position fix, north."),
-    ParamDef("SIM_POS_BIAS_E", REAL32, 0.0, -100.0, 100.0, "m", "SITL fault: bias on the position fix, east."),
-    ParamDef("SIM_BARO_DISABLE", INT8, 0, 0, 1, "",
-             "SITL fault: 1 stops the pressure (depth) sensor (ArduPilot SITL's SIM_BARO_DISABLE).", values=_OFF_ON),
-    ParamDef("SIM_DEPTH_BIAS", REAL32, 0.0, -20.0, 20.0, "m",
-             "SITL fault: bias on the depth the pressure sensor reads (added as pressure rho g bias)."),
-    ParamDef("SIM_LEAK", INT8, 0, 0, 1, "", "SITL fault: 1 floods the enclosure: the leak detector trips.",
-             values={0: "Dry", 1: "Leaking"}),
+    _fault("SIM_ENGINE_FAIL", INT32, 255, "", "bitmask of the thrusters (bit 0 = thruster 1) whose command "
+           "SIM_ENGINE_MUL scales (ArduPilot SITL's engine fail mask). Bits past the vehicle's thrusters are ignored."),
+    _fault("SIM_ENGINE_MUL", REAL32, 1.0, "", "command multiplier of the thrusters in SIM_ENGINE_FAIL: 0 dead, "
+           "1 healthy.", default=1.0),
+    _fault("SIM_DVL_DISABLE", INT8, 1, "", "1 stops the DVL (dropout).", values=_OFF_ON),
+    _fault("SIM_DVL_VBIAS_X", REAL32, 2.0, "m/s", "bias on the DVL's forward velocity.", minimum=-2.0),
+    _fault("SIM_DVL_VBIAS_Y", REAL32, 2.0, "m/s", "bias on the DVL's starboard velocity.", minimum=-2.0),
+    _fault("SIM_DVL_VBIAS_Z", REAL32, 2.0, "m/s", "bias on the DVL's downward velocity.", minimum=-2.0),
+    _fault("SIM_GPS_DISABLE", INT8, 1, "", "1 stops the position fix (ArduPilot SITL's SIM_GPS_DISABLE).",
+           values=_OFF_ON),
+    _fault("SIM_POS_BIAS_N", REAL32, 100.0, "m", "bias on the position fix, north.", minimum=-100.0),
+    _fault("SIM_POS_BIAS_E", REAL32, 100.0, "m", "bias on the position fix, east.", minimum=-100.0),
+    _fault("SIM_BARO_DISABLE", INT8, 1, "", "1 stops the pressure (depth) sensor (ArduPilot SITL's "
+           "SIM_BARO_DISABLE).", values=_OFF_ON),
+    _fault("SIM_DEPTH_BIAS", REAL32, 20.0, "m", "bias on the depth the pressure sensor reads (added as pressure "
+           "rho g bias).", minimum=-20.0),
+    _fault("SIM_LEAK", INT8, 1, "", "1 floods the enclosure: the leak detector trips.",
+           values={0: "Dry", 1: "Leaking"}),
 )
 NAMES = tuple(d.name for d in PARAMS)
 DEFAULTS = {d.name: d.default for d in PARAMS}
