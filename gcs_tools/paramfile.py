@@ -1,8 +1,12 @@
 """Ground-side parameter files: MAVProxy `.parm` / Mission Planner `.param` and QGroundControl `.params`.
 
 gcs_tools may not import the autopilot, so this is the ground station's own reader, as MAVProxy has its own
-(mavparm.py). It knows nothing of the parameter definitions: it reads names and values, and the vehicle
-judges them when they are set.
+(mavparm.py). It knows no parameter definitions; `plan_load` judges a file against the vehicle's PARAM_VALUE
+list, by the load rule autopilot/params/files.py states for the vehicle (tests/test_param_load_rules.py holds the
+two equal): check the whole file first (unknown names, values an integer parameter cannot hold, a .params type
+that differs from the vehicle's), skip read-only entries with a note (READ_ONLY: MAVProxy's exclude_load and
+QGC's read-only facts do the same), then set what differs, all or nothing. Ranges travel in no MAVLink message:
+the vehicle judges them on PARAM_SET.
 
 .parm / .param: `NAME VALUE` per line, separated by spaces, tabs or a comma; `#` starts a comment; values
   decimal, float or 0x hex. Written sorted by name as "%-16.16s %s" (MAVProxy `param save`).
@@ -23,6 +27,13 @@ REAL32 = 9                                  # MAV_PARAM_TYPE_REAL32
 INTEGER_TYPES = frozenset(range(1, 9))      # MAV_PARAM_TYPE_UINT8 .. INT64
 _NAME = re.compile(r"^[A-Za-z0-9_]{1,16}$")
 _SPLIT = re.compile(r"[\s,]+")
+
+
+# The vehicle's read-only parameters (its registry's read_only flags; tests/test_param_load_rules.py holds them
+# equal): a file load skips them with a note instead of failing on a statistic a saved file carries.
+READ_ONLY = frozenset({"STAT_BOOTCNT", "SYSID_SW_TYPE"})
+_INT_RANGE = {1: (0, 2**8 - 1), 2: (-(2**7), 2**7 - 1), 3: (0, 2**16 - 1), 4: (-(2**15), 2**15 - 1),
+              5: (0, 2**32 - 1), 6: (-(2**31), 2**31 - 1), 7: (0, 2**64 - 1), 8: (-(2**63), 2**63 - 1)}
 
 
 class ParamFileError(ValueError):
@@ -155,3 +166,42 @@ def diff(file_values: dict[str, float], vehicle_values: dict[str, float]) -> dic
     return {"changed": changed,
             "missing": sorted(n for n in file_values if n not in vehicle_values),
             "not_in_file": sorted(n for n in vehicle_values if n not in file_values)}
+
+
+@dataclass(frozen=True)
+class LoadPlan:
+    """What loading a file changes: {name: (value, MAV_PARAM_TYPE)}, and the read-only names it skips because
+    the file's value differs from the vehicle's (the note to print)."""
+    changes: dict[str, tuple[float, int]]
+    skipped_read_only: tuple[str, ...]
+
+
+def plan_load(entries: list[Entry], vehicle: dict[str, tuple[float, int]], source: str = "<file>") -> LoadPlan:
+    """Judge a whole file against the vehicle's parameters {name: (value, MAV_PARAM_TYPE)} (param_fetch) before
+    anything is set: ParamFileError listing every problem (unknown names, values an integer parameter cannot
+    hold, a .params type other than the vehicle's), or the plan. Read-only entries are skipped, equal ones left."""
+    problems: list[str] = []
+    changes: dict[str, tuple[float, int]] = {}
+    skipped: list[str] = []
+    for e in entries:
+        if e.name not in vehicle:
+            problems.append(f"line {e.line}: unknown parameter {e.name!r} (the vehicle has no such parameter)")
+            continue
+        current, ptype = vehicle[e.name]
+        if e.type is not None and e.type != ptype:
+            problems.append(f"line {e.line}: {e.name}: type {e.type} in the file, but the vehicle's is {ptype}")
+            continue
+        if ptype in _INT_RANGE:
+            low, high = _INT_RANGE[ptype]
+            if not (float(e.value).is_integer() and low <= e.value <= high):
+                problems.append(f"line {e.line}: {e.name}: {e.value:g} is not an integer the parameter can hold")
+                continue
+        if same_value(e.value, current):
+            continue
+        if e.name in READ_ONLY:
+            skipped.append(e.name)
+        else:
+            changes[e.name] = (e.value, ptype)
+    if problems:
+        raise ParamFileError(f"{source}: {len(problems)} problem(s), nothing set: " + "; ".join(problems))
+    return LoadPlan(changes, tuple(sorted(skipped)))

@@ -6,8 +6,15 @@
 .params (QGC ParameterManager): `#` header lines, then tab-separated `sysid compid NAME VALUE TYPE`
   rows, TYPE being the MAV_PARAM_TYPE number.
 
-Reading checks the whole text and reports every bad line with its number (ParamFileError); nothing
-here applies values: Params.load_file does that, all or nothing, after `check` has passed.
+Loading a file (one rule for the vehicle and the ground; gcs_tools/paramfile.py is the ground's mirror, and
+tests/test_param_load_rules.py holds the two equal):
+1. check the whole file first (`check`): syntax, unknown names, duplicates, types, ranges; any problem refuses the
+   whole file (ParamFileError listing every line) and nothing changes;
+2. `plan`: a read-only entry (a statistic such as STAT_BOOTCNT in a file saved from a vehicle) is skipped with a
+   note, not refused, as MAVProxy's `param load` (exclude_load) and QGC (read-only facts) do; an entry equal to
+   the current value is left alone; the rest are the changes;
+3. apply the changes all or nothing (Params.load_file) and report them (LoadResult).
+Nothing here applies values.
 This module does no disk writes (storage.atomic_write_text does them).
 """
 from __future__ import annotations
@@ -150,6 +157,29 @@ def check(entries: Iterable[Entry], problems: list[tuple[int, str]],
     if problems:
         raise ParamFileError(source, problems)
     return checked
+
+
+@dataclass(frozen=True, slots=True)
+class LoadPlan:
+    """What loading a checked file changes: {name: value}, and the read-only names it skips because the file's
+    value differs from the current one (equal read-only entries need no note)."""
+
+    changes: dict[str, int | float]
+    skipped_read_only: tuple[str, ...]
+
+
+def plan(checked: Iterable[tuple[ParamDef, int | float, Entry]], current: Mapping[str, int | float]) -> LoadPlan:
+    """Step 2 of a load (module docstring): the changes of a checked file against the current values."""
+    changes: dict[str, int | float] = {}
+    skipped: list[str] = []
+    for d, v, _entry in checked:
+        if v == current[d.name]:
+            continue
+        if d.read_only:
+            skipped.append(d.name)
+        else:
+            changes[d.name] = v
+    return LoadPlan(changes, tuple(sorted(skipped)))
 
 
 def read(path: str | Path, definitions: Mapping[str, ParamDef]) -> list[tuple[ParamDef, int | float, Entry]]:

@@ -160,19 +160,13 @@ class Params:
 
         The whole file is checked first; any bad line (syntax, unknown name, duplicate, wrong type,
         out of range, NaN/Inf) raises files.ParamFileError (a ValueError) listing every problem
-        with its line number, and nothing changes. Read-only parameters in the file are skipped.
+        with its line number, and nothing changes. Read-only parameters in the file are skipped with a
+        note (LoadResult.skipped_read_only): the rule of files.py's docstring, the ground's too.
         """
-        checked = files.read(path, self._defs)
-        changes: dict[str, int | float] = {}
-        skipped: list[str] = []
-        for d, v, _entry in checked:
-            if d.read_only:
-                if v != self._values[d.name]:
-                    skipped.append(d.name)
-            elif v != self._values[d.name]:
-                changes[d.name] = v
+        todo = files.plan(files.read(path, self._defs), self._values)
+        changes = todo.changes
         self._commit(changes)
-        return LoadResult(tuple(sorted(changes)), tuple(sorted(skipped)),
+        return LoadResult(tuple(sorted(changes)), todo.skipped_read_only,
                           tuple(sorted(n for n in changes if self._defs[n].reboot_required)))
 
     def save_file(self, path: str | Path) -> None:

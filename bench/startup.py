@@ -1,0 +1,88 @@
+"""rov-vehicle start-up: wall time from launch to the first HEARTBEAT, and how far behind real time the vehicle
+runs in the seconds after it, with numba's cache warm and cold (a fresh install), with and without the warm-up.
+
+    .venv/bin/python bench/startup.py            # four runs at --speedup 1: warm, warm --no-warmup, cold, cold --no-warmup
+    .venv/bin/python bench/startup.py --warm     # the two warm runs only
+
+"Cold" points NUMBA_CACHE_DIR at an empty directory, so every kernel compiles as after `make install`.
+"Behind" is the largest (wall time since the first heartbeat) - (simulated time since it, from ATTITUDE
+time_boot_ms) over the following WATCH_S seconds: the vehicle should keep real time (a few tens of ms).
+Reference: ArduSub SITL answers in under 0.05 s; the goal here is under 1 s warm.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from pymavlink import mavutil
+
+ROOT = Path(__file__).resolve().parents[1]
+WATCH_S = 5.0
+
+
+def free_port(kind=socket.SOCK_DGRAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def one_run(cache_dir: str, warmup: bool) -> tuple[float, float]:
+    """(seconds to the first heartbeat, seconds behind real time at worst in the WATCH_S after it)."""
+    port = free_port()
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    with tempfile.TemporaryDirectory() as store:
+        cmd = [sys.executable, "-m", "sim.sitl", "--speedup", "1", "--store", store,
+               "--mavlink", f"udpout:127.0.0.1:{port}", "--zenoh-listen", f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"]
+        if not warmup:
+            cmd.append("--no-warmup")
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+        t0 = time.monotonic()
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=180)
+            if hb is None:
+                raise RuntimeError("no heartbeat within 180 s")
+            first = time.monotonic()
+            to_heartbeat = first - t0
+            behind, boot0 = 0.0, None
+            while time.monotonic() - first < WATCH_S:
+                m = gcs.recv_match(type="ATTITUDE", blocking=True, timeout=1.0)
+                if m is None:
+                    continue
+                now = time.monotonic()
+                if boot0 is None:
+                    boot0 = (m.time_boot_ms / 1000.0, now)
+                    continue
+                sim = m.time_boot_ms / 1000.0 - boot0[0]
+                behind = max(behind, (now - boot0[1]) - sim)
+            return to_heartbeat, behind
+        finally:
+            proc.terminate()
+            proc.wait(20)
+            gcs.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--warm", action="store_true", help="only the warm runs")
+    args = ap.parse_args()
+    warm_cache = os.environ.get("NUMBA_CACHE_DIR", "")
+    if not warm_cache:
+        warm_cache = tempfile.mkdtemp(prefix="numba-warm-")
+        one_run(warm_cache, True)                  # fill it: the warm runs load from it
+    cases = [("warm", True), ("warm", False)] + ([] if args.warm else [("cold", True), ("cold", False)])
+    for cache, warmup in cases:
+        with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
+            to_hb, behind = one_run(warm_cache if cache == "warm" else cold, warmup)
+        print(f"startup {cache} cache, {'warm-up' if warmup else 'no warm-up'}: first heartbeat after "
+              f"{to_hb:.2f} s, then at most {behind:.2f} s behind real time over {WATCH_S:g} s")
+
+
+if __name__ == "__main__":
+    main()
