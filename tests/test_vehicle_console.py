@@ -143,3 +143,10 @@ def test_the_console_announces_a_mission_start_and_its_completion(caplog):
     v.run(0.1)
     text = "\n".join(r.getMessage() for r in caplog.records)
     assert "mode AUTO: mission started, 1 items" in text and "Mission complete" in text
+
+
+def test_a_bad_parameter_file_is_one_line_with_every_problem(tmp_path):
+    bad = tmp_path / "bad.parm"
+    bad.write_text("FS_GCS_TIMEOUT 500\nNO_SUCH_PARAM 1\n")
+    proc = rov_vehicle(tmp_path, "--no-zenoh", "--params", str(bad), "--store", str(tmp_path / "s"))
+    assert_one_line_refusal(proc, "line 1", "FS_GCS_TIMEOUT", "line 2", "NO_SUCH_PARAM", "nothing applied")

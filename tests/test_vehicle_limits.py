@@ -98,3 +98,26 @@ def test_wipe_starts_on_defaults_and_says_so(tmp_path):
     wiped.reboot()                                 # a MAVLink reboot keeps the values: only the start wipes
     assert wiped.params["FS_GCS_TIMEOUT"] == 30.0
     wiped.params.close()
+
+
+def test_a_mavlink_position_target_below_the_floor_is_refused_with_the_reason():
+    from pymavlink import mavutil
+    from tests.mavlink_fixtures import gcs, running_vehicle
+    with running_vehicle(speedup=10.0, store=None, eta=[0, 0, 2.0, 0, 0, 0]) as rv:
+        with rv.lock:
+            rv.vehicle.run(5.0)
+            rv.vehicle.params["NAV_DEPTH_MAX"] = 0          # only the floor the DVL sees (50 m) limits it
+            arm_in(rv.vehicle, "GUIDED")
+        with gcs(f"udpout:127.0.0.1:{rv.port()}") as g:
+            g.mav.heartbeat_send(6, 8, 0, 0, 0)
+            g.mav.set_position_target_local_ned_send(0, rv.vehicle.params["MAV_SYSID"], 1,
+                                                     mavutil.mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                                     0, 0, 500.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            deadline, texts = time.monotonic() + 10, []
+            while time.monotonic() < deadline and not any("sea floor" in t for t in texts):
+                m = g.recv_match(type="STATUSTEXT", blocking=True, timeout=1)
+                if m is not None:
+                    texts.append(m.text)
+            assert any("sea floor" in t for t in texts), texts
+        with rv.lock:
+            assert rv.vehicle.autopilot.guided.kind != "position" or rv.vehicle.autopilot.guided.position_ned[2] < 60

@@ -172,7 +172,10 @@ def start_error(e: BaseException, args, store: Path, urls: list[str], zenoh_list
         what = busy_endpoint(urls, zenoh_listen) or "an endpoint"
         fix = "--mavlink URL" if what.startswith("MAVLink") else "--zenoh-listen ENDPOINT or --no-zenoh"
         return f"{what} is in use by another process (another vehicle?); start this one with {fixes}, or {fix}"
-    first = str(e).splitlines()[0] if str(e) else type(e).__name__
+    from autopilot.params import ParamFileError
+    if isinstance(e, ParamFileError):         # every bad line of the file, on the one line
+        return " ".join(line.strip() for line in str(e).splitlines())
+    first = str(e).splitlines()[0] if str(e) else type(e).__name__    # a zenoh error: its first line only
     return first if len(first) <= 300 else first[:297] + "..."
 
 
