@@ -64,7 +64,11 @@ def one_run(cache_dir: str, warmup: bool) -> tuple[float, float]:
             return to_heartbeat, behind
         finally:
             proc.terminate()
-            proc.wait(20)
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:     # still compiling (no warm-up): it hears SIGTERM only after
+                proc.kill()
+                proc.wait()
             gcs.close()
 
 

@@ -122,9 +122,10 @@ def warm_up(vehicle_name: str) -> float:
     try:
         v.run(1.0)                  # the EKF's prediction and each sensor's update
         v.arm(force=True)
-        v.set_mode("GUIDED")
-        v.set_target(position=(1.0, 0.0, 5.0), yaw=0.1)
-        v.run(0.2)                  # the control law, PIDs and allocation
+        for mode in ("ALT_HOLD", "STABILIZE"):     # a mode change resets the PIDs (their own kernels)
+            v.set_mode(mode)
+            v.set_pilot(x=0.5, z=0.2)
+            v.run(0.1)              # the control law, PIDs and allocation
     finally:
         v.params.close()
     return time.monotonic() - t0
