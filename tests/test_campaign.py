@@ -271,3 +271,17 @@ def test_the_results_refuse_another_spec(tmp_path):
         results.ResultStore(folder, "spec A")
     assert sorted(os.listdir(folder)) == ["part-000001.parquet", "spec.toml"]     # refused: nothing changed
     assert (folder / "spec.toml").read_text() == "spec A" and results.load(folder).num_rows == 1
+
+
+@pytest.mark.slow
+def test_the_local_cluster_listens_on_loopback_only():
+    import psutil
+
+    from gcs_tools.lab.campaign.engine import Engine
+    with Engine(workers=2) as engine:
+        assert list(engine.map_unordered(abs, [-3, -4])) in ([(0, True, 3), (1, True, 4)], [(1, True, 4), (0, True, 3)])
+        me = psutil.Process()
+        listening = [c.laddr for p in [me, *me.children(recursive=True)] for c in p.net_connections(kind="inet")
+                     if c.status == psutil.CONN_LISTEN]
+    assert listening and {a.ip for a in listening} == {"127.0.0.1"}
+    assert 8787 not in {a.port for a in listening}          # no fixed, shared dashboard port

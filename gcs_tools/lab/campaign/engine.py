@@ -50,7 +50,10 @@ class Engine:
                 dask.config.set({"distributed.worker.multiprocessing-method": "fork"})
             self.cluster = LocalCluster(n_workers=self.workers or local_cores(), threads_per_worker=1,
                                         processes=True, host="127.0.0.1", scheduler_port=0,
-                                        dashboard_address="127.0.0.1:0" if self.dashboard else None,
+                                        # the scheduler's HTTP server (health, and the dashboard if asked)
+                                        # on a free loopback port, never the shared default 8787
+                                        dashboard_address="127.0.0.1:0",
+                                        scheduler_kwargs={"dashboard": self.dashboard},
                                         silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         return self

@@ -207,6 +207,24 @@ class _Checker:
         return Factor(name, "fixed", (cast(raw),))
 
 
+FILES = ("experiment.file", "autopilot.parm")
+
+
+def _resolved(f: Factor, folder: Path, c: _Checker) -> Factor:
+    """A file factor with each path made absolute: relative to the spec's folder, else to the working folder
+    (so a row replays from anywhere)."""
+    out = []
+    for v in f.values:
+        if v:
+            p = Path(v) if Path(v).is_absolute() else folder / v
+            p = p if p.is_file() else Path(v)
+            if not p.is_file():
+                c.fail(*f.key.split("."), f"file {v!r} not found (nor in {folder})")
+            v = str(p.resolve())
+        out.append(v)
+    return Factor(f.key, f.kind, tuple(out), f.steps)
+
+
 def load(path: str | Path) -> Spec:
     """Parse and check a spec file; SpecError (file:line: [section] key: problem) for anything wrong."""
     path = str(path)
@@ -265,20 +283,13 @@ def parse(text: str, path: str = "<spec>") -> Spec:
             if default is None:       # an autopilot parameter: its registry type
                 default = 0 if PARAMS[key].type.is_integer else 0.0
             factors.append(c.factor(section, key, given.get(key, default), default, sampled))
-    if experiment == "mission":
-        f = next(f for f in factors if f.key == "experiment.file")
-        for v in f.values:
-            if not v or not Path(v).is_file():
-                c.fail("experiment", "file", f"mission file {v!r} not found")
+    factors = [_resolved(f, Path(path).parent, c) if f.key in FILES else f for f in factors]
+    if experiment == "mission" and not all(next(f for f in factors if f.key == "experiment.file").values):
+        c.fail("experiment", "file", "a mission needs its QGC WPL 110 file")
     if any(f.key == "autopilot.feedback" and "truth" in f.values for f in factors) and experiment not in (
             "step", "setpoint"):
         c.fail("autopilot", "feedback", f"truth feedback is for step and setpoint ({experiment} flies the "
                                         "autopilot's own modes, which close on the EKF)")
-    for f in factors:
-        if f.key == "autopilot.parm":
-            for v in f.values:
-                if v and not Path(v).is_file():
-                    c.fail("autopilot", "parm", f".parm file {v!r} not found")
     return Spec(path=path, name=str(camp.get("name", Path(path).stem)), experiment=experiment,
                 samples=samples if sampled else None, seeds=(seeds[0], seeds[1]), sample_seed=sample_seed,
                 vehicle=vehicle, factors=tuple(factors))

@@ -1,0 +1,112 @@
+"""Campaign engine figures: runs per minute of a helix and a step campaign on 1 and 2 local Dask workers (scaling
+efficiency), the engine's overhead per run against calling the experiment in this process, and a projection of
+the wall time of 1,000 and 100,000 helix runs on 1, 10 and 100 machines of this size.
+
+    .venv/bin/python bench/campaign.py [--repeats 3] [--helix-runs 8] [--step-runs 16]
+
+Each figure is the minimum over the repeats (the machine is shared: the minimum is the least disturbed). The
+clusters are started and warmed (one run per worker) before the clock starts: these are steady-state rates.
+The three ways (direct, 1 worker, 2 workers) are interleaved in each repeat so they meet the same load. Runs are the campaign's own (gcs_tools/lab/campaign/runs.py)
+with the EKF in the loop: a helix of 0.1 turn (13 s of flight after 5 s of alignment and the approach) and a
+5 s step in z; the projection uses a default helix (1 turn, 127 s of flight) timed in this process.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+from gcs_tools.lab.campaign import runs, spec
+from gcs_tools.lab.campaign.engine import Engine, local_cores
+
+HELIX = """[campaign]
+experiment = "helix"
+samples = {n}
+[experiment]
+turns = {turns}
+[water]
+current_speed = {{ uniform = [0.0, 0.15] }}
+current_direction_deg = {{ uniform = [0.0, 360.0] }}
+[vehicle]
+mass = {{ normal = [1.0, 0.05] }}
+"""
+STEP = """[campaign]
+experiment = "step"
+samples = {n}
+[experiment]
+dof = "z"
+seconds = 5.0
+pre_s = 1.0
+[water]
+current_speed = {{ uniform = [0.0, 0.2] }}
+[vehicle]
+thrust = {{ uniform = [0.8, 1.0] }}
+"""
+
+
+def direct(jobs) -> float:
+    """Seconds per run, the runs called one after the other in this process."""
+    t = time.perf_counter()
+    for j in jobs:
+        assert runs.run(j)["status"] == "ok"
+    return (time.perf_counter() - t) / len(jobs)
+
+
+def on_engine(engine: Engine, jobs) -> float:
+    """Wall seconds for all jobs on the engine."""
+    t = time.perf_counter()
+    for _, ok, row in engine.map_unordered(runs.run, jobs, keys=[f"bench-{time.time_ns()}-{i}" for i in range(len(jobs))]):
+        assert ok and row["status"] == "ok", row
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--helix-runs", type=int, default=8)
+    ap.add_argument("--step-runs", type=int, default=16)
+    a = ap.parse_args()
+    cases = {"helix": spec.parse(HELIX.format(n=a.helix_runs, turns=0.1)).runs(),
+             "step": spec.parse(STEP.format(n=a.step_runs)).runs()}
+    print(f"machine: {local_cores()} cores, shared with other engineers' work (figures: minimum of {a.repeats})")
+    runs.run(cases["helix"][0])                           # numba kernels compiled / loaded once
+    per_run = {name: [] for name in cases}
+    wall = {(name, w): [] for name in cases for w in (1, 2)}
+    with Engine(workers=1) as one, Engine(workers=2) as two:
+        for engine in (one, two):
+            on_engine(engine, [cases["helix"][0]] * engine.nthreads())    # warm every worker
+        # interleaved, so that the three ways meet the same load from the machine's other users
+        for _ in range(a.repeats):
+            for name, jobs in cases.items():
+                per_run[name].append(direct(jobs))
+                wall[name, 1].append(on_engine(one, jobs))
+                wall[name, 2].append(on_engine(two, jobs))
+    per_run = {k: min(v) for k, v in per_run.items()}
+    wall = {k: min(v) for k, v in wall.items()}
+    print("\n| campaign | runs | direct s/run | 1 worker runs/min | 2 workers runs/min | scaling efficiency | "
+          "engine overhead per run (1 worker) |")
+    print("|---|---|---|---|---|---|---|")
+    for name, jobs in cases.items():
+        n = len(jobs)
+        r1, r2 = 60 * n / wall[name, 1], 60 * n / wall[name, 2]
+        overhead = (wall[name, 1] / n - per_run[name]) / per_run[name]
+        print(f"| {name} | {n} | {per_run[name]:.3f} | {r1:.1f} | {r2:.1f} | {100 * r2 / (2 * r1):.0f} % | "
+              f"{100 * overhead:+.1f} % ({1000 * (wall[name, 1] / n - per_run[name]):+.0f} ms) |")
+    full = spec.parse(HELIX.format(n=1, turns=1.0)).runs()[0]
+    cost = min(direct([full]) for _ in range(max(1, a.repeats - 1)))
+    eff = min(1.0, wall["helix", 1] / (2 * wall["helix", 2]))
+    cores = local_cores()
+    print(f"\nprojection: a default helix run (1 turn) costs {cost:.2f} s of one core here; {cores} cores a "
+          f"machine at the measured {100 * eff:.0f} % efficiency")
+    print("\n| helix runs | 1 machine | 10 machines | 100 machines |")
+    print("|---|---|---|---|")
+    for n in (1_000, 100_000):
+        cells = [_duration(n * cost / (cores * m * eff)) for m in (1, 10, 100)]
+        print(f"| {n:,} | " + " | ".join(cells) + " |")
+
+
+def _duration(s: float) -> str:
+    return f"{s / 3600:.1f} h" if s >= 3600 else f"{s / 60:.1f} min" if s >= 60 else f"{s:.0f} s"
+
+
+if __name__ == "__main__":
+    main()
