@@ -117,6 +117,7 @@ def test_local_campaign_table_report_and_replay(tmp_path, capsys):
     assert campaign([str(path), "--out", str(out), "--workers", "2", "--quiet"]) == 0
     table = results.load(out / "results")
     _assert_each_run_once(table, 20)
+    assert pq.read_table(out / "results").num_rows == 20      # the folder reads as one table (pandas, Polars too)
     assert set(table.column("status").to_pylist()) == {"ok"}
     for col in ("seed", "water.current_speed", "vehicle.mass", "autopilot.PSC_POSZ_P", *runs.METRICS):
         assert col in table.column_names
@@ -269,8 +270,8 @@ def test_the_results_refuse_another_spec(tmp_path):
         results.ResultStore(folder, "spec B", resume=True)
     with pytest.raises(results.ResultsError, match="--resume"):
         results.ResultStore(folder, "spec A")
-    assert sorted(os.listdir(folder)) == ["part-000001.parquet", "spec.toml"]     # refused: nothing changed
-    assert (folder / "spec.toml").read_text() == "spec A" and results.load(folder).num_rows == 1
+    assert sorted(os.listdir(folder)) == ["_spec.toml", "part-000001.parquet"]     # refused: nothing changed
+    assert (folder / "_spec.toml").read_text() == "spec A" and results.load(folder).num_rows == 1
 
 
 @pytest.mark.slow

@@ -304,8 +304,9 @@ def hold_depth(depth: float, seconds: float, vehicle: str | Path | VehicleModel 
                current: Sequence[float] = (0.0, 0.0, 0.0), current_variation=None, sensors=None,
                faults: FaultPlan | None = None, seafloor_depth: float | None = 50.0, sample_s: float = 0.1,
                align_s: float = 5.0) -> dict:
-    """ALT_HOLD at `depth` [m] for `seconds` with the sticks centred (the pilot away), from rest there. Returns
-    t, pos (true NED) and ref (the start position with the held depth) as fly_mission, failsafes, energy_wh."""
+    """ALT_HOLD for `seconds` with the sticks centred (the pilot away), from rest at `depth` [m]. Returns t, pos
+    (true NED) and ref (the autopilot's set-point position: nan horizontally, the held depth) as fly_mission,
+    failsafes, energy_wh."""
     v = _vehicle(vehicle, seed, params, current, [0.0, 0.0, depth, 0.0, 0.0, 0.0], seafloor_depth, param_values,
                  current_variation, sensors)
     v.run(align_s)
@@ -314,7 +315,8 @@ def hold_depth(depth: float, seconds: float, vehicle: str | Path | VehicleModel 
         if not result.ok:
             raise RuntimeError(f"depth hold refused: {result.reason}")
     rows: dict[str, list] = {"t": [], "pos": [], "ref": []}
-    v.tick_hooks.append(_sampler(rows, sample_s, lambda veh: np.array([0.0, 0.0, depth]), v.t))
+    # the depth ALT_HOLD holds is the one it found when engaged (the vehicle rises a little while it aligns)
+    v.tick_hooks.append(_sampler(rows, sample_s, lambda veh: np.array(veh.autopilot.last_setpoint.position_ned), v.t))
     v.run(seconds)
     t = np.array(rows["t"])
     return {"t": t - t[0], "pos": np.array(rows["pos"]), "ref": np.array(rows["ref"]), "complete": True,

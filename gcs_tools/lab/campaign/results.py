@@ -7,7 +7,7 @@ would need every float printed round-trip and would lose the types.
 Incremental: finished rows are written as a new part file (`part-NNNNNN.parquet`, written to a temporary name
 and renamed, so a part is whole or absent) at least every `flush_s` seconds; a campaign stopped at any instant
 keeps every row of the parts written, and `--resume` reruns only the runs without a row. When the campaign
-completes the parts are compacted into `runs.parquet` (sorted by run). `spec.toml` holds the spec the rows came
+completes the parts are compacted into `runs.parquet` (sorted by run). `_spec.toml` holds the spec the rows came
 from; a resume with a different spec is refused.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-SPEC_FILE = "spec.toml"
+SPEC_FILE = "_spec.toml"     # a leading _ : pyarrow, pandas and Polars skip it when reading the folder
 FINAL = "runs.parquet"
 
 
