@@ -59,6 +59,18 @@ def on_engine(engine: Engine, jobs) -> float:
     return time.perf_counter() - t
 
 
+def _noop(x):
+    return x
+
+
+def _noop_s(engine: Engine, n: int) -> float:
+    """Seconds per task of n no-op tasks through the engine (submit, run, result): its own cost per run."""
+    t = time.perf_counter()
+    for _ in engine.map_unordered(_noop, list(range(n)), keys=[f"noop-{time.time_ns()}-{i}" for i in range(n)]):
+        pass
+    return (time.perf_counter() - t) / n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -80,6 +92,7 @@ def main() -> None:
                 per_run[name].append(direct(jobs))
                 wall[name, 1].append(on_engine(one, jobs))
                 wall[name, 2].append(on_engine(two, jobs))
+        noop = min(_noop_s(one, 200) for _ in range(a.repeats))
     per_run = {k: min(v) for k, v in per_run.items()}
     wall = {k: min(v) for k, v in wall.items()}
     print("\n| campaign | runs | direct s/run | 1 worker runs/min | 2 workers runs/min | scaling efficiency | "
@@ -91,6 +104,8 @@ def main() -> None:
         overhead = (wall[name, 1] / n - per_run[name]) / per_run[name]
         print(f"| {name} | {n} | {per_run[name]:.3f} | {r1:.1f} | {r2:.1f} | {100 * r2 / (2 * r1):.0f} % | "
               f"{100 * overhead:+.1f} % ({1000 * (wall[name, 1] / n - per_run[name]):+.0f} ms) |")
+    print(f"\nengine round trip of one task (a no-op, 1 worker): {1000 * noop:.1f} ms; against a run called "
+          "directly: " + ", ".join(f"{name} {100 * noop / per_run[name]:.1f} %" for name in cases))
     full = spec.parse(HELIX.format(n=1, turns=1.0)).runs()[0]
     cost = min(direct([full]) for _ in range(max(1, a.repeats - 1)))
     eff = min(1.0, wall["helix", 1] / (2 * wall["helix", 2]))
