@@ -270,6 +270,7 @@ def free_port(kind=socket.SOCK_DGRAM) -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_rov_vehicle_refuses_a_vehicle_that_is_not_an_ardusub_frame():
     proc = subprocess.run([sys.executable, "-m", "sim.sitl", "--ardupilot-json", f"127.0.0.1:{free_port()}",
                            "--vehicle", "paper_5thruster", "--no-zenoh"], capture_output=True, text=True,
@@ -280,6 +281,7 @@ def test_rov_vehicle_refuses_a_vehicle_that_is_not_an_ardusub_frame():
     assert proc.returncode == 2 and "--mavlink is for our autopilot" in proc.stderr, proc.stderr
 
 
+@pytest.mark.slow
 def test_rov_vehicle_serves_frames_and_publishes_the_truth_on_zenoh():
     port, endpoint = free_port(), f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
     proc = subprocess.Popen([sys.executable, "-m", "sim.sitl", "--ardupilot-json", f"127.0.0.1:{port}",
