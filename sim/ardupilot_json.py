@@ -33,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from sim import _snapshot
+
 log = logging.getLogger(__name__)
 
 MAGIC_16, MAGIC_32 = 18458, 29569
@@ -149,14 +151,21 @@ class ServoFrame:
     pwm: np.ndarray
 
 
-def parse_servo(data: bytes) -> ServoFrame | None:
-    """The servo frame in a datagram, or None when it is not one (short, long or wrong magic)."""
+def servo_header(data: bytes) -> tuple[int, int] | None:
+    """(frame_rate, frame_count) of a servo frame, or None when the datagram is not one (short, long or
+    wrong magic)."""
     if len(data) < _HEADER.size:
         return None
     magic, rate, count = _HEADER.unpack_from(data)
-    if FRAME_SIZE.get(magic) != len(data):
+    return (rate, count) if FRAME_SIZE.get(magic) == len(data) else None
+
+
+def parse_servo(data: bytes) -> ServoFrame | None:
+    """The servo frame in a datagram, or None when it is not one (servo_header)."""
+    header = servo_header(data)
+    if header is None:
         return None
-    return ServoFrame(rate, count, np.frombuffer(data, "<u2", (len(data) - _HEADER.size) // 2, _HEADER.size))
+    return ServoFrame(*header, np.frombuffer(data, "<u2", (len(data) - _HEADER.size) // 2, _HEADER.size))
 
 
 def servo_packet(frame_count: int, pwm, frame_rate: int = 1200) -> bytes:
@@ -264,6 +273,25 @@ def encode_reply(t, felt, rangefinder, buf) -> int:
     return _put(buf, pos, _L_END)
 
 
+@njit(cache=True)
+def serve_frame(data, thruster, sign, u, dt, x, vc, p, work, xdot, u_held, g, seafloor, felt, t_next, rangefinder,
+                buf) -> tuple:
+    """One whole frame in one compiled call, the fast twin of Lockstep's readable path (commands_from_pwm,
+    Plant.step_felt's kernel, encode_reply; tests hold them equal): the PWM read from the packet's bytes
+    (little-endian uint16 from byte 8), the step, and the reply into buf at time t_next.
+    Returns (the step's total current [A] or step_felt's negative code, the reply's length; 0 on a code)."""
+    for k in range(thruster.shape[0]):
+        v = data[8 + 2 * k] | (data[9 + 2 * k] << 8)
+        c = 0.0
+        if 1000 <= v <= 2000:
+            c = min(max((v - 1500.0) / 400.0, -1.0), 1.0)
+        u[thruster[k]] = sign[k] * c
+    total = _snapshot.step_felt(x, u, vc, p, dt, work, xdot, u_held, g, seafloor, felt)
+    if total < 0.0:
+        return total, 0
+    return total, encode_reply(t_next, felt, rangefinder, buf)
+
+
 # ----- the lockstep -----------------------------------------------------------------------------------------
 @dataclass
 class LockstepStats:
@@ -283,12 +311,15 @@ class Lockstep:
     rangefinder: send rng_1; repeat_silence_s: how long without a frame before a repeated frame count is
     answered again (SITL resends after 1 s); clock: the wall clock for that silence.
     frame_hooks run after each step (the Zenoh bridge), reset_hooks after a restart, with the Lockstep.
+    fast: each frame in one compiled call (serve_frame); False: the readable path it is held equal to.
     """
 
     def __init__(self, plant, motors: MotorMap, eta0=(0.0,) * 6, rangefinder: bool = True,
-                 repeat_silence_s: float = 0.5, clock: Callable[[], float] = time.monotonic):
+                 repeat_silence_s: float = 0.5, clock: Callable[[], float] = time.monotonic, fast: bool = True):
         self.plant = plant
         self.motors = motors
+        self.fast = fast
+        self._kernel_args = plant.felt_kernel_args()
         self.eta0 = np.array(eta0, dtype=float)
         self.rangefinder = rangefinder
         self.repeat_silence_s = repeat_silence_s
@@ -309,6 +340,8 @@ class Lockstep:
         commands_from_pwm(np.full(len(motors.thruster), 1500, np.uint16), motors.thruster, motors.sign, self.u)
         plant.step_felt(MAX_DT_S, self.u, self.felt)
         encode_reply(0.0, self.felt, rangefinder, self._buf)
+        serve_frame(servo_packet(0, [1500] * 16), motors.thruster, motors.sign, self.u, MAX_DT_S, *self._kernel_args,
+                    self.felt, 0.0, rangefinder, self._buf)
         self.plant.reset(self.eta0)
         self.plant.battery = copy.deepcopy(self._battery0)
 
@@ -330,14 +363,15 @@ class Lockstep:
 
     def handle(self, data: bytes, source=None) -> bytes | None:
         """The reply to one datagram from source (an address), or None when nothing must be sent."""
-        frame = parse_servo(data)
-        if frame is None:
+        header = servo_header(data)
+        if header is None:
             self.stats.malformed += 1
             return None
+        rate, count = header
         if self._count is not None:
             if source != self._source:
                 self.reset(f"ArduPilot restarted: frames now come from {source}, before from {self._source}")
-            elif frame.frame_count == self._count:
+            elif count == self._count:
                 now = self.clock()
                 if now - self._replied_at < self.repeat_silence_s:
                     self.stats.duplicates += 1
@@ -345,15 +379,22 @@ class Lockstep:
                 self.stats.repeated += 1
                 self._replied_at = now
                 return self._reply
-            elif frame.frame_count < self._count:
-                self.reset(f"ArduPilot restarted: frame count {frame.frame_count} after {self._count}")
+            elif count < self._count:
+                self.reset(f"ArduPilot restarted: frame count {count} after {self._count}")
         self._source = source
-        rate = frame.frame_rate
         dt = min(max(1.0 / rate, MIN_DT_S), MAX_DT_S) if rate > 0 else MAX_DT_S
-        commands_from_pwm(frame.pwm, self.motors.thruster, self.motors.sign, self.u)
-        self.total_current_a = self.plant.step_felt(dt, self.u, self.felt)
-        self._count = frame.frame_count
-        self._reply = bytes(self._buf[:encode_reply(self.plant.t, self.felt, self.rangefinder, self._buf)])
+        if self.fast:
+            m, plant = self.motors, self.plant
+            total, n = serve_frame(data, m.thruster, m.sign, self.u, dt, *self._kernel_args, self.felt, plant.t + dt,
+                                   self.rangefinder, self._buf)
+            plant.felt_stepped(dt, total, self.felt)
+        else:       # the readable path
+            commands_from_pwm(parse_servo(data).pwm, self.motors.thruster, self.motors.sign, self.u)
+            total = self.plant.step_felt(dt, self.u, self.felt)
+            n = encode_reply(self.plant.t, self.felt, self.rangefinder, self._buf)
+        self.total_current_a = total
+        self._count = count
+        self._reply = bytes(self._buf[:n])
         self._replied_at = self.clock()     # the silence before a repeat counts from the answer, not the frame
         self.stats.stepped += 1
         for hook in self.frame_hooks:

@@ -156,6 +156,19 @@ class Plant:
         if total_a == -1.0:
             raise ValueError(f"Plant.step_felt: dt must be finite and > 0 and u finite, got dt={dt!r}, "
                              f"u={u.tolist()}")
+        self.felt_stepped(dt, total_a, out)
+        return total_a
+
+    def felt_kernel_args(self) -> tuple:
+        """(x, current, p, work, xdot, u_held, g, seafloor): the arguments of sim/_snapshot.py step_felt around
+        u and dt, views of the plant's own state, for a caller that fuses the step into its own compiled call
+        (sim/ardupilot_json.py) and then reports each step with felt_stepped."""
+        return (self._x, self._current.velocity_ned, self._p, self._work, self._xdot, self._u, self.vehicle.g,
+                self._floor)
+
+    def felt_stepped(self, dt: float, total_a: float, out: np.ndarray) -> None:
+        """The rest of step_felt after its compiled step returned total_a: the clock, a varying current, the
+        battery; a non-finite state (total_a -2) raises FloatingPointError."""
         self._t += dt
         if total_a < 0.0:
             raise FloatingPointError(f"Plant.step_felt: the state is no longer finite at t={self._t:.6f} s: "
@@ -163,7 +176,6 @@ class Plant:
         if self._current.variation is not None:
             self._current.step(dt)
         self.battery.step(dt, total_a)
-        return total_a
 
     def advance(self, dt: float, u, max_steps: int, hold_samples: bool = False) -> int:
         """Advance up to max_steps steps of dt [s] with u held; returns the number taken (>= 1).

@@ -347,3 +347,16 @@ def test_the_ardusub_parameter_file_sets_what_the_reference_needs():
     lines = [ln.split("#")[0].split() for ln in (ROOT / "params" / "ardusub_json.parm").read_text().splitlines()]
     values = {ln[0]: float(ln[1]) for ln in lines if ln}
     assert values["BARO_SPEC_GRAV"] == 1.0247 and values["FRAME_CONFIG"] == 2 and values["SIM_RATE_HZ"] > 0
+
+
+def test_the_compiled_frame_equals_the_readable_path():
+    fast, readable = lockstep(), lockstep(fast=False)
+    rng = np.random.default_rng(5)
+    for k in range(600):
+        channels = 16 if k % 3 else 32
+        pwm = rng.integers(1050, 1950, channels)
+        pwm[rng.random(channels) < 0.1] = rng.choice([0, 999, 2001, 65535])
+        packet = servo_packet(k, pwm.tolist(), frame_rate=int(rng.choice([400, 1200, 50])))
+        assert fast.handle(packet, "a") == readable.handle(packet, "a")
+    assert np.array_equal(fast.plant.state_vector, readable.plant.state_vector)
+    assert fast.plant.battery.consumed_ah == readable.plant.battery.consumed_ah > 0

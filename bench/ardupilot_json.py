@@ -1,0 +1,157 @@
+"""ArduPilot's JSON physics interface: our side's cost per frame, and the real ArduSub's lockstep speed on our plant.
+
+    .venv/bin/python bench/ardupilot_json.py
+
+1. Our cost per servo frame, in-process (no ArduSub): Plant.step_felt alone, Lockstep.handle (parse, PWM
+   map, step, compiled reply), and the UDP server's whole turn (recvfrom, handle, sendto) on loopback.
+2. With ../shared/tools/ardusub present: the real-time factor (ArduSub's simulated seconds per wall second)
+   of ArduSub on our plant (`rov-vehicle --ardupilot-json --no-zenoh`) at --speedup 1000 with SIM_RATE_HZ
+   1200 and 400, beside ArduSub on its own built-in physics (`--model vectored`) in the same run.
+   ardusub binds every interface, so this part re-runs the script inside in-netns.
+Figures are minima over repeats (interleaved where they compete), on the noisy shared machine.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sim.ardupilot_json import JsonServer, Lockstep, motor_map, servo_packet  # noqa: E402
+from sim.plant import Plant  # noqa: E402
+
+FRAMES = 20000
+PWM = [1500, 1540, 1460, 1500, 1620, 1620, 1600, 1600] + [1000] * 8     # a descent with a little yaw
+WINDOW_S = 60.0             # simulated seconds of ArduSub's clock measured, after BOOT_S
+BOOT_S = 8.0
+
+
+def lockstep() -> Lockstep:
+    plant = Plant("bluerov2_heavy", sensors=False, seafloor_depth=50.0, current=(0.2, 0.0, 0.0))
+    return Lockstep(plant, motor_map(plant.vehicle), eta0=(0, 0, 5, 0, 0, 0))
+
+
+def per_frame_us() -> dict[str, float]:
+    ls = lockstep()
+    packets = [servo_packet(k, PWM, 400) for k in range(3 * FRAMES)]
+    u, out = np.zeros(8), np.zeros(17)
+    best = {"Plant.step_felt": np.inf, "Lockstep.handle": np.inf, "server turn (UDP)": np.inf}
+    server = JsonServer(ls, ("127.0.0.1", 0))
+    client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    client.bind(("127.0.0.1", 0))
+    try:
+        for rep in range(3):
+            t0 = time.perf_counter()
+            for _ in range(FRAMES):
+                ls.plant.step_felt(1 / 400, u, out)
+            best["Plant.step_felt"] = min(best["Plant.step_felt"], (time.perf_counter() - t0) / FRAMES * 1e6)
+            ls.reset("bench")
+            t0 = time.perf_counter()
+            for p in packets[:FRAMES]:
+                ls.handle(p, "bench")
+            best["Lockstep.handle"] = min(best["Lockstep.handle"], (time.perf_counter() - t0) / FRAMES * 1e6)
+            ls.reset("bench")
+            spent = 0.0
+            for p in packets[:FRAMES // 4]:          # SITL's turn: send, we answer, it reads (our part timed)
+                client.sendto(p, server.address)
+                t0 = time.perf_counter()
+                server.poll(1.0)
+                spent += time.perf_counter() - t0
+                client.recv(512)
+            best["server turn (UDP)"] = min(best["server turn (UDP)"], spent / (FRAMES // 4) * 1e6)
+            ls.reset("bench")
+    finally:
+        client.close()
+        server.close()
+    return best
+
+
+def tools_dir() -> Path | None:
+    for c in (ROOT.parent / "shared" / "tools" / "ardusub", ROOT.parent.parent / "shared" / "tools" / "ardusub"):
+        if (c / "ardusub").is_file():
+            return c
+    return None
+
+
+def in_private_netns() -> bool:
+    lines = Path("/proc/self/net/dev").read_text().splitlines()[2:]
+    return [line.split(":")[0].strip() for line in lines] == ["lo"]
+
+
+def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> float:
+    """ArduSub's simulated seconds per wall second over WINDOW_S after BOOT_S (a MAVLink reader keeps its
+    link drained, as SITL needs)."""
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+    parm = work / f"rate{rate_hz}.parm"
+    parm.write_text((ROOT / "params" / "ardusub_json.parm").read_text() + f"\nSIM_RATE_HZ {rate_hz}\n")
+    plant = None
+    if model == "JSON":
+        plant = subprocess.Popen([sys.executable, "-m", "sim.sitl", "--ardupilot-json", "--no-zenoh"], cwd=ROOT,
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for line in plant.stdout:
+            if "ArduPilot JSON physics on udp" in line:
+                break
+    sitl = subprocess.Popen([str(tools / "ardusub"), "--model", "JSON:127.0.0.1" if model == "JSON" else model,
+                             "--speedup", "1000", "-I0", "-w", "--defaults",
+                             f"{tools}/defaults/sub-6dof.parm,{parm}", "--home", "33.810313,-118.393867,0,0"],
+                            cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    link = None
+    try:
+        for _ in range(100):
+            try:
+                link = mavutil.mavlink_connection("tcp:127.0.0.1:5760", source_system=255, autoreconnect=False)
+                break
+            except OSError:
+                time.sleep(0.1)
+        t_start = w_start = None
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            m = link.recv_match(type="SYSTEM_TIME", blocking=True, timeout=1.0)
+            if m is None:
+                continue
+            boot_s = m.time_boot_ms / 1000.0
+            if t_start is None and boot_s >= BOOT_S:
+                t_start, w_start = boot_s, time.monotonic()
+            elif t_start is not None and boot_s >= t_start + WINDOW_S:
+                return (boot_s - t_start) / (time.monotonic() - w_start)
+        raise TimeoutError("ArduSub's clock did not advance")
+    finally:
+        if link is not None:
+            link.close()
+        for proc in (sitl, plant):
+            if proc is not None:
+                proc.terminate()
+                proc.wait(10)
+
+
+def main() -> int:
+    if "--ardusub-only" not in sys.argv:
+        print("our side, per servo frame (BlueROV2 Heavy, 400 Hz steps, minimum of 3 runs):")
+        for name, us in per_frame_us().items():
+            print(f"  {name:<20s} {us:6.1f} us")
+    tools = tools_dir()
+    if tools is None:
+        print("no ../shared/tools/ardusub: ArduSub's lockstep speed not measured")
+        return 0
+    if not in_private_netns():          # ardusub binds every interface: only inside in-netns
+        return subprocess.call([str(tools / "in-netns"), sys.executable, __file__, "--ardusub-only"])
+    print(f"ArduSub SITL real-time factor at --speedup 1000 (simulated s per wall s over {WINDOW_S:g} s):")
+    with tempfile.TemporaryDirectory() as tmp:
+        for rate in (1200, 400):
+            for model, label in (("JSON", "our plant (--model JSON)"), ("vectored", "its own physics (vectored)")):
+                rtf = ardusub_rtf(tools, model, rate, Path(tmp))
+                print(f"  SIM_RATE_HZ {rate:4d}  {label:<28s} {rtf:6.1f}x", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
