@@ -65,8 +65,7 @@ def test_ardusub_depth_and_attitude_agree_with_our_truth(sub):
     offsets, angles = [], []
     for _ in range(20):
         sub.run_for(0.5, every=lambda: sub.send_depth_target(DEPTH))
-        e = sub.estimate()
-        at_p, at_a = sub.truth_at(e["position_t"]), sub.truth_at(e["attitude_t"])
+        e, at_p, at_a = sub.estimate_and_truth()
         offsets.append(at_p[2] - e["position"][2])
         err = np.array(e["attitude"]) - at_a[3:6]
         angles.append(np.degrees((err + math.pi) % (2 * math.pi) - math.pi))
@@ -79,8 +78,8 @@ def test_ardusub_depth_and_attitude_agree_with_our_truth(sub):
 def test_guided_to_a_point_5_m_away_arrives_within_0_3_m_on_our_truth(sub):
     sub.link.set_mode("GUIDED")
     sub.run_for(2.0)
-    e = sub.estimate()
-    start_true = sub.truth_at(e["position_t"])[:3]
+    e, start_true, _ = sub.estimate_and_truth()
+    start_true = start_true[:3]
     goal = (e["position"][0] + 5.0, e["position"][1], DEPTH)
     goal_true = start_true + np.array(goal) - np.array(e["position"])    # the EKF origin is not our origin
     sub.wait_until(lambda: math.dist(sub.estimate()["position"], goal) < 0.2, 90.0,

@@ -5,6 +5,8 @@
     rov-lab step      [--feedback ekf|truth --noise-m M --noise-deg DEG]
     rov-lab sweep     [--feedback ekf|truth --axes x y ... --band PCT --tail S]
     rov-lab helix     [--radius M --depth-per-rad M --turns N --speed M/S --displacement M --current N E D]
+    rov-lab step|helix --connect URL [--zenoh EP --sysid N --label NAME]   any MAVLink vehicle, scored on truth
+    rov-lab compare   A.json B.json ... [--out DIR]
     rov-lab campaign  SPEC.toml [--workers N | --scheduler tcp://HOST:8786] [--resume]   (docs/campaigns.md)
     rov-lab campaign  replay RESULTS ROW
 The first five commands: --json FILE, --out DIR (report.md + PNG), --workers N, --vehicle, --params FILE, --seed N, --quiet.
@@ -29,6 +31,15 @@ def _common(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _connect(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", default=None, metavar="URL",
+                   help="fly a MAVLink vehicle instead (ours or ArduSub on our plant; docs/ardupilot.md)")
+    p.add_argument("--zenoh", default="tcp/127.0.0.1:7447", help="with --connect: the plant's Zenoh endpoint (truth)")
+    p.add_argument("--sysid", type=int, default=1, help="with --connect: the plant's telemetry sysid")
+    p.add_argument("--label", default=None, help="with --connect: the run's name in reports")
+    p.add_argument("--timeout", type=float, default=120.0, help="with --connect: wall seconds for each wait")
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="rov-lab", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -48,6 +59,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
     p.add_argument("--noise-m", type=float, default=0.05, help="feedback noise std on x, y, z [m] (Fig. 8b)")
     p.add_argument("--noise-deg", type=float, default=1.0, help="feedback noise std on the angles [deg] (Fig. 8b)")
+    _connect(p)
     p = sub.add_parser("sweep", help="Table 4: settling error over many set points")
     _common(p, "sweep")
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
@@ -63,6 +75,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=0.5)
     p.add_argument("--displacement", type=float, default=10.0)
     p.add_argument("--current", type=float, nargs=3, default=None, help="N E D current [m/s] (overrides)")
+    _connect(p)
+    p = sub.add_parser("compare", help="runs side by side: tables and overlaid plots (docs/ardupilot.md)")
+    p.add_argument("runs", nargs="+", help="JSON files of rov-lab step/helix --connect runs")
+    p.add_argument("--out", default="lab_reports/compare", help="folder for report.md and the PNG plots")
+    p.add_argument("--quiet", action="store_true")
     return ap
 
 
@@ -75,6 +92,8 @@ def main(argv=None) -> int:
         from gcs_tools.lab.campaign.cli import main as campaign_main
         return campaign_main(argv[1:])
     args = parser().parse_args(argv)
+    if args.command == "compare" or getattr(args, "connect", None):
+        return _remote(args)
     if args.workers < 1:
         print("rov-lab: --workers must be >= 1", file=sys.stderr)
         return 2
@@ -88,6 +107,23 @@ def main(argv=None) -> int:
         write_json(args.json, data)
     if not args.quiet:
         print(f"rov-lab {args.command}: report in {args.out}/report.md ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _remote(args) -> int:
+    """compare, and step/helix --connect (gcs_tools/lab/connected.py, compare.py)."""
+    from gcs_tools.client import GcsError
+    from gcs_tools.lab import compare, connected
+    try:
+        if args.command == "compare":
+            compare.run(args)
+        else:
+            connected.run(args, args.command)
+    except (ValueError, OSError, TimeoutError, RuntimeError, GcsError) as e:
+        print(f"rov-lab {args.command}: {e}", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"rov-lab {args.command}: report in {args.out}/report.md")
     return 0
 
 

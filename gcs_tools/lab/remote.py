@@ -22,6 +22,7 @@ from gcs_tools import telemetry
 from gcs_tools.client import Vehicle
 
 TARGET_HZ = 2.0             # re-send rate of streamed targets, per simulated second
+RESET_BACK_S = 1.0          # truth time going back by more than this is a reset of the plant
 M = None                    # pymavlink's dialect, bound on first use (gcs_tools.client loads it)
 
 
@@ -37,8 +38,10 @@ class TruthFeed:
     def _on(self, m) -> None:
         f = m.fields
         with self._lock:
-            if self.t and m.time_s < self.t[-1]:      # the plant was reset (ArduPilot restarted): start over
-                self.t.clear()
+            if self.t and m.time_s <= self.t[-1]:
+                if m.time_s > self.t[-1] - RESET_BACK_S:     # a late or repeated frame: keep the series in order
+                    return
+                self.t.clear()                               # the plant was reset (ArduPilot restarted): start over
                 self.rows.clear()
             self.t.append(m.time_s)
             self.rows.append(np.concatenate([f["eta"], f["nu"], f["current_ned"]]))
@@ -142,20 +145,37 @@ class RemoteVehicle:
         """Wait until the EKF has an absolute position (LOCAL_POSITION_NED flows; ArduSub: ~42 s after boot)."""
         self.wait_until(lambda: "LOCAL_POSITION_NED" in self.link.latest, seconds, what="an EKF position")
 
-    def truth_at(self, t: float) -> np.ndarray:
-        """The true state at the vehicle's time t [s], waiting (wall timeout) for the truth to get there."""
+    def truth_at(self, t: float) -> np.ndarray | None:
+        """The true state at the vehicle's time t [s], waiting (wall timeout) for the truth to get there;
+        None when the truth starts after t (it was subscribed later: ask again with a newer time)."""
         deadline = time.monotonic() + self.timeout
         while (row := self.truth.at(t)) is None:
+            if self.truth.t and self.truth.t[0] > t:
+                return None
             if time.monotonic() > deadline:
-                raise TimeoutError(f"no truth around t = {t:.3f} s (is the plant's Zenoh telemetry on?)")
+                span = (f"{self.truth.t[0]:.3f}..{self.truth.t[-1]:.3f} s" if self.truth.t else "nothing")
+                raise TimeoutError(f"no truth around t = {t:.3f} s, the truth holds {span} (is the plant's Zenoh "
+                                   f"telemetry on?)")
             time.sleep(0.002)
         return row
+
+    def estimate_and_truth(self) -> tuple[dict, np.ndarray, np.ndarray]:
+        """The vehicle's estimate (estimate()) with the truth at its position's and its attitude's times."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            e = self.estimate()
+            at_p, at_a = self.truth_at(e["position_t"]), self.truth_at(e["attitude_t"])
+            if at_p is not None and at_a is not None:
+                return e, at_p, at_a
+            if time.monotonic() > deadline:
+                raise TimeoutError("the vehicle's estimate never fell inside the truth's time span")
+            time.sleep(0.01)
 
     def depth_offset(self) -> float:
         """True depth minus the vehicle's depth [m]: where its barometer was zeroed (ArduSub zeroes it
         where the vehicle floats at boot); 0 for a vehicle that knows its true depth."""
-        e = self.estimate()
-        return float(self.truth_at(e["position_t"])[2] - e["position"][2])
+        e, at_p, _ = self.estimate_and_truth()
+        return float(at_p[2] - e["position"][2])
 
     # ----- targets ----------------------------------------------------------------------------------------
     def send_depth_target(self, depth: float) -> None:

@@ -1,0 +1,164 @@
+"""`rov-lab step --connect URL` and `rov-lab helix --connect URL`: the lab's flights on any MAVLink vehicle.
+
+The vehicle is flown only through MAVLink (modes, arming, targets: gcs_tools.lab.remote) and scored on the
+plant's truth from Zenoh (rov/<sysid>/truth), so our autopilot (`rov-vehicle`) and ArduSub's
+(`rov-vehicle --ardupilot-json` under a real ArduSub SITL) are measured the same way on the same water.
+
+Steps (the in-process lab's sizes, gcs_tools/lab/steps.py): from a hold at DEPTH_M, depth +1 m in ALT_HOLD
+(the depth target streamed), then in GUIDED yaw +10 deg and north +1 m (position targets with yaw); each
+recorded for STEP_S on the truth and scored with MATLAB's stepinfo (gcs_tools/lab/metrics.py).
+Helix: the lab's helix (radius, depth per radian, turns) as a waypoint mission in AUTO, WAYPOINTS_PER_TURN
+points along it at its depth (GLOBAL_RELATIVE_ALT: both autopilots fly those), started where the vehicle
+holds; scored by the distance from the true path to the helix (closest point, per axis), since two
+autopilots do not keep the same timing along a waypoint path.
+The vehicle's frame (its EKF origin and its depth zero) is tied to the truth once at the start: the offset
+between its estimate and the truth is measured there and taken out of every target.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from gcs_tools.lab.metrics import step_info
+from gcs_tools.lab.remote import RemoteVehicle
+from gcs_tools.lab.report import Report, write_json
+
+DEPTH_M, STEP_S, HOLD_S = 5.0, 30.0, 15.0
+STEPS = {"z": 1.0, "yaw": math.radians(10.0), "x": 1.0}
+WAYPOINTS_PER_TURN = 24
+M_PER_DEG = 111318.84502145034          # ArduPilot's metres per degree of latitude
+SERIES_HZ = 10.0                        # time series kept in the JSON, per simulated second
+
+
+def _wrap(a):
+    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
+
+
+def prepare(r: RemoteVehicle, depth: float = DEPTH_M) -> dict:
+    """Arm in MANUAL, dive in ALT_HOLD to `depth` (true) and hold; returns the vehicle-to-truth offsets."""
+    r.wait_position_estimate(180.0)
+    r.link.set_mode("MANUAL")
+    r.link.arm()
+    r.link.set_mode("ALT_HOLD")
+    dz = r.depth_offset()
+    r.wait_until(lambda: abs(r.truth.latest()[1][2] - depth) < 0.1, 120.0,
+                 every=lambda: r.send_depth_target(depth - dz), what=f"{depth:g} m")
+    r.run_for(HOLD_S, every=lambda: r.send_depth_target(depth - dz))
+    e, true, _ = r.estimate_and_truth()
+    return {"depth_offset_m": dz, "position_offset_m": (true[:3] - np.array(e["position"])).tolist()}
+
+
+def _record(r: RemoteVehicle, seconds: float, every) -> tuple[np.ndarray, np.ndarray]:
+    start = r.time_s()
+    r.run_for(seconds, every=every)
+    t, rows = r.truth.since(start)
+    return t - start, rows
+
+
+def _series(t, y, target) -> dict:
+    keep = np.unique(np.searchsorted(t, np.arange(0.0, t[-1], 1.0 / SERIES_HZ)))
+    keep = keep[keep < len(t)]
+    return {"t": t[keep].tolist(), "y": np.asarray(y)[keep].tolist(), "target": float(target)}
+
+
+def fly_steps(r: RemoteVehicle) -> dict:
+    """The three steps (module docstring); {dof: {stepinfo..., series}} plus the offsets."""
+    offsets = prepare(r)
+    dz = offsets["depth_offset_m"]
+    out = {"offsets": offsets}
+    z0 = float(r.truth.latest()[1][2])
+    t, rows = _record(r, STEP_S, lambda: r.send_depth_target(z0 + STEPS["z"] - dz))
+    out["z"] = _score(t, rows[:, 2], z0, z0 + STEPS["z"])
+    r.link.set_mode("GUIDED")
+    e = r.estimate()
+    hold, yaw0 = list(e["position"]), float(e["attitude"][2])
+    r.run_for(HOLD_S, every=lambda: r.send_position_target(*hold, yaw=yaw0))
+    psi0 = float(r.truth.latest()[1][5])
+    t, rows = _record(r, STEP_S, lambda: r.send_position_target(*hold, yaw=yaw0 + STEPS["yaw"]))
+    psi = psi0 + np.unwrap(_wrap(rows[:, 5] - psi0))
+    out["yaw"] = _score(t, np.degrees(psi), math.degrees(psi0), math.degrees(psi0 + STEPS["yaw"]))
+    x0 = float(r.truth.latest()[1][0])
+    goal = [hold[0] + STEPS["x"], hold[1], hold[2]]
+    t, rows = _record(r, STEP_S, lambda: r.send_position_target(*goal, yaw=yaw0 + STEPS["yaw"]))
+    out["x"] = _score(t, rows[:, 0], x0, x0 + STEPS["x"])
+    return out
+
+
+def _score(t, y, initial, target) -> dict:
+    info = step_info(t, y, initial, target).as_dict()
+    return {**info, "initial": float(initial), "series": _series(t, y, target)}
+
+
+def helix_points(radius: float, depth_per_rad: float, turns: float, n: int) -> np.ndarray:
+    """(n, 3) NED points of the lab's helix from its start (north = R cos s, east = R sin s, down = c s),
+    relative to the centre, for s from 0 to 2 pi turns."""
+    s = np.linspace(0.0, 2 * math.pi * turns, n)
+    return np.column_stack([radius * np.cos(s), radius * np.sin(s), depth_per_rad * s])
+
+
+def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: float, speed: float) -> dict:
+    """The helix as a waypoint mission (module docstring); errors against the dense helix on the truth."""
+    from gcs_tools.client import M
+    from gcs_tools.waypoints import Waypoint
+    offsets = prepare(r)
+    dz = offsets["depth_offset_m"]
+    r.link.wait_for(lambda s: "GLOBAL_POSITION_INT" in s, what="GLOBAL_POSITION_INT")
+    g = r.link.latest["GLOBAL_POSITION_INT"]
+    lat0, lon0 = g.lat / 1e7, g.lon / 1e7
+    start_true = r.truth.latest()[1][:3]
+    centre_true = start_true - np.array([radius, 0.0, 0.0])
+    path = centre_true + helix_points(radius, depth_per_rad, turns, int(WAYPOINTS_PER_TURN * turns) + 1)
+    items = [r.link.home_item(),
+             Waypoint(1, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=speed, param3=-1)]
+    for k, p in enumerate(path[1:]):
+        north, east = p[:2] - start_true[:2]          # from where the vehicle is: its GLOBAL_POSITION_INT
+        lat = lat0 + north / M_PER_DEG
+        lon = lon0 + east / (M_PER_DEG * math.cos(math.radians(lat0)))
+        items.append(Waypoint(k + 2, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, x=lat, y=lon,
+                              z=-(p[2] - dz)))
+    r.link.mission_upload(items)
+    start = r.time_s()
+    r.link.set_mode("AUTO")
+    duration = 2 * math.pi * turns * math.hypot(radius, depth_per_rad) / speed
+    r.link.wait_mission_complete(timeout=r.timeout + 4.0 * duration)
+    t, rows = r.truth.since(start)
+    dense = centre_true + helix_points(radius, depth_per_rad, turns, 20000)
+    pos = rows[:, :3]
+    err = pos - dense[cKDTree(dense).query(pos)[1]]
+    rms, std = np.sqrt(np.mean(err ** 2, axis=0)), np.std(err, axis=0)
+    axes = ("x", "y", "z")
+    keep = np.unique(np.searchsorted(t, np.arange(t[0], t[-1], 1.0 / SERIES_HZ)))
+    keep = keep[keep < len(t)]
+    return {"offsets": offsets,
+            "rms_m": dict(zip(axes, rms.tolist())), "std_m": dict(zip(axes, std.tolist())),
+            "max_distance_m": float(np.linalg.norm(err, axis=1).max()), "duration_s": float(t[-1] - t[0]),
+            "path": (pos[keep] - centre_true).tolist(), "reference": (dense[::100] - centre_true).tolist(),
+            "settings": {"radius_m": radius, "depth_per_rad_m": depth_per_rad, "turns": turns, "speed_m_s": speed,
+                         "waypoints": len(path) - 1}}
+
+
+def run(args, what: str) -> dict:
+    """rov-lab step|helix --connect: fly it, write args.json and a short report in args.out."""
+    with RemoteVehicle(args.connect, args.zenoh, sysid=args.sysid, timeout=args.timeout) as r:
+        if what == "step":
+            data = fly_steps(r)
+        else:
+            data = fly_helix(r, args.radius, args.depth_per_rad, args.turns, args.speed)
+        data["label"] = args.label or args.connect
+        data["experiment"] = what
+        hb = r.link.latest["HEARTBEAT"]
+        data["autopilot"] = {"mav_autopilot": int(hb.autopilot), "mav_type": int(hb.type)}
+    write_json(args.json, data)
+    rep = Report(args.out, f"{what} on {data['label']} (connected, scored on the plant's truth)")
+    rep.text(__doc__.split("\n", 1)[1].strip())
+    if what == "step":
+        rep.table(["step", "rise s", "overshoot %", "settling s", "steady error %"],
+                  [[d, f"{data[d]['rise_time_s']:.2f}", f"{data[d]['overshoot_pct']:.1f}",
+                    f"{data[d]['settling_time_s']:.2f}", f"{data[d]['steady_error_pct']:.2f}"] for d in STEPS])
+    else:
+        rep.table(["axis", "RMS m", "std m"], [[a, f"{data['rms_m'][a]:.3f}", f"{data['std_m'][a]:.3f}"]
+                                               for a in ("x", "y", "z")])
+    rep.write()
+    return data
