@@ -103,11 +103,14 @@ def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: floa
     from gcs_tools.client import M
     from gcs_tools.waypoints import Waypoint
     offsets = prepare(r)
-    dz = offsets["depth_offset_m"]
     r.link.wait_for(lambda s: "GLOBAL_POSITION_INT" in s, what="GLOBAL_POSITION_INT")
     g = r.link.latest["GLOBAL_POSITION_INT"]
     lat0, lon0 = g.lat / 1e7, g.lon / 1e7
-    start_true = r.truth.latest()[1][:3]
+    # the missions' altitude is relative to home, which is not the depth zero (ArduSub sets home later than it
+    # zeroes its barometer): tie GLOBAL_POSITION_INT's relative altitude to the true depth at its time
+    rel0 = g.relative_alt / 1000.0
+    start_true = r.truth_at(g.time_boot_ms / 1000.0)
+    start_true = (start_true if start_true is not None else r.truth.latest()[1])[:3]
     centre_true = start_true - np.array([radius, 0.0, 0.0])
     path = centre_true + helix_points(radius, depth_per_rad, turns, int(WAYPOINTS_PER_TURN * turns) + 1)
     items = [r.link.home_item(),
@@ -117,7 +120,7 @@ def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: floa
         lat = lat0 + north / M_PER_DEG
         lon = lon0 + east / (M_PER_DEG * math.cos(math.radians(lat0)))
         items.append(Waypoint(k + 2, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, x=lat, y=lon,
-                              z=-(p[2] - dz)))
+                              z=rel0 - (p[2] - start_true[2])))
     r.link.mission_upload(items)
     start = r.time_s()
     r.link.set_mode("AUTO")
