@@ -108,15 +108,18 @@ def main() -> None:
           "directly: " + ", ".join(f"{name} {100 * noop / per_run[name]:.1f} %" for name in cases))
     full = spec.parse(HELIX.format(n=1, turns=1.0)).runs()[0]
     cost = min(direct([full]) for _ in range(max(1, a.repeats - 1)))
-    eff = min(1.0, wall["helix", 1] / (2 * wall["helix", 2]))
+    measured = min(1.0, wall["helix", 1] / (2 * wall["helix", 2]))
     cores = local_cores()
-    print(f"\nprojection: a default helix run (1 turn) costs {cost:.2f} s of one core here; {cores} cores a "
-          f"machine at the measured {100 * eff:.0f} % efficiency")
-    print("\n| helix runs | 1 machine | 10 machines | 100 machines |")
-    print("|---|---|---|---|")
+    run_s = cost + noop                                   # a run plus the engine's own round trip
+    print(f"\nprojection: a default helix run (1 turn) costs {cost:.2f} s of one core here, plus {1000 * noop:.0f} ms "
+          f"of engine; {cores} cores a machine, at the measured {100 * measured:.0f} % scaling efficiency and at "
+          "100 % (a machine to itself: each worker process has its core)")
+    print("\n| helix runs | efficiency | 1 machine | 10 machines | 100 machines |")
+    print("|---|---|---|---|---|")
     for n in (1_000, 100_000):
-        cells = [_duration(n * cost / (cores * m * eff)) for m in (1, 10, 100)]
-        print(f"| {n:,} | " + " | ".join(cells) + " |")
+        for eff in (measured, 1.0):
+            cells = [_duration(n * run_s / (cores * m * eff)) for m in (1, 10, 100)]
+            print(f"| {n:,} | {100 * eff:.0f} % | " + " | ".join(cells) + " |")
 
 
 def _duration(s: float) -> str:

@@ -59,6 +59,7 @@ def _distributions(rep: Report, cols: dict, experiment: str) -> None:
                 ax.legend(fontsize=7)
             ax.set_xlabel(m)
             ax.grid(alpha=0.3)
+        fig.tight_layout()
         rep.figure(fig, f"metrics_{kind}", "Every metric over the finite values of all runs: "
                    + ("histograms" if kind == "hist" else "empirical CDFs") + " (red: the paper's targets)")
 
