@@ -5,6 +5,8 @@ runs in the seconds after it, with numba's cache warm and cold (a fresh install)
     .venv/bin/python bench/startup.py --warm     # the two warm runs only
 
 "Cold" points NUMBA_CACHE_DIR at an empty directory, so every kernel compiles as after `make install`.
+"CPU" is the CPU time the vehicle process had used when its first heartbeat arrived (/proc/PID/stat utime +
+stime): what the wall time would be on an idle core, so the figure means something on a shared, loaded machine.
 "Behind" is the largest (wall time since the first heartbeat) - (simulated time since it, from ATTITUDE
 time_boot_ms) over the following WATCH_S seconds: the vehicle should keep real time (a few tens of ms).
 Reference: ArduSub SITL answers in under 0.05 s; the goal here is under 1 s warm.
@@ -32,8 +34,15 @@ def free_port(kind=socket.SOCK_DGRAM) -> int:
         return s.getsockname()[1]
 
 
-def one_run(cache_dir: str, warmup: bool) -> tuple[float, float]:
-    """(seconds to the first heartbeat, seconds behind real time at worst in the WATCH_S after it)."""
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process so far [s] (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def one_run(cache_dir: str, warmup: bool) -> tuple[float, float, float]:
+    """(wall seconds to the first heartbeat, the vehicle's CPU seconds by then, seconds behind real time at
+    worst in the WATCH_S after it)."""
     port = free_port()
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     with tempfile.TemporaryDirectory() as store:
@@ -49,6 +58,7 @@ def one_run(cache_dir: str, warmup: bool) -> tuple[float, float]:
             if hb is None:
                 raise RuntimeError("no heartbeat within 180 s")
             first = time.monotonic()
+            cpu = cpu_seconds(proc.pid)
             to_heartbeat = first - t0
             behind, boot0 = 0.0, None
             while time.monotonic() - first < WATCH_S:
@@ -61,7 +71,7 @@ def one_run(cache_dir: str, warmup: bool) -> tuple[float, float]:
                     continue
                 sim = m.time_boot_ms / 1000.0 - boot0[0]
                 behind = max(behind, (now - boot0[1]) - sim)
-            return to_heartbeat, behind
+            return to_heartbeat, cpu, behind
         finally:
             proc.terminate()
             try:
@@ -83,9 +93,10 @@ def main() -> None:
     cases = [("warm", True), ("warm", False)] + ([] if args.warm else [("cold", True), ("cold", False)])
     for cache, warmup in cases:
         with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
-            to_hb, behind = one_run(warm_cache if cache == "warm" else cold, warmup)
+            to_hb, cpu, behind = one_run(warm_cache if cache == "warm" else cold, warmup)
         print(f"startup {cache} cache, {'warm-up' if warmup else 'no warm-up'}: first heartbeat after "
-              f"{to_hb:.2f} s, then at most {behind:.2f} s behind real time over {WATCH_S:g} s")
+              f"{to_hb:.2f} s wall ({cpu:.2f} s CPU), then at most {behind:.2f} s behind real time over {WATCH_S:g} s")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":
