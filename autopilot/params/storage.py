@@ -167,7 +167,8 @@ class ParamStore:
             os.fsync(dir_fd)          # the removal itself is durable, as a write's rename is
         finally:
             os.close(dir_fd)
-        self._report("Param store wiped: defaults", "wiped (every parameter at its default)")
+        log.info("%s: wiped (every parameter at its default)", self.path)
+        self.messages.append("Param store wiped: defaults")
 
     def save(self, rows: Iterable[tuple[ParamDef, int | float]]) -> None:
         """Write the values that differ from their defaults (atomically; about 1 ms with fsync on ext4)."""
