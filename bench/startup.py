@@ -4,7 +4,8 @@ runs in the seconds after it, with numba's cache warm and cold (a fresh install)
     .venv/bin/python bench/startup.py            # four runs at --speedup 1: warm, warm --no-warmup, cold, cold --no-warmup
     .venv/bin/python bench/startup.py --warm     # the two warm runs only
 
-"Cold" points NUMBA_CACHE_DIR at an empty directory, so every kernel compiles as after `make install`.
+"Cold" points NUMBA_CACHE_DIR at an empty directory, so every kernel compiles as after `make install`; "warm" uses
+numba's own cache beside the sources (filled by an untimed run first).
 "CPU" is the CPU time the vehicle process had used when its first heartbeat arrived (/proc/PID/stat utime +
 stime): what the wall time would be on an idle core, so the figure means something on a shared, loaded machine.
 "Behind" is the largest (wall time since the first heartbeat) - (simulated time since it, from ATTITUDE
@@ -40,7 +41,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def one_run(cache_dir: str, warmup: bool) -> tuple[float, float, float]:
+def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
     """(wall seconds to the first heartbeat, the vehicle's CPU seconds by then, seconds behind real time at
     worst in the WATCH_S after it)."""
     port = free_port()
@@ -50,13 +51,16 @@ def one_run(cache_dir: str, warmup: bool) -> tuple[float, float, float]:
                "--mavlink", f"udpout:127.0.0.1:{port}", "--zenoh-listen", f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"]
         if not warmup:
             cmd.append("--no-warmup")
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+        env = dict(os.environ)
+        env.pop("NUMBA_CACHE_DIR", None)
+        if cache_dir is not None:
+            env["NUMBA_CACHE_DIR"] = cache_dir
         t0 = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=180)
+            hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=900)
             if hb is None:
-                raise RuntimeError("no heartbeat within 180 s")
+                raise RuntimeError("no heartbeat within 900 s")
             first = time.monotonic()
             cpu = cpu_seconds(proc.pid)
             to_heartbeat = first - t0
@@ -86,14 +90,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--warm", action="store_true", help="only the warm runs")
     args = ap.parse_args()
-    warm_cache = os.environ.get("NUMBA_CACHE_DIR", "")
-    if not warm_cache:
-        warm_cache = tempfile.mkdtemp(prefix="numba-warm-")
-        one_run(warm_cache, True)                  # fill it: the warm runs load from it
+    one_run(None, True)                            # numba's own cache filled: the warm runs load from it
     cases = [("warm", True), ("warm", False)] + ([] if args.warm else [("cold", True), ("cold", False)])
     for cache, warmup in cases:
         with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
-            to_hb, cpu, behind = one_run(warm_cache if cache == "warm" else cold, warmup)
+            to_hb, cpu, behind = one_run(None if cache == "warm" else cold, warmup)
         print(f"startup {cache} cache, {'warm-up' if warmup else 'no warm-up'}: first heartbeat after "
               f"{to_hb:.2f} s wall ({cpu:.2f} s CPU), then at most {behind:.2f} s behind real time over {WATCH_S:g} s")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
