@@ -28,7 +28,8 @@ sys.path.insert(0, str(ROOT))
 from sim.ardupilot_json import JsonServer, Lockstep, motor_map, servo_packet  # noqa: E402
 from sim.plant import Plant  # noqa: E402
 
-FRAMES = 20000
+FRAMES = 500               # frames per timed chunk; the minimum over CHUNKS chunks filters the shared machine's load
+CHUNKS = 40
 PWM = [1500, 1540, 1460, 1500, 1620, 1620, 1600, 1600] + [1000] * 8     # a descent with a little yaw
 WINDOW_S = 60.0             # simulated seconds of ArduSub's clock measured, after BOOT_S
 BOOT_S = 8.0
@@ -41,14 +42,14 @@ def lockstep() -> Lockstep:
 
 def per_frame_us() -> dict[str, float]:
     ls = lockstep()
-    packets = [servo_packet(k, PWM, 400) for k in range(3 * FRAMES)]
+    packets = [servo_packet(k, PWM, 400) for k in range(FRAMES)]
     u, out = np.zeros(8), np.zeros(17)
     best = {"Plant.step_felt": np.inf, "Lockstep.handle": np.inf, "server turn (UDP)": np.inf}
     server = JsonServer(ls, ("127.0.0.1", 0))
     client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     client.bind(("127.0.0.1", 0))
     try:
-        for rep in range(3):
+        for rep in range(CHUNKS):
             t0 = time.perf_counter()
             for _ in range(FRAMES):
                 ls.plant.step_felt(1 / 400, u, out)
@@ -86,9 +87,16 @@ def in_private_netns() -> bool:
     return [line.split(":")[0].strip() for line in lines] == ["lo"]
 
 
-def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> float:
+def cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) a process has used so far (/proc/PID/stat utime, stime)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> tuple[float, float, float]:
     """ArduSub's simulated seconds per wall second over WINDOW_S after BOOT_S (a MAVLink reader keeps its
-    link drained, as SITL needs)."""
+    link drained, as SITL needs), and the CPU microseconds per physics frame of ArduSub and of our physics
+    process over that window (load-independent, unlike the wall clock on a shared machine; nan without ours)."""
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
     parm = work / f"rate{rate_hz}.parm"
@@ -121,8 +129,12 @@ def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> float:
             boot_s = m.time_boot_ms / 1000.0
             if t_start is None and boot_s >= BOOT_S:
                 t_start, w_start = boot_s, time.monotonic()
+                cpu0 = cpu_s(sitl.pid), cpu_s(plant.pid) if plant else 0.0
             elif t_start is not None and boot_s >= t_start + WINDOW_S:
-                return (boot_s - t_start) / (time.monotonic() - w_start)
+                frames = (boot_s - t_start) * rate_hz
+                cpu1 = cpu_s(sitl.pid), cpu_s(plant.pid) if plant else 0.0
+                ours = (cpu1[1] - cpu0[1]) / frames * 1e6 if plant else float("nan")
+                return (boot_s - t_start) / (time.monotonic() - w_start), (cpu1[0] - cpu0[0]) / frames * 1e6, ours
         raise TimeoutError("ArduSub's clock did not advance")
     finally:
         if link is not None:
@@ -135,7 +147,7 @@ def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> float:
 
 def main() -> int:
     if "--ardusub-only" not in sys.argv:
-        print("our side, per servo frame (BlueROV2 Heavy, 400 Hz steps, minimum of 3 runs):")
+        print(f"our side, per servo frame (BlueROV2 Heavy, 400 Hz steps, minimum over {CHUNKS} runs of {FRAMES}):")
         for name, us in per_frame_us().items():
             print(f"  {name:<20s} {us:6.1f} us")
     tools = tools_dir()
@@ -144,12 +156,14 @@ def main() -> int:
         return 0
     if not in_private_netns():          # ardusub binds every interface: only inside in-netns
         return subprocess.call([str(tools / "in-netns"), sys.executable, __file__, "--ardusub-only"])
-    print(f"ArduSub SITL real-time factor at --speedup 1000 (simulated s per wall s over {WINDOW_S:g} s):")
+    print(f"ArduSub SITL at --speedup 1000, over {WINDOW_S:g} s of its clock: real-time factor (simulated s per "
+          f"wall s) and CPU per physics frame of ArduSub and of our physics process")
     with tempfile.TemporaryDirectory() as tmp:
         for rate in (1200, 400):
             for model, label in (("JSON", "our plant (--model JSON)"), ("vectored", "its own physics (vectored)")):
-                rtf = ardusub_rtf(tools, model, rate, Path(tmp))
-                print(f"  SIM_RATE_HZ {rate:4d}  {label:<28s} {rtf:6.1f}x", flush=True)
+                rtf, sitl_us, ours_us = ardusub_rtf(tools, model, rate, Path(tmp))
+                print(f"  SIM_RATE_HZ {rate:4d}  {label:<28s} {rtf:6.1f}x   ArduSub {sitl_us:5.1f} us/frame"
+                      + (f"   ours {ours_us:5.1f} us/frame" if ours_us == ours_us else ""), flush=True)
     return 0
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import copy
 import logging
 import math
-import select
 import socket
 import struct
 import time
@@ -403,7 +402,10 @@ class Lockstep:
 
 
 class JsonServer:
-    """The UDP side: a socket bound at address (host, port) that feeds a Lockstep and replies to the source."""
+    """The UDP side: a socket bound at address (host, port) that feeds a Lockstep and replies to the source.
+
+    In lockstep one frame is in flight at a time, so each poll is one blocking receive (the kernel's
+    SO_RCVTIMEO bounds the wait, so no select() first) and one send: two system calls per frame."""
 
     def __init__(self, lockstep: Lockstep, address=DEFAULT_ADDRESS):
         self.lockstep = lockstep
@@ -414,24 +416,26 @@ class JsonServer:
             self.sock.close()
             raise OSError(f"cannot listen for ArduPilot's servo frames on {address[0]}:{address[1]}: "
                           f"{e.strerror or e}") from None
-        self.sock.setblocking(False)
         self.address = self.sock.getsockname()
+        self._timeout_s = None
 
     def poll(self, timeout_s: float) -> int:
-        """Answer every datagram that arrives within timeout_s [s] (0: only those waiting); returns how many
-        were read. A non-finite plant state raises FloatingPointError (nothing is sent)."""
-        sock, handle, n = self.sock, self.lockstep.handle, 0
-        if not select.select((sock,), (), (), timeout_s)[0]:
+        """Answer the next datagram, waiting up to timeout_s [s] (> 0) for it; returns 1, or 0 when none
+        came. A non-finite plant state raises FloatingPointError (nothing is sent)."""
+        sock = self.sock
+        if timeout_s != self._timeout_s:
+            sec = int(timeout_s)
+            usec = max(int((timeout_s - sec) * 1e6), 0 if sec else 1)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", sec, usec))
+            self._timeout_s = timeout_s
+        try:
+            data, source = sock.recvfrom(256)
+        except (BlockingIOError, InterruptedError):
             return 0
-        while True:
-            try:
-                data, source = sock.recvfrom(256)
-            except BlockingIOError:
-                return n
-            n += 1
-            reply = handle(data, source)
-            if reply is not None:
-                sock.sendto(reply, source)
+        reply = self.lockstep.handle(data, source)
+        if reply is not None:
+            sock.sendto(reply, source)
+        return 1
 
     def close(self) -> None:
         self.sock.close()
