@@ -18,7 +18,7 @@ wait_log() { for _ in $(seq 600); do grep -q "$2" "$1" 2>/dev/null && return 0; 
 
 ours() {   # ours LABEL NAME [--params FILE]
     local label=$1 name=$2; shift 2
-    for what in step helix; do
+    for what in ${WHAT:-step helix}; do
         rm -rf "$OUT/store-$name"
         .venv/bin/rov-vehicle --speedup 20 --mavlink udpout:127.0.0.1:14600 --current $CURRENT \
             --store "$OUT/store-$name" "$@" > "$OUT/$name-$what.log" 2>&1 & pids+=($!)
@@ -31,7 +31,7 @@ ours() {   # ours LABEL NAME [--params FILE]
 }
 
 ardusub() {
-    for what in step helix; do
+    for what in ${WHAT:-step helix}; do
         .venv/bin/rov-vehicle --ardupilot-json --current $CURRENT > "$OUT/ardusub-$what.log" 2>&1 & pids+=($!)
         wait_log "$OUT/ardusub-$what.log" "ArduPilot JSON physics on udp"
         (cd "$OUT" && exec "$TOOLS/ardusub" --model JSON:127.0.0.1 --speedup 100 -I0 -w \
