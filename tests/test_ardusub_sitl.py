@@ -111,6 +111,9 @@ def test_an_auto_waypoint_mission_completes(sub):
     assert path > 0.8 * (8.0 + math.hypot(4.0, 4.0)), path         # the legs were flown, on our truth
     # back where it started, within ArduSub's default waypoint radius (WPNAV_RADIUS 2 m)
     assert np.linalg.norm(rows[-1, :2] - rows[0, :2]) < 2.0
+    # at the mission's depth: altitude above home is minus the true depth (home's altitude comes from GPS,
+    # which SITL models at the true altitude; the barometer's zero is elsewhere)
+    assert abs(rows[-1, 2] - DEPTH) < 0.3, rows[-1, 2]
 
 
 def test_killing_and_restarting_ardusub_resets_our_vehicle(world, sub):

@@ -8,7 +8,8 @@ Steps (the in-process lab's sizes, gcs_tools/lab/steps.py): from a hold at DEPTH
 (the depth target streamed), then in GUIDED yaw +10 deg and north +1 m (position targets with yaw); each
 recorded for STEP_S on the truth and scored with MATLAB's stepinfo (gcs_tools/lab/metrics.py).
 Helix: the lab's helix (radius, depth per radian, turns) as a waypoint mission in AUTO, WAYPOINTS_PER_TURN
-points along it at its depth (GLOBAL_RELATIVE_ALT: both autopilots fly those), started where the vehicle
+points along it at its true depth (GLOBAL_RELATIVE_ALT, altitude = minus the true depth: both autopilots
+put home at the true surface), started where the vehicle
 holds; scored by the distance from the true path to the helix (closest point, per axis), since two
 autopilots do not keep the same timing along a waypoint path.
 The vehicle's frame (its EKF origin and its depth zero) is tied to the truth once at the start: the offset
@@ -106,9 +107,6 @@ def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: floa
     r.link.wait_for(lambda s: "GLOBAL_POSITION_INT" in s, what="GLOBAL_POSITION_INT")
     g = r.link.latest["GLOBAL_POSITION_INT"]
     lat0, lon0 = g.lat / 1e7, g.lon / 1e7
-    # the missions' altitude is relative to home, which is not the depth zero (ArduSub sets home later than it
-    # zeroes its barometer): tie GLOBAL_POSITION_INT's relative altitude to the true depth at its time
-    rel0 = g.relative_alt / 1000.0
     start_true = r.truth_at(g.time_boot_ms / 1000.0)
     start_true = (start_true if start_true is not None else r.truth.latest()[1])[:3]
     centre_true = start_true - np.array([radius, 0.0, 0.0])
@@ -119,8 +117,11 @@ def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: floa
         north, east = p[:2] - start_true[:2]          # from where the vehicle is: its GLOBAL_POSITION_INT
         lat = lat0 + north / M_PER_DEG
         lon = lon0 + east / (M_PER_DEG * math.cos(math.radians(lat0)))
+        # altitude above home = minus the true depth: both autopilots put home at the true surface (ArduSub
+        # takes home's altitude from its GPS, which SITL models at the true altitude), while ArduSub's
+        # barometer depth (ALT_HOLD, LOCAL_POSITION_NED) is zeroed where the vehicle was at boot
         items.append(Waypoint(k + 2, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, x=lat, y=lon,
-                              z=rel0 - (p[2] - start_true[2])))
+                              z=-p[2]))
     r.link.mission_upload(items)
     start = r.time_s()
     r.link.set_mode("AUTO")
