@@ -8,8 +8,10 @@ runs in the seconds after it, with numba's cache warm and cold (a fresh install)
 numba's own cache beside the sources (filled by an untimed run first).
 "CPU" is the CPU time the vehicle process had used when its first heartbeat arrived (/proc/PID/stat utime +
 stime): what the wall time would be on an idle core, so the figure means something on a shared, loaded machine.
-"Behind" is the largest (wall time since the first heartbeat) - (simulated time since it, from ATTITUDE
-time_boot_ms) over the following WATCH_S seconds: the vehicle should keep real time (a few tens of ms).
+"Behind" is the largest (wall time since the first heartbeat) - (simulated time since boot, ATTITUDE time_boot_ms;
+the first heartbeat leaves at boot) over the following WATCH_S seconds: the vehicle should keep real time (a few
+tens of ms); a kernel compiled in flight shows as the seconds it stalled the loop. The bench arms the vehicle
+(forced, MANUAL) at its first heartbeat, as a pilot would, so the control law runs in that window.
 Reference: ArduSub SITL answers in under 0.05 s; the goal here is under 1 s warm.
 """
 from __future__ import annotations
@@ -64,17 +66,18 @@ def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
             first = time.monotonic()
             cpu = cpu_seconds(proc.pid)
             to_heartbeat = first - t0
-            behind, boot0 = 0.0, None
+            gcs.target_system = hb.get_srcSystem()
+            gcs.mav.heartbeat_send(6, 8, 0, 0, 0)
+            gcs.mav.command_long_send(gcs.target_system, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                      1, 21196, 0, 0, 0, 0, 0)          # arm, forced (ArduPilot's magic number)
+            behind, beat = 0.0, first
             while time.monotonic() - first < WATCH_S:
+                if time.monotonic() - beat >= 1.0:
+                    gcs.mav.heartbeat_send(6, 8, 0, 0, 0)
+                    beat = time.monotonic()
                 m = gcs.recv_match(type="ATTITUDE", blocking=True, timeout=1.0)
-                if m is None:
-                    continue
-                now = time.monotonic()
-                if boot0 is None:
-                    boot0 = (m.time_boot_ms / 1000.0, now)
-                    continue
-                sim = m.time_boot_ms / 1000.0 - boot0[0]
-                behind = max(behind, (now - boot0[1]) - sim)
+                if m is not None:
+                    behind = max(behind, (time.monotonic() - first) - m.time_boot_ms / 1000.0)
             return to_heartbeat, cpu, behind
         finally:
             proc.terminate()
@@ -89,9 +92,12 @@ def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--warm", action="store_true", help="only the warm runs")
+    ap.add_argument("--cold", action="store_true", help="only the cold runs")
     args = ap.parse_args()
-    one_run(None, True)                            # numba's own cache filled: the warm runs load from it
-    cases = [("warm", True), ("warm", False)] + ([] if args.warm else [("cold", True), ("cold", False)])
+    cases = ([] if args.cold else [("warm", True), ("warm", False)]) + \
+        ([] if args.warm else [("cold", True), ("cold", False)])
+    if not args.cold:
+        one_run(None, True)                        # numba's own cache filled: the warm runs load from it
     for cache, warmup in cases:
         with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
             to_hb, cpu, behind = one_run(None if cache == "warm" else cold, warmup)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 
 from sim.sitl import SimulatedVehicle, faults
 from tests.mavlink_fixtures import gcs, running_vehicle
@@ -51,6 +52,7 @@ def test_sensor_dropouts_and_biases_reach_the_autopilot():
     assert v.autopilot.sensor_age("DvlSample") < 0.5 and v.autopilot.sensor_age("PositionFix") > 1.5
 
 
+@pytest.mark.slow
 def test_a_leak_set_over_mavlink_trips_the_leak_failsafe():
     with running_vehicle(speedup=10.0, store=None, eta=[0, 0, 3.0, 0, 0, 0]) as rv:
         with gcs(f"udpout:127.0.0.1:{rv.port()}") as g:

@@ -32,6 +32,7 @@ def assert_one_line_refusal(proc, *words):
     assert "Traceback" not in proc.stderr + proc.stdout and "Exception ignored" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_a_second_vehicle_on_the_same_store_says_which_option_fixes_it(tmp_path):
     store = tmp_path / "store"
     holder = subprocess.Popen([sys.executable, "-m", "sim.sitl", "--no-zenoh", "--no-warmup", "--store", str(store),
@@ -49,6 +50,7 @@ def test_a_second_vehicle_on_the_same_store_says_which_option_fixes_it(tmp_path)
         holder.wait(20)
 
 
+@pytest.mark.slow
 def test_a_zenoh_endpoint_in_use_is_named_with_its_fixes(tmp_path):
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
@@ -58,6 +60,7 @@ def test_a_zenoh_endpoint_in_use_is_named_with_its_fixes(tmp_path):
     assert_one_line_refusal(proc, endpoint, "in use", "--zenoh-listen", "--no-zenoh", "--instance")
 
 
+@pytest.mark.slow
 def test_a_mavlink_port_in_use_is_named_with_its_fixes(tmp_path):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
         taken.bind(("127.0.0.1", 0))
@@ -66,6 +69,7 @@ def test_a_mavlink_port_in_use_is_named_with_its_fixes(tmp_path):
     assert_one_line_refusal(proc, url, "in use", "--mavlink", "--instance")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,words", [
     (["--depth", "-5"], ["--depth -5", "above the surface"]),
     (["--seafloor", "-1"], ["--seafloor -1", "above the surface"]),
@@ -75,6 +79,7 @@ def test_a_start_out_of_the_water_is_refused_in_one_line(tmp_path, args, words):
     assert_one_line_refusal(rov_vehicle(tmp_path, "--no-zenoh", *args), *words)
 
 
+@pytest.mark.slow
 def test_instance_n_offsets_sysid_ports_and_store_as_ardupilot_sitl(tmp_path):
     proc = rov_vehicle(tmp_path, "--instance", "2", "--no-zenoh")
     assert proc.returncode == 0, proc.stderr
@@ -83,6 +88,7 @@ def test_instance_n_offsets_sysid_ports_and_store_as_ardupilot_sitl(tmp_path):
     assert (tmp_path / ".local/share/rov-sitl/sysid-3/params.parm").exists()
 
 
+@pytest.mark.slow
 def test_wipe_is_announced_and_starts_on_defaults(tmp_path):
     store = tmp_path / "store"
     store.mkdir()
@@ -145,6 +151,7 @@ def test_the_console_announces_a_mission_start_and_its_completion(caplog):
     assert "mode AUTO: mission started, 1 items" in text and "Mission complete" in text
 
 
+@pytest.mark.slow
 def test_a_bad_parameter_file_is_one_line_with_every_problem(tmp_path):
     bad = tmp_path / "bad.parm"
     bad.write_text("FS_GCS_TIMEOUT 500\nNO_SUCH_PARAM 1\n")

@@ -100,6 +100,7 @@ def test_wipe_starts_on_defaults_and_says_so(tmp_path):
     wiped.params.close()
 
 
+@pytest.mark.slow
 def test_a_mavlink_position_target_below_the_floor_is_refused_with_the_reason():
     from pymavlink import mavutil
     from tests.mavlink_fixtures import gcs, running_vehicle
