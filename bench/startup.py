@@ -49,7 +49,8 @@ def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
     port = free_port()
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     with tempfile.TemporaryDirectory() as store:
-        cmd = [sys.executable, "-m", "sim.sitl", "--speedup", "1", "--store", store,
+        # at 5 m the DVL sees the 50 m floor (at the surface it is at the edge of its range), so its fusion runs
+        cmd = [sys.executable, "-m", "sim.sitl", "--speedup", "1", "--depth", "5", "--store", store,
                "--mavlink", f"udpout:127.0.0.1:{port}", "--zenoh-listen", f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"]
         if not warmup:
             cmd.append("--no-warmup")
