@@ -14,9 +14,11 @@ from autopilot.mavlink import ftp
 from autopilot.mavlink.mission_protocol import MissionProtocol, item_from_message, message_from_item
 from autopilot.mavlink.param_protocol import ParamProtocol
 from autopilot.mavlink.streams import StreamScheduler
+from autopilot.autopilot import Autopilot
+from autopilot.mavlink import messages
 from autopilot.mavlink.messages import BUILDERS
 from autopilot.mission import Mission, MissionItem
-from autopilot.params import Params
+from autopilot.params import Params, registry
 
 M = mavlink
 ATT, BATT, HB = M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_BATTERY_STATUS, M.MAVLINK_MSG_ID_HEARTBEAT
@@ -261,3 +263,13 @@ def test_float_mission_items_round_trip_in_degrees():
     msg = message_from_item(item, 255, 190, as_int=False, current=0)
     assert msg.get_type() == "MISSION_ITEM" and msg.x == pytest.approx(47.3977425)
     assert item_from_message(msg) == item
+
+
+# ---- messages ----------------------------------------------------------------------------------------
+def test_home_position_reports_the_home_set_by_the_mission():
+    ap = Autopilot(Params(definitions=registry.collect()), home=(47.0, 8.0, 0.0))
+    north_east = ap.origin.geo_from_ned([10.0, -5.0, 0.0])
+    ap.home = north_east                  # what DO_SET_HOME in a mission does (Autopilot._mission_events)
+    msg = messages.build(messages.M.MAVLINK_MSG_ID_HOME_POSITION, ap, 1.0)
+    assert msg.latitude == round(north_east[0] * 1e7) and msg.longitude == round(north_east[1] * 1e7)
+    assert (msg.x, msg.y, msg.z) == pytest.approx((10.0, -5.0, 0.0), abs=0.02)

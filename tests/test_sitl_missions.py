@@ -1,4 +1,5 @@
-"""Missions flown in AUTO on the nonlinear plant with the EKF in the loop: waypoints and the paper's helix."""
+"""Missions flown in AUTO on the nonlinear plant with the EKF in the loop: waypoints, the paper's helix,
+CONDITION_YAW, and the refusal of a mission with nothing to navigate to."""
 from __future__ import annotations
 
 import math
@@ -51,3 +52,28 @@ def test_helix_tracked_under_current():
     assert rms < 0.3, f"helix RMS error {rms:.3f} m"
     assert abs(np.mean(radial) - radius) < 0.3
     assert rec["eta"][-1, 2] > rec["eta"][0, 2] + 0.2        # descending along the helix
+
+
+def test_auto_refuses_a_mission_without_navigation_items_and_keeps_flying():
+    v = aligned_vehicle(depth=3.0, align_s=8.0)
+    home = MissionItem(seq=0, frame=0, command=16, x=0.0, y=0.0, z=0.0)
+    speed_only = MissionItem(seq=1, frame=1, command=178, param1=0.0, param2=1.0, param3=-1.0)   # DO_CHANGE_SPEED
+    v.mission.set_items([home, speed_only])
+    arm_in(v, "ALT_HOLD")
+    r = v.set_mode("AUTO")
+    assert not r.ok and "navigation" in r.reason
+    assert v.mode == "ALT_HOLD"
+    v.run(0.5)                            # the control loop must not meet a half-entered AUTO
+    assert v.mode == "ALT_HOLD" and v.armed
+
+
+def test_condition_yaw_command_turns_the_vehicle_in_auto():
+    v = aligned_vehicle(depth=3.0, align_s=8.0)
+    p = v.estimate.position_ned
+    v.mission.set_items([HOME, MissionItem.waypoint_ned(1, p[0], p[1], 3.0, hold_s=60.0, radius_m=0.5)])
+    arm_in(v, "ALT_HOLD")
+    assert v.autopilot.mission_start().ok and v.mode == "AUTO"
+    v.run(2.0)
+    assert v.autopilot.condition_yaw(90.0, 45.0, 1, False).ok       # ACCEPTED, so it must act
+    v.run(6.0)
+    assert abs(math.degrees(v.truth.eta[5]) - 90.0) < 5.0
