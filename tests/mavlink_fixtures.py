@@ -1,7 +1,7 @@
 """Shared helpers for the MAVLink tests: a simulated vehicle with its endpoint running in a thread at a
 speedup, and pymavlink ground stations on 127.0.0.1 ephemeral ports.
 
-Imported by tests/test_mavlink_*.py (tests/conftest.py belongs to the lead).
+Imported by tests/test_mavlink_*.py as `from tests.mavlink_fixtures import ...` (see tests/conftest.py).
 """
 from __future__ import annotations
 

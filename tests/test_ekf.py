@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from filterpy.kalman import ExtendedKalmanFilter
 
-from ekf_truth import Manoeuvre, SensorSet, default_params, fly, make_samples
+from tests.ekf_truth import Manoeuvre, SensorSet, default_params, fly, make_samples
 from autopilot.estimator import Estimate, Estimator
 from autopilot.estimator.kernels import gated_update, inject_error
 from autopilot import rotations as qt

@@ -13,6 +13,8 @@ from gcs_tools import paramfile, waypoints
 from tests.gcs_helpers import Gcs, free_port, start_vehicle, stop_vehicle
 
 
+pytestmark = pytest.mark.slow    # rov-vehicle and rov-gcs subprocesses
+
 @pytest.fixture(scope="module")
 def gcs(tmp_path_factory):
     port = free_port()

@@ -20,6 +20,8 @@ from gcs_tools import plot, record
 from gcs_tools.client import Vehicle
 from tests.gcs_helpers import ROV_GCS, free_port, start_vehicle, stop_vehicle
 
+
+pytestmark = pytest.mark.slow    # rov-vehicle and rov-gcs subprocesses
 RADIUS, DEPTH_PER_TURN = 1.0, 0.5
 
 

@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mavlink_fixtures import running_vehicle
+from tests.mavlink_fixtures import running_vehicle
+
+pytestmark = pytest.mark.slow    # MAVProxy and MAVSDK (mavsdk_server) processes
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 HOME = (47.397742, 8.545594, 0.0)          # rov-vehicle's default home (lat deg, lon deg, alt m)

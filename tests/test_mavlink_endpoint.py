@@ -12,7 +12,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 
-from mavlink_fixtures import command, fetch_params, gcs, hello, running_vehicle, wait_for
+from tests.mavlink_fixtures import command, fetch_params, gcs, hello, running_vehicle, wait_for
 
 M = mavutil.mavlink
 KEY = hashlib.sha256(b"rov signing test").digest()

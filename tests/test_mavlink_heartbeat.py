@@ -11,7 +11,7 @@ import time
 from pymavlink import mavutil
 
 from autopilot.mavlink.streams import StreamScheduler
-from mavlink_fixtures import command, gcs, hello, running_vehicle, wait_for
+from tests.mavlink_fixtures import command, gcs, hello, running_vehicle, wait_for
 
 M = mavutil.mavlink
 HB = M.MAVLINK_MSG_ID_HEARTBEAT

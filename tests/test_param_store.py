@@ -110,6 +110,7 @@ def test_a_failed_store_write_changes_nothing(tmp_path, monkeypatch):
     assert p["FS_GCS_TIMEOUT"] == 5.0 and heard == []
 
 
+@pytest.mark.slow    # two Python subprocesses
 def test_a_second_process_cannot_open_a_store_in_use(tmp_path):
     opener = [sys.executable, "-c", "import sys; from autopilot.params import ParamStore; ParamStore(sys.argv[1])",
               str(tmp_path)]
@@ -163,6 +164,7 @@ WRITER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow    # a writer subprocess killed mid-burst
 @pytest.mark.parametrize("delay_s", [0.0, 0.05, 0.13, 0.31])
 def test_sigkill_during_a_burst_of_writes_leaves_a_valid_store(tmp_path, delay_s):
     definitions = core.PARAMS + (ParamDef("ZZ_UNUSED", ParamType.INT8, 0, 0, 1, "", "padding"),)

@@ -10,6 +10,8 @@ import time
 import pytest
 from pymavlink import mavutil
 
+pytestmark = pytest.mark.slow    # rov-vehicle subprocesses
+
 
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:

@@ -250,6 +250,7 @@ def test_endpoint_in_use_is_a_clear_error():
 
 # -- across processes ----------------------------------------------------------------------------------
 
+@pytest.mark.slow    # a zenoh listener process
 def test_stream_received_by_another_process_matches_what_was_published():
     endpoint = free_endpoint()
     rng = np.random.default_rng(42)
@@ -305,6 +306,7 @@ def test_two_vehicles_on_one_network_do_not_mix():
         assert [r["seq"] for r in records] == list(range(n))
 
 
+@pytest.mark.slow    # a zenoh listener process
 def test_listener_process_refuses_another_version():
     endpoint = free_endpoint()
     with TelemetryPublisher(1, listen=(endpoint,)) as pub:
@@ -349,6 +351,7 @@ print("done", flush=True)
 """
 
 
+@pytest.mark.slow    # a Python subprocess with a zenoh session
 @pytest.mark.parametrize("close", [True, False], ids=["closed", "forgotten"])
 def test_sessions_let_the_interpreter_exit(close):
     # A zenoh subscriber left open keeps the interpreter alive at exit; close() (or the atexit hook
