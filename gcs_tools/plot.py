@@ -17,36 +17,17 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from tqdm import tqdm
 
 from gcs_tools.record import Recording
 
 AXES = ("x", "y", "z")
 AXIS_LABELS = ("north x", "east y", "down z")
 AUTO = 3                     # ArduSub custom_mode of AUTO (status.mode)
-
-
-class Progress:
-    """A one-line text progress bar on a stream (stderr by default); silent when total is 0."""
-
-    def __init__(self, total: int, label: str, stream=None, width: int = 30):
-        self.total, self.label, self.width = total, label, width
-        self.stream = sys.stderr if stream is None else stream
-        self.done = 0
-
-    def step(self, what: str = "") -> None:
-        self.done += 1
-        if not self.total:
-            return
-        filled = int(self.width * self.done / self.total)
-        end = "\n" if self.done >= self.total else ""
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{self.done}/{self.total} {what:<16.16s}{end}")
-        self.stream.flush()
 
 
 def _first_index(times: np.ndarray, wanted: np.ndarray) -> np.ndarray:
@@ -178,18 +159,22 @@ def plot_all(rec: Recording, out_dir: str | Path, progress: bool = True, dpi: in
     """Write the four PNGs and tracking.json into out_dir; returns {'files': [...], 'tracking': {...}}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    bar = Progress(6 if progress else 0, "plotting")
-    track = tracking(rec, all_modes)
-    merit = figures_of_merit(track)
-    bar.step("tracking")
-    files = []
-    for name, make in (("trajectory", lambda: fig_trajectory(track)), ("errors", lambda: fig_errors(track)),
-                       ("attitude", lambda: fig_attitude(rec)), ("thrusters", lambda: fig_thrusters(rec))):
-        path = out / f"{name}.png"
-        make().savefig(path, dpi=dpi)
-        files.append(str(path))
-        bar.step(name)
-    (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
-    files.append(str(out / "tracking.json"))
-    bar.step("tracking.json")
+    # tqdm on stderr: rate and ETA; disable=None keeps it quiet when stderr is not a terminal (pipes, CI logs).
+    with tqdm(total=6, desc="plotting", unit="step", disable=None if progress else True) as bar:
+        track = tracking(rec, all_modes)
+        merit = figures_of_merit(track)
+        bar.set_postfix_str("tracking")
+        bar.update()
+        files = []
+        for name, make in (("trajectory", lambda: fig_trajectory(track)), ("errors", lambda: fig_errors(track)),
+                           ("attitude", lambda: fig_attitude(rec)), ("thrusters", lambda: fig_thrusters(rec))):
+            path = out / f"{name}.png"
+            make().savefig(path, dpi=dpi)
+            files.append(str(path))
+            bar.set_postfix_str(name)
+            bar.update()
+        (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
+        files.append(str(out / "tracking.json"))
+        bar.set_postfix_str("tracking.json")
+        bar.update()
     return {"files": files, "tracking": merit}

@@ -10,10 +10,61 @@ the repository root on sys.path): `from tests.sitl_helpers import aligned_vehicl
 
 Markers: `slow` (registered in pyproject.toml) marks the tests that start processes or external clients.
 `pytest -m "not slow"` is the fast inner loop; `make test` runs everything.
+
+Fixtures: `terminal_stderr`, a real pseudo-terminal to put on sys.stderr (what tools show a person at a terminal).
 """
 from __future__ import annotations
+
+import fcntl
+import os
+import select
+import struct
+import sys
+import termios
+
+import pytest
 
 
 def pytest_report_header(config) -> str:
     marks = config.getoption("markexpr") or "all tests"
     return f"rov-sitl tests: {marks} (fast inner loop: pytest -m 'not slow')"
+
+
+class Terminal:
+    """A 100-column pseudo-terminal (os.openpty). attach() makes it sys.stderr, from then until the test ends
+    (call it in the test itself: pytest re-points sys.stderr at its capture between setup and the test);
+    written() returns what has been written to it since the last call. Writers must stay small (the pty
+    buffer holds a few kB)."""
+
+    def __init__(self, monkeypatch):
+        self._monkeypatch = monkeypatch
+        self._master, slave = os.openpty()
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))     # rows, columns
+        self.file = os.fdopen(slave, "w")
+
+    def attach(self) -> "Terminal":
+        self._monkeypatch.setattr(sys, "stderr", self.file)
+        return self
+
+    def written(self) -> str:
+        self.file.flush()
+        chunks = []
+        while select.select([self._master], [], [], 0.2)[0]:
+            data = os.read(self._master, 65536)
+            if not data:
+                break
+            chunks.append(data)
+        return b"".join(chunks).decode(errors="replace")
+
+    def close(self) -> None:
+        self._monkeypatch.undo()
+        self.file.close()
+        os.close(self._master)
+
+
+@pytest.fixture
+def terminal_stderr(monkeypatch):
+    """A Terminal to put on sys.stderr (see Terminal): what tools show a person at a terminal."""
+    terminal = Terminal(monkeypatch)
+    yield terminal
+    terminal.close()

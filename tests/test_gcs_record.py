@@ -107,7 +107,7 @@ def test_plots_hold_the_recorded_data(flight):
     p = subprocess.run([ROV_GCS, "--json", "plot", str(flight["rec"]), "--out", str(out)],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    assert "plotting [" in p.stderr                                   # the progress bar
+    assert "plotting" not in p.stderr                                 # no progress bar when stderr is a pipe
     result = json.loads(p.stdout)
     for name in ("trajectory", "errors", "attitude", "thrusters"):
         image = imread(out / f"{name}.png")
@@ -141,3 +141,14 @@ def test_plots_hold_the_recorded_data(flight):
     np.testing.assert_array_equal(th_ax.lines[3].get_ydata(), rec["thrusters"]["u"][:, 3])
     hist_counts = [sum(patch.get_height() for patch in a.patches) for a in plot.fig_errors(track).axes[3:]]
     assert hist_counts == [keep.sum()] * 3
+
+
+def test_plot_progress_bar_on_a_terminal(flight, tmp_path, terminal_stderr):
+    terminal_stderr.attach()
+    result = plot.plot_all(record.load(flight["rec"]), tmp_path)
+    shown = terminal_stderr.written()
+    assert "plotting: 100%" in shown and "6/6" in shown and "tracking.json" in shown
+    assert "step/s" in shown or "s/step" in shown                  # tqdm's rate
+    assert len(result["files"]) == 5
+    plot.plot_all(record.load(flight["rec"]), tmp_path / "quiet", progress=False)     # rov-gcs plot --no-progress
+    assert terminal_stderr.written() == ""

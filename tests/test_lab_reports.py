@@ -1,13 +1,16 @@
 """Each rov-lab experiment writes its report with finite numbers that match its JSON; reruns reproduce them."""
 from __future__ import annotations
 
+import io
 import json
 import math
+import sys
 
 import pytest
 
 from gcs_tools.lab.cli import main
 from gcs_tools.lab.paper import DOFS, fmt
+from gcs_tools.lab.report import run_all
 
 
 def _run(tmp_path, name, *extra):
@@ -59,3 +62,22 @@ def test_linearize_json_and_bad_input(tmp_path):
     assert main(["linearize", "--vehicle", "no_such_vehicle", "--out", str(tmp_path / "x"), "--quiet"]) == 1
     with pytest.raises(SystemExit):
         main(["sweep", "--axes", "surge"])
+
+
+def _square(x):
+    return x * x
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_progress_bar_shows_count_rate_and_eta_on_a_terminal_and_is_quiet_otherwise(workers, terminal_stderr,
+                                                                                  monkeypatch):
+    terminal_stderr.attach()
+    assert run_all(_square, [1, 2, 3], workers=workers, label="steps") == [1, 4, 9]
+    shown = terminal_stderr.written()
+    assert "steps: 100%" in shown and "3/3" in shown
+    assert "run/s" in shown or "s/run" in shown                 # tqdm's rate
+    assert "<" in shown                                           # elapsed<remaining (tqdm's ETA)
+    pipe = io.StringIO()                                          # not a terminal: nothing written
+    monkeypatch.setattr(sys, "stderr", pipe)
+    assert run_all(_square, [1, 2, 3], workers=workers, label="steps") == [1, 4, 9]
+    assert pipe.getvalue() == ""

@@ -1,14 +1,14 @@
-"""What every lab command shares: the Markdown report with PNG plots, the JSON file, a progress bar, and
-spreading independent runs over worker processes."""
+"""What every lab command shares: the Markdown report with PNG plots, the JSON file, and spreading
+independent runs over worker processes (with a tqdm progress bar on stderr when it is a terminal)."""
 from __future__ import annotations
 
 import json
 import math
-import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import matplotlib
+from tqdm import tqdm
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
@@ -17,7 +17,7 @@ DEFAULT_SEED = 1
 
 
 class Report:
-    """A Markdown report in `out/report.md` with figures saved next to it as PNG."""
+    """A Markdown report in `<out>/report.md` with figures saved next to it as PNG."""
 
     def __init__(self, out: str | Path, title: str) -> None:
         self.out = Path(out)
@@ -67,23 +67,12 @@ def write_json(path: str | Path | None, data: dict) -> None:
         Path(path).write_text(json.dumps(finite_json(data), indent=2, sort_keys=True))
 
 
-def progress(done: int, total: int, label: str, stream=None) -> None:
-    """A one-line progress bar on stderr: label [#####.....] done/total."""
-    stream = stream or sys.stderr
-    width = 30
-    filled = int(width * done / max(total, 1))
-    stream.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
-    if done >= total:
-        stream.write("\n")
-    stream.flush()
-
-
 def run_all(fn: Callable, jobs: Sequence, workers: int = 1, label: str = "runs", quiet: bool = False) -> list:
     """fn(job) for every job, in order, on `workers` Dask worker processes (1: in this process; the lab's one
     engine, gcs_tools/lab/campaign/engine.py); results in job order.
 
     Each job carries its own seed, so the results do not depend on the number of workers."""
     from gcs_tools.lab.campaign.engine import run_all as engine_run_all
-    if not quiet:
-        progress(0, len(jobs), label)
-    return engine_run_all(fn, jobs, workers, None if quiet else (lambda done: progress(done, len(jobs), label)))
+    # tqdm on stderr: runs done, rate and ETA; disable=None keeps it quiet when stderr is not a terminal.
+    with tqdm(total=len(jobs), desc=label, unit="run", disable=True if quiet else None) as bar:
+        return engine_run_all(fn, jobs, workers, lambda done: bar.update(done - bar.n))
