@@ -6,11 +6,13 @@ from __future__ import annotations
 import hashlib
 import random
 import struct
+import types
+from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mavlink.framing import FrameEncoder
+from autopilot.mavlink.framing import FrameEncoder, PymavlinkChanged, check_pymavlink
 
 KEY = hashlib.sha256(b"framing test").digest()
 
@@ -136,3 +138,31 @@ def test_streamed_values_of_every_telemetry_builder_make_the_requested_message_f
         assert FrameEncoder(1, 1).encode_values(cls, values) == FrameEncoder(1, 1).encode(cls(*values)), cls.msgname
         made += 1
     assert made == len(BUILDERS) == 20
+
+
+def _pymavlink_with(old: str, new: str) -> types.ModuleType:
+    """pymavlink's own ardupilotmega dialect, compiled from its installed source with `old` replaced by `new`:
+    what a later pymavlink that moved an internal looks like to framing.py."""
+    source = Path(mavlink.__file__).read_text()
+    assert old in source
+    module = types.ModuleType("ardupilotmega_moved")
+    exec(compile(source.replace(old, new), f"{mavlink.__file__} (moved)", "exec"), module.__dict__)
+    return module
+
+
+def test_the_installed_pymavlink_has_what_framing_reads():
+    check_pymavlink()                                      # also run when autopilot.mavlink.framing is imported
+    assert issubclass(PymavlinkChanged, ImportError)
+
+
+@pytest.mark.parametrize("old,new,named", [
+    ("ordered_fieldnames", "wire_fieldnames", "has no ordered_fieldnames"),      # a class attribute renamed
+    ("x25crc", "crc16_x25", "has no x25crc"),                                      # a module attribute renamed
+    # pymavlink stops cutting MAVLink 2's trailing zeros: every attribute is there, the bytes differ
+    ("while plen > 1 and payload[plen - 1] == nullbyte:", "while False:", "STATUSTEXT as MAVLink 2: FrameEncoder"),
+], ids=["class-attribute", "module-attribute", "frame-bytes"])
+def test_a_pymavlink_whose_internals_moved_fails_loudly_by_name(old, new, named):
+    moved = _pymavlink_with(old, new)
+    with pytest.raises(PymavlinkChanged, match=named) as refused:
+        check_pymavlink(moved)
+    assert "pymavlink 2.4.50" in str(refused.value) and "pyproject.toml" in str(refused.value)

@@ -12,12 +12,17 @@ Frame layout (MAVLink 2): 0xFD, len, incompat_flags, compat_flags, seq, sysid, c
 payload with trailing zeros cut (at least one byte kept), CRC-16/MCRF4XX over everything after the magic
 plus the message's CRC extra; when signing, link id, 48-bit timestamp and the first 6 bytes of
 SHA-256(key + frame so far). MAVLink 1: 0xFE, len, seq, sysid, compid, msgid (8 bit), full payload, CRC.
+
+Those pymavlink internals are not its public API. pyproject.toml bounds pymavlink to the series the tests ran
+against (2.4.x; 2.4.50), and check_pymavlink() runs at import: a pymavlink whose internals moved raises
+PymavlinkChanged naming what moved, instead of the endpoint sending frames no ground station can read.
 """
 from __future__ import annotations
 
 import hashlib
 import inspect
 import struct
+from importlib import metadata
 from operator import attrgetter, itemgetter
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -142,3 +147,63 @@ class FrameEncoder:
                 signing.timestamp += 1
         self.seq = (seq + 1) & 0xFF
         return frame
+
+
+# ----- what this module relies on, checked at import --------------------------------------------------------
+class PymavlinkChanged(ImportError):
+    """The installed pymavlink no longer has the internals FrameEncoder packs from (see the module docstring)."""
+
+
+# What _Layout reads of every message class and _crc / FrameEncoder of the dialect module.
+_CLASS_NEEDS = ("id", "msgname", "crc_extra", "fieldnames", "fieldtypes", "ordered_fieldnames", "array_lengths",
+                "unpacker")
+_MODULE_NEEDS = ("MAVLink", "MAVLinkSigning", "mavlink_map", "x25crc", "PROTOCOL_MARKER_V1", "PROTOCOL_MARKER_V2",
+                 "MAVLINK_IFLAG_SIGNED")
+
+
+def _probes(dialect) -> list:
+    """Known messages covering what the layouts handle: plain fields, a char array with MAVLink 2 extensions
+    (STATUSTEXT), a float array (ATTITUDE_TARGET) and trailing zeros to truncate (PARAM_VALUE)."""
+    return [dialect.MAVLink_heartbeat_message(12, 3, 0x81, 19, 4, 3),
+            dialect.MAVLink_statustext_message(6, b"framing check", 7, 0),
+            dialect.MAVLink_attitude_target_message(1234, 0x07, [1.0, 0.0, 0.0, 0.0], 0.1, -0.2, 0.3, 0.5),
+            dialect.MAVLink_param_value_message(b"FS_GCS_TIMEOUT", 5.0, 9, 123, 0)]
+
+
+def check_pymavlink(dialect=mavlink) -> None:
+    """Raise PymavlinkChanged, naming the internal, when `dialect` (pymavlink's ardupilotmega module) lacks an
+    attribute this module reads or a known frame does not come out byte for byte as pymavlink's MAVLink.send
+    writes it (MAVLink 1, 2 and signed 2). A few milliseconds."""
+    try:
+        version = metadata.version("pymavlink")
+    except metadata.PackageNotFoundError:
+        version = "(unknown version)"
+    advice = (f"autopilot/mavlink/framing.py packs frames from pymavlink internals and was tested against pymavlink "
+              f"2.4.50; this is pymavlink {version}: install the version pyproject.toml allows")
+    missing = [name for name in _MODULE_NEEDS if not hasattr(dialect, name)]
+    if missing:
+        raise PymavlinkChanged(f"{dialect.__name__} has no {', '.join(missing)}; {advice}")
+    for cls in dict.fromkeys(dialect.mavlink_map.values()):
+        missing = [name for name in _CLASS_NEEDS if not hasattr(cls, name)]
+        if missing:
+            raise PymavlinkChanged(f"{dialect.__name__}.{cls.__name__} has no {', '.join(missing)}; {advice}")
+    key = hashlib.sha256(b"framing check").digest()
+    for mavlink1, signed in ((True, False), (False, False), (False, True)):
+        frames = []
+        theirs = dialect.MAVLink(type("_Out", (), {"write": lambda self, buf: frames.append(bytes(buf))})(), 42, 1)
+        ours = FrameEncoder(42, 1, dialect.MAVLinkSigning() if signed else None)
+        for side in ((theirs.signing, ours.signing) if signed else ()):
+            side.secret_key, side.sign_outgoing, side.link_id, side.timestamp = key, True, 3, 123456789
+        for msg in _probes(dialect):
+            kind = f"{msg.msgname} as MAVLink {'1' if mavlink1 else '2 signed' if signed else '2'}"
+            try:
+                theirs.send(msg, force_mavlink1=mavlink1)
+                frame = ours.encode(msg, mavlink1)
+            except (AttributeError, IndexError, KeyError, TypeError, ValueError, struct.error) as exc:
+                raise PymavlinkChanged(f"packing {kind} failed ({type(exc).__name__}: {exc}); {advice}") from exc
+            if frame != frames[-1]:
+                raise PymavlinkChanged(f"{kind}: FrameEncoder wrote {frame.hex()}, pymavlink's MAVLink.send "
+                                       f"{frames[-1].hex()}; {advice}")
+
+
+check_pymavlink()
