@@ -1,13 +1,15 @@
 """rov-lab tune: gains that meet the paper's targets on the linear model, and the committed tuning on the plant."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gcs_tools.lab.paper import TARGETS
 from gcs_tools.lab.steps import step_run
-from gcs_tools.lab.tune import tune
+from gcs_tools.lab.tune import margins, tune
 
 TUNED = str(Path(__file__).resolve().parents[1] / "params" / "tuned_bluerov2_heavy.parm")
 
@@ -54,3 +56,18 @@ def test_committed_tuning_meets_the_targets_on_the_ekf_position_and_ends_near_th
                         pre_s=20.0))
     assert _meets(run["info"]), run["info"]
     assert abs(run["truth_error"][dof]) < 0.25
+
+
+@pytest.mark.parametrize("num,den,wc", [
+    ([2.0], [1.0, 1.0, 0.0], math.sqrt((math.sqrt(17.0) - 1.0) / 2.0)),    # 2 / (s (s + 1))
+    ([27.0], [1.0, 3.0, 3.0, 1.0], math.sqrt(8.0)),                      # 27 / (s + 1)^3: unstable
+], ids=["stable", "negative-margin"])
+def test_margins_match_the_closed_forms(num, den, wc):
+    """|L(j wc)| = 1 and PM = 180 + angle L(j wc) from the formulas; the 400-point grid is within a grid step
+    (2.6 %) of wc, and a loop past -180 deg reports a negative margin, not 180 + its wrapped phase."""
+    pm = math.degrees(math.pi + np.angle(np.polyval(num, 1j * wc) / np.polyval(den, 1j * wc)))
+    pm = (pm + 180.0) % 360.0 - 180.0
+    got_wc, got_pm = margins((num, den))
+    assert wc * 0.974 <= got_wc <= wc
+    assert got_pm == pytest.approx(pm, abs=1.5)
+    assert (got_pm < 0) == (pm < 0)

@@ -65,7 +65,16 @@ def loop(model: dict, gains, structure: int, M: float, restore: bool, loop_hz: f
 
 
 def margins(L) -> tuple[float, float]:
-    """Gain crossover frequency [rad/s] (the last |L| = 1 crossing) and phase margin [deg] of L = num / den."""
+    """Gain crossover frequency [rad/s] (the last |L| = 1 crossing) and phase margin [deg, in -180..180) of
+    L = num / den, read off a 400-point log grid over 0.01..316 rad/s.
+
+    This is what python-control's stability_margins computes exactly (from polynomial roots). Measured on 606
+    loops like those the tuner's search visits (bench/lab_margins.py): the grid's crossover is up to 2.6 % low
+    (1.3 % median) and its phase margin within 1.0 deg (0.12 deg median) of the exact one; with python-control in
+    its place `rov-lab tune` gives P gains within 2.5 % of these, is ~15x dearer a call (4.3 ms against 0.26 ms)
+    and takes 38 s instead of 20 s. The crossover only shapes the search's cost and the reported figures, not the
+    step specs the gains are checked against, so python-control does not earn a dependency here.
+    """
     w = np.logspace(-2, 2.5, 400)
     _, h = scipy.signal.freqs(L[0], L[1], worN=w)
     mag = np.abs(h)
@@ -73,9 +82,8 @@ def margins(L) -> tuple[float, float]:
     if len(above) == 0 or above[-1] == len(w) - 1:
         return (math.nan, -180.0)
     k = above[-1]
-    phase = np.unwrap(np.angle(h))
-    pm = 180.0 + math.degrees(phase[k]) % 360.0 - (360.0 if math.degrees(phase[k]) % 360.0 > 180.0 else 0.0)
-    return float(w[k]), float(pm)
+    phase_deg = math.degrees(np.angle(h[k]))
+    return float(w[k]), float((phase_deg + 360.0) % 360.0 - 180.0)       # 180 + phase, wrapped into -180..180
 
 
 def limited_step(model, gains, structure, M, restore, limits, step: float, dt: float = 0.01):
