@@ -23,6 +23,7 @@ def _finite(values):
     return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
 
 
+@pytest.mark.slow    # --workers 2: a Dask cluster with worker processes
 def test_step_report_and_json(tmp_path):
     text, data, out = _run(tmp_path, "step", "--workers", "2")
     keys = ("rise_time_s", "settling_time_s", "overshoot_pct", "peak", "peak_time_s", "steady_error_pct")
@@ -35,6 +36,7 @@ def test_step_report_and_json(tmp_path):
     assert data["fig8a"]["on"]["roll"]["steady_error_pct"] < 5.0
 
 
+@pytest.mark.slow    # --workers 2: a Dask cluster with worker processes
 def test_sweep_report_json_and_rerun(tmp_path):
     args = ("--axes", "yaw", "--workers", "2")
     text, data, _ = _run(tmp_path, "sweep", *args)
@@ -68,7 +70,7 @@ def _square(x):
     return x * x
 
 
-@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("workers", [1, pytest.param(2, marks=pytest.mark.slow)])    # 2: Dask workers
 def test_progress_bar_shows_count_rate_and_eta_on_a_terminal_and_is_quiet_otherwise(workers, terminal_stderr,
                                                                                   monkeypatch):
     terminal_stderr.attach()
