@@ -6,7 +6,8 @@ Defaults are Blue Robotics' Lithium-ion Battery (14.8 V, 18 Ah), part BR-100842:
     consumed_ah += (I_thrusters + I_idle) dt / 3600,   soc = 1 - consumed_ah / capacity_ah,
     V = cells * OCV(soc) - I R.
 OCV(soc) is a generic NMC Li-ion cell curve (3.0 V empty, 3.7 V near half, 4.2 V full), not a
-measurement of this pack. The 0.02 ohm pack resistance is the issue's figure (not verified).
+measurement of this pack. The 0.02 ohm pack resistance (5 mohm a cell, four in series) is an assumption of
+the order of large Li-ion cells' internal resistance, not a measured or published figure for this pack.
 Idle current 1.0 A: estimate for a BlueROV2's electronics at rest (Raspberry Pi 4, Navigator, camera,
 tether interface, idle ESCs: about 15 W at 14.8 V), lights off.
 """

@@ -17,7 +17,7 @@ from sim.sensors.noise import EPS_T
 from sim.truth import ETA, NU_DOT, QUAT, TrueState, vector_size
 from sim.vehicle import VehicleModel, load_vehicle
 
-DEFAULT_DT = 0.005      # s; the issue's upper bound on the step
+DEFAULT_DT = 0.005      # s; the plant's requirement (issue 1): fixed-step RK4, default step at most 5 ms
 
 
 def _as_variation(value) -> CurrentVariation | None:

@@ -11,7 +11,8 @@
    scaled down first, and only if attitude alone does not fit is attitude scaled (and translation dropped).
 3. Commands from the nominal thruster curve inverted: thrust = T_max (u^2 - d^2) / (1 - d^2) sign(u)
    outside the dead band d (T200: quadratic in command, exact at the dead-band edge and at full command;
-   shared/reference/bluerov2_heavy.md; the same form as the simulator's sim/thrusters.py).
+   Blue Robotics' public T200 performance data at 16 V: 51.4 N forward, 39.9 N reverse, no thrust between
+   1472 and 1528 us; the same form as the simulator's sim/thrusters.py).
 
 Frames: tau body FRD [N, N m]; u in [-1, 1] (ArduSub PWM 1100..1900 us).
 """

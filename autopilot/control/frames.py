@@ -4,7 +4,9 @@ The autopilot may not import the simulator, so, like ArduPilot's AP_Motors frame
 nominal copy of each frame. It may differ from the true plant (sim/vehicles/*.toml), which is realistic.
 
 Sources (keep consistent with the simulator's vehicle files):
-- BlueROV2 Heavy geometry and the von Benzon et al. (2022) model figures: shared/reference/bluerov2_heavy.md.
+- BlueROV2 Heavy geometry and model figures: von Benzon et al. (2022), "An Open-Source Benchmark Simulator:
+  Control of a BlueROV2 Underwater Robot", J. Mar. Sci. Eng. 10(12):1898 (identified in a test tank; the
+  same figures as sim/vehicles/bluerov2_heavy.toml).
 - BlueROV2 (6 thrusters): the Heavy's horizontal quartet and two verticals on the lateral axis at y = +-0.218 m
   (as sim/vehicles/bluerov2.toml). As in ArduSub's AP_Motors6DOF vectored table the nominal horizontals act in
   the plane of the centre (z = 0), so the frame has no pitch authority at all (pitch is reported
@@ -29,7 +31,8 @@ T200_FORWARD_N = 51.4
 T200_REVERSE_N = 39.9
 T200_DEADBAND = 28.0 / 400.0
 
-# von Benzon et al. (2022) figures, shared/reference/bluerov2_heavy.md; M = M_RB + M_A on the diagonal.
+# von Benzon et al. (2022) figures (mass, added mass and damping of their identified model); M = M_RB + M_A on
+# the diagonal.
 _MASS = 13.5
 _G = 9.82
 _M_DIAG = (13.5 + 6.36, 13.5 + 7.12, 13.5 + 18.68, 0.26 + 0.189, 0.23 + 0.135, 0.37 + 0.222)

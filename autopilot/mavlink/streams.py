@@ -36,7 +36,8 @@ GROUPS: dict[int, tuple[int, ...]] = {
                                M.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
 }
 
-# ArduSub's default rates [Hz] (its SRx_ defaults; ../shared/reference/ardusub_conventions.md).
+# ArduSub's default rates [Hz]: the defaults of its SRn_* stream-rate parameters (ArduSub 4.x,
+# ArduSub/GCS_Mavlink.cpp), as MAVProxy and QGroundControl receive them from an unconfigured vehicle.
 DEFAULT_GROUP_RATES_HZ: dict[int, float] = {
     M.MAV_DATA_STREAM_RAW_SENSORS: 2.0,
     M.MAV_DATA_STREAM_EXTENDED_STATUS: 2.0,
@@ -57,7 +58,7 @@ UNGROUPED_RATES_HZ: dict[int, float] = {
 MAX_RATE_HZ = 400.0   # no message faster than this (ArduPilot caps at its loop rate)
 # HEARTBEAT never slower than this on any link, whatever a peer asks: MAVLink's heartbeat protocol has every
 # component broadcast it regularly, and a ground station that connects later finds the vehicle by it.
-# ArduPilot lets SET_MESSAGE_INTERVAL silence it; we refuse (docs/mavlink.md).
+# ArduPilot lets SET_MESSAGE_INTERVAL silence it; we refuse (README, "Connecting a ground station").
 HEARTBEAT_MAX_INTERVAL_S = 1.0
 
 

@@ -2,7 +2,7 @@
 
 x/y sticks command a body-frame velocity up to PILOT_SPEED [cm/s], the z stick a climb rate as ALT_HOLD,
 the yaw stick a yaw rate. The held point is integrated from those rates (a "carrot" with velocity
-feed-forward), and never leads the vehicle by more than POSHOLD_LEAD so releasing the sticks stops promptly.
+feed-forward), and never leads the vehicle by more than MAX_LEAD_M so releasing the sticks stops promptly.
 """
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""the paper's figures (000_53a11022bf1ebd29, sections 2.3 and 3), for the side-by-side tables.
+"""The paper's figures (sections 2.3 and 3), for the side-by-side tables.
+
+The paper: "Design of a control architecture for an underwater remotely operated vehicle (ROV) used for search
+and rescue operations" (Batangas State University; received January 27, 2022): a 6-DOF Fossen model, six PIDs
+tuned on the linearised plant, and a helix flown against a water current.
 
 Units as printed by the paper; "N/A" where the paper gives none. Table 3's settling times are labelled
 "(ms)" in the paper but are clearly seconds (settling after a 32-243 s rise), and are kept as printed.

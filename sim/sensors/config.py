@@ -36,7 +36,7 @@ def _check_all(obj, positive: tuple[str, ...] = (), signed: tuple[str, ...] = ()
 @dataclass(frozen=True)
 class ImuConfig:
     """IMU: InvenSense ICM-20602 (the Blue Robotics Navigator's IMU) white noise densities from its
-    datasheet via shared/reference/bluerov2_heavy.md: gyro 4 mdps/sqrt(Hz), accel 100 ug/sqrt(Hz).
+    datasheet (TDK InvenSense ICM-20602): gyro 4 mdps/sqrt(Hz), accel 100 ug/sqrt(Hz).
     The datasheet gives no bias random walk; those and the gyro turn-on bias are PX4 SITL's Gazebo
     IMU defaults (rotors_simulator gazebo_imu_plugin.h, ADIS16448 figures), a conservative choice
     for a consumer MEMS part. The accel turn-on bias is an estimate of what is left after the
