@@ -1,7 +1,7 @@
 """ArduPilot's JSON SITL physics interface: our plant as the physics of a real ArduPilot (ArduSub) SITL.
 
-The protocol as ArduSub V4.7.0-dev implements it (ArduPilot libraries/SITL/SIM_JSON.cpp; measured facts in
-shared/reference/ardupilot_json.md):
+The protocol as ArduSub V4.7.0-dev implements it (ArduPilot libraries/SITL/SIM_JSON.cpp; the facts below were
+measured by running that SITL against a small external physics):
 - SITL sends each servo frame as one UDP datagram from an ephemeral port, little-endian:
   uint16 magic 18458, uint16 frame_rate [Hz], uint32 frame_count, uint16 pwm[16] [us] (40 bytes); with
   SERVO_32_ENABLE magic 29569 and pwm[32] (72 bytes).
@@ -62,7 +62,8 @@ _HORIZONTAL = (Motor(1, "front-right horizontal, pushes back-right", 1, 1, (-_S,
                Motor(2, "front-left horizontal, pushes back-left", 1, -1, (-_S, -_S, 0.0)),
                Motor(3, "rear-right horizontal, pushes forward-right", -1, 1, (_S, _S, 0.0)),
                Motor(4, "rear-left horizontal, pushes forward-left", -1, -1, (_S, -_S, 0.0)))
-# shared/reference/ardupilot_json.md, "Outputs: PWM to thrusters" (AP_Motors6DOF.cpp)
+# ArduPilot's AP_Motors6DOF.cpp motor factors for these frames (PWM to thrusters), as ArduSub V4.7.0-dev SITL
+# drives them
 FRAMES: dict[str, tuple[Motor, ...]] = {
     "vectored_6dof": _HORIZONTAL + (Motor(5, "front-right vertical, pushes down", 1, 1, (0.0, 0.0, 1.0)),
                                     Motor(6, "front-left vertical, pushes down", 1, -1, (0.0, 0.0, 1.0)),

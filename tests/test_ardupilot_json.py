@@ -1,4 +1,5 @@
-"""ArduPilot's JSON SITL interface, written from shared/reference/ardupilot_json.md (no ArduSub needed).
+"""ArduPilot's JSON SITL interface, written from the protocol as ArduSub V4.7.0-dev SITL speaks it (ArduPilot
+libraries/SITL/SIM_JSON.cpp, measured against a running SITL; no ArduSub needed).
 
 Real UDP sockets on 127.0.0.1 play SITL's side: 40- and 72-byte servo frames, the reply's exact text
 shape, one answer per frame, repeats, restarts, malformed packets, and the motor table both ways (a
@@ -190,7 +191,7 @@ def test_the_compiled_reply_equals_the_readable_one():
                                                                                  b'"imu":{"gyro":[0.00000000,')
 
 
-# ----- the motor table (shared/reference/ardupilot_json.md, AP_Motors6DOF) ---------------------------------
+# ----- the motor table (ArduPilot's AP_Motors6DOF.cpp) -----------------------------------------------------
 # For PWM above 1500 on motor n alone: the sign of each wrench component the table says (X, Y, Z, K, M, N);
 # 0 where it says nothing (a horizontal thruster 8.5 cm below the CG also rolls and pitches a little).
 TABLE = {"vectored_6dof": {1: (-1, 1, 0, 0, 0, 1), 2: (-1, -1, 0, 0, 0, -1), 3: (1, 1, 0, 0, 0, -1),

@@ -110,7 +110,7 @@ def _factors(rep: Report, cols: dict, varied: list[str], key: str, experiment: s
 
 
 def write(out: str | Path, spec, table, results_folder: str | Path) -> Path:
-    """Write out/report.md for the campaign `spec` from its results table (pyarrow)."""
+    """Write <out>/report.md for the campaign `spec` from its results table (pyarrow)."""
     cols = table.to_pydict()
     n = table.num_rows
     rep = Report(out, f"Campaign {spec.name}: {spec.experiment}, {n} runs")
