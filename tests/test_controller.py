@@ -206,7 +206,7 @@ def test_gain_derivation_uses_the_frames_nominal_figures():
 # ----- closed loop on the nonlinear plant -------------------------------------------------------------------
 @pytest.mark.parametrize("structure", [0, 1], ids=["single_loop", "cascade"])
 @pytest.mark.parametrize("dof,size", STEPS, ids=[f"{d}" for d in DOF])
-def test_step_meets_the_seed_targets_on_the_heavy(structure, dof, size):
+def test_step_meets_the_paper_targets_on_the_heavy(structure, dof, size):
     from gcs_tools.lab.metrics import step_info
     t, y, y0, target, ctl, plant = step_response(dof, size, structure)
     info = step_info(t, y, y0, target)

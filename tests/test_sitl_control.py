@@ -30,7 +30,7 @@ def test_depth_and_heading_hold_under_current():
 
 
 @pytest.mark.parametrize("dof", ["x", "y", "z", "yaw"])
-def test_position_and_yaw_steps_meet_seed_targets(dof):
+def test_position_and_yaw_steps_meet_the_paper_targets(dof):
     """z and yaw are judged on the true motion. x and y are judged on the feedback the loop closes on (the
     EKF's position, as the paper judged its loops), because the acoustic fixes leave the estimate with about
     8 cm of one-sigma error, more than the 5 cm steady error a 1 m step allows; the true position must then
@@ -62,7 +62,7 @@ def test_position_and_yaw_steps_meet_seed_targets(dof):
 
 
 @pytest.mark.parametrize("dof", ["roll", "pitch"])
-def test_attitude_steps_meet_seed_targets(dof):
+def test_attitude_steps_meet_the_paper_targets(dof):
     v = aligned_vehicle(depth=5.0)
     arm_in(v, "GUIDED")
     yaw0 = float(v.estimate.euler[2])

@@ -93,7 +93,7 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef(name="CTL_STRUCTURE", type=INT8, default=1, min=0, max=1, units="",
              description="Control structure: 0 the paper's single-loop PID per DOF (paper Fig. 5), 1 cascade as "
                          "ArduSub (position P -> velocity PID, angle P -> rate PID). Default chosen by measurement "
-                         "(bench/control.py).", values={0: "Single loop (seed)", 1: "Cascade (ArduSub)"}),
+                         "(bench/control.py).", values={0: "Single loop (paper)", 1: "Cascade (ArduSub)"}),
     ParamDef(name="CTL_RESTORE", type=INT8, default=1, min=0, max=1, units="",
              description="Cancel the nominal restoring forces g(eta) (CTL_NET_WEIGHT, CTL_BG) on the held DOFs "
                          "(Fossen 2021 eq. 4.6).", values={0: "Off", 1: "On"}),

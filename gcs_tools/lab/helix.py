@@ -61,7 +61,7 @@ def _report(args, data, r, err) -> None:
     rep.text(f"This run: radius {s['radius_m']:g} m, {s['depth_per_rad_m']:g} m per radian, {s['turns']:g} turns at "
              f"{s['speed_m_s']:g} m/s ({s['duration_s']:.0f} s), current {np.round(s['current_ned_m_s'], 3).tolist()} "
              f"m/s NED, seed {s['seed']}.")
-    rep.table(["axis", "RMS error m", "std m (ours)", "std m (seed)", "path correction % (ours)", "seed %"],
+    rep.table(["axis", "RMS error m", "std m (ours)", "std m (paper)", "path correction % (ours)", "paper %"],
               [[a, fmt(data["rms_m"][a]), fmt(data["std_m"][a]), fmt(HELIX_STD_M[a]),
                 fmt(data["path_correction_pct"][a]), fmt(HELIX_PATH_CORRECTION_PCT[a])] for a in AXES])
     fig = plt.figure(figsize=(6, 5))

@@ -114,7 +114,7 @@ def _report(args, data, results) -> None:
                              f" / {fmt(TARGETS.get(key, '-'))}" for d in DOFS])
     rep.table(["figure", *DOFS], rows)
     rep.heading("Fig. 8a: attitude step (roll 10, pitch 10, yaw -10 deg), all controllers on")
-    rep.table(["angle", "overshoot % (ours)", "overshoot % (seed)", "rise s", "settling s", "steady error %",
+    rep.table(["angle", "overshoot % (ours)", "overshoot % (paper)", "rise s", "settling s", "steady error %",
                "steady error % without control"],
               [[d, fmt(data["fig8a"]["on"][d]["overshoot_pct"]), fmt(FIG8A_OVERSHOOT_PCT[d]),
                 fmt(data["fig8a"]["on"][d]["rise_time_s"]), fmt(data["fig8a"]["on"][d]["settling_time_s"]),
@@ -124,7 +124,7 @@ def _report(args, data, results) -> None:
     rep.text(f"Gaussian white noise on the controller's feedback: {args.noise_m:g} m on x, y, z and "
              f"{args.noise_deg:g} deg on the angles, a fresh draw every control tick (seeded).")
     rep.table(["angle", "steady error % (3 noisy)", "steady error % (6 noisy)", "final difference % (ours)",
-               "difference % (seed)"],
+               "difference % (paper)"],
               [[d, fmt(data["fig8b"]["3"][d]["steady_error_pct"]), fmt(data["fig8b"]["6"][d]["steady_error_pct"]),
                 fmt(data["fig8b"]["final_difference_pct"][d]), f"< {FIG8B_DIFF_PCT:g}"] for d in FIG8A_STEP_DEG])
     fig, axes = plt.subplots(2, 3, figsize=(11, 6))

@@ -1,6 +1,6 @@
 """`rov-lab sweep`: the paper's Table 4, the average settling error over many set points per axis.
 
-Set points as the seed: -90..+90 deg in 5 deg steps for roll, pitch and yaw (0 is no step and is left out),
+Set points as the paper: -90..+90 deg in 5 deg steps for roll, pitch and yaw (0 is no step and is left out),
 10..90 m in 5 m steps for x, y and z: 36 x 3 + 17 x 3 = 159 runs. Each run holds all six DOFs (the stepped
 one moves; the paper does not say whether the others were on for Table 4) and stops once the response has stayed
 within +-`band` % of the step for `tail_s` (or after the time a run that long could need); the settling
