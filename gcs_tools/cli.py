@@ -24,6 +24,7 @@ import time
 from gcs_tools import client as gcs
 from gcs_tools import waypoints
 from gcs_tools.paramfile import ParamFileError
+from gcs_tools.view import options as view_options
 from gcs_tools.waypoints import WaypointFileError
 
 
@@ -102,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sysid", type=int, default=1)
     s.add_argument("--zenoh", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
     s.add_argument("--tlog", metavar="FILE", help="also log the MAVLink stream heard on --connect (passively)")
+    view_options.add_parser(sub)
     s = sub.add_parser("plot", help="PNG figures and tracking figures from a recording")
     s.add_argument("recording")
     s.add_argument("--out", required=True, metavar="DIR")
@@ -262,6 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "record":
             _emit(args, _record(args))
+            return 0
+        if args.command == "view":
+            from gcs_tools.view import cli as view_cli
+            _emit(args, view_cli.run(args))
             return 0
         if args.command == "plot":
             result = _plot(args)
