@@ -97,12 +97,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--tol", type=_positive, default=None, metavar="M", help="depth 0.1 m, position 0.5 m")
     s.add_argument("--timeout", type=_positive, default=60.0, dest="wait_timeout", metavar="S")
 
-    s = sub.add_parser("record", help="record Zenoh telemetry to OUT (.npz), optionally MAVLink to --tlog")
-    s.add_argument("out")
+    s = sub.add_parser("record", help="record Zenoh telemetry to OUT (MCAP; .npz by its suffix), optionally MAVLink to --tlog")
+    s.add_argument("out", nargs="?", help="FILE.mcap (the default format) or FILE.npz")
+    s.add_argument("--mcap", metavar="FILE", help="the MCAP file (instead of OUT)")
     s.add_argument("--duration", type=_positive, default=None, metavar="S", help="wall seconds (default: until interrupted)")
     s.add_argument("--sysid", type=int, default=1)
     s.add_argument("--zenoh", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
     s.add_argument("--tlog", metavar="FILE", help="also log the MAVLink stream heard on --connect (passively)")
+    s = sub.add_parser("convert", help="a MAVLink telemetry log (.tlog) to MCAP (Foxglove, PlotJuggler, Rerun)")
+    s.add_argument("tlog")
+    s.add_argument("--mcap", required=True, metavar="OUT")
     view_options.add_parser(sub)
     s = sub.add_parser("plot", help="PNG figures and tracking figures from a recording")
     s.add_argument("recording")
@@ -232,10 +236,20 @@ def _record(args) -> dict:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
 
+    started = []
+
     def tick(frames, elapsed):
+        if not started:          # one line once subscribed, for people and for scripts waiting on it
+            started.append(True)
+            print(f"rov-gcs record: recording to {args.out or args.mcap} (SIGINT or Ctrl-C stops)", file=sys.stderr,
+                  flush=True)
         if not args.json and sys.stderr.isatty():
             sys.stderr.write(f"\rrecording: {frames} frames in {elapsed:.0f} s")
-    return record.record(args.out, args.duration, args.sysid, args.zenoh, tlog=args.tlog,
+    if (args.out is None) == (args.mcap is None):
+        raise gcs.BadInput("usage: record OUT | record --mcap FILE")
+    if args.mcap is not None and args.mcap.endswith(".npz"):
+        raise gcs.BadInput(f"--mcap {args.mcap}: an MCAP file does not end in .npz")
+    return record.record(args.out or args.mcap, args.duration, args.sysid, args.zenoh, tlog=args.tlog,
                          mavlink_url=args.connect, stop=stop, on_tick=tick)
 
 
@@ -264,6 +278,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "record":
             _emit(args, _record(args))
+            return 0
+        if args.command == "convert":
+            from gcs_tools.mcapfile import tlog
+            _emit(args, tlog.convert(args.tlog, args.mcap))
             return 0
         if args.command == "view":
             from gcs_tools.view import cli as view_cli

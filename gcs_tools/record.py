@@ -1,6 +1,9 @@
 """Record a vehicle's Zenoh telemetry (and optionally its MAVLink stream as a .tlog) to files.
 
-Recording format (`.npz`, numpy's zip of arrays, version 1). For every topic that sent at least one frame
+The default format is MCAP (any name not ending in .npz): written as it arrives with Foxglove's schemas and
+one protobuf channel per topic, on simulated time (gcs_tools/mcapfile/writer.py, docs/view.md).
+
+The `.npz` format (numpy's zip of arrays, version 1, kept for numpy users; held in memory until the end). For every topic that sent at least one frame
 (topic = key suffix of docs/telemetry.md, e.g. `estimate`, `sensors/imu`, `control/z`):
 
     "<topic>.t"        (n,)    float64   the frame's time [s, vehicle clock]
@@ -12,7 +15,7 @@ Recording format (`.npz`, numpy's zip of arrays, version 1). For every topic tha
                                           frames per topic, lost frames per topic, decode errors
 
 Frames of each topic are stored in the order they arrived. `load(path)` reads a recording back as a
-`Recording` (`rec["control/z"]["setpoint"]`, `rec.topics`, `rec.meta`). The .tlog is pymavlink's: each
+`Recording` (`rec["control/z"]["setpoint"]`, `rec.topics`, `rec.meta`), from either format. The .tlog is pymavlink's: each
 received MAVLink frame prefixed by its 8-byte big-endian arrival time in microseconds (mavlogdump reads it).
 """
 from __future__ import annotations
@@ -41,10 +44,11 @@ class RecordingError(ValueError):
 
 
 class Recorder:
-    """Collects decoded telemetry of one vehicle (sysid) from a zenoh endpoint until stop()."""
+    """Collects decoded telemetry of one vehicle (sysid) from a zenoh endpoint until stop(): in memory, or
+    straight into an MCAP writer (gcs_tools.mcapfile.writer.McapWriter) when one is given."""
 
-    def __init__(self, sysid: int = 1, endpoint: str = DEFAULT_ENDPOINT):
-        self.sysid, self.endpoint = sysid, endpoint
+    def __init__(self, sysid: int = 1, endpoint: str = DEFAULT_ENDPOINT, mcap=None):
+        self.sysid, self.endpoint, self.mcap = sysid, endpoint, mcap
         self._rows: dict[str, list] = defaultdict(list)
         self._lock = threading.Lock()
         self._sub = None
@@ -52,6 +56,9 @@ class Recorder:
         self.started = self.stopped = None
 
     def _on_message(self, m: telemetry.Message) -> None:
+        if self.mcap is not None:
+            self.mcap.add(self.sysid, m)
+            return
         with self._lock:
             self._rows[m.topic].append((m.time_s, m.seq, m.fields))
 
@@ -71,6 +78,8 @@ class Recorder:
 
     @property
     def frames(self) -> int:
+        if self.mcap is not None:
+            return sum(self.mcap.frames.values())
         with self._lock:
             return sum(len(r) for r in self._rows.values())
 
@@ -144,14 +153,21 @@ class TlogWriter:
 def record(out: str | Path, duration: float | None = None, sysid: int = 1, endpoint: str = DEFAULT_ENDPOINT,
            tlog: str | Path | None = None, mavlink_url: str | None = None, stop: threading.Event | None = None,
            on_tick=None) -> dict:
-    """Record until `duration` wall seconds have passed or `stop` is set; write `out` (.npz) and the tlog.
+    """Record until `duration` wall seconds have passed or `stop` is set; write `out` (MCAP, or .npz by its
+    suffix) and the tlog.
 
     on_tick(frames_so_far, elapsed_s) is called about twice a second (for a progress line)."""
     if duration is not None and not duration > 0:
         raise ValueError(f"duration must be > 0 s, got {duration!r}")
     out = Path(out)
+    if not out.parent.is_dir():
+        raise OSError(f"{out}: no folder {out.parent}")
     stop = stop or threading.Event()
-    rec = Recorder(sysid, endpoint)
+    writer_mcap = None
+    if out.suffix != ".npz":
+        from gcs_tools.mcapfile.writer import McapWriter
+        writer_mcap = McapWriter(out, {"sysid": sysid, "endpoint": endpoint})
+    rec = Recorder(sysid, endpoint, mcap=writer_mcap)
     writer = TlogWriter(mavlink_url, tlog) if tlog is not None else None
     try:
         rec.start()
@@ -167,7 +183,14 @@ def record(out: str | Path, duration: float | None = None, sysid: int = 1, endpo
         rec.stop()
         if writer is not None:
             writer.close()
-    meta = rec.save(out)
+    if writer_mcap is not None:
+        meta = writer_mcap.close()
+        prefix = f"/rov/{sysid}/"      # the channels' counts by topic, as the .npz meta gives them
+        for key in ("frames", "lost"):
+            meta[key] = {name[len(prefix):]: n for name, n in meta[key].items() if name.startswith(prefix)}
+        meta.update(decode_errors=rec.errors, wall_start=rec.started, wall_stop=rec.stopped)
+    else:
+        meta = rec.save(out)
     meta["file"] = str(out)
     if writer is not None:
         meta["tlog"], meta["tlog_messages"] = str(writer.path), writer.messages
@@ -198,7 +221,10 @@ class Recording:
 
 
 def load(path: str | Path) -> Recording:
-    """Read a recording written by record(); RecordingError for anything else."""
+    """Read a recording written by record() (MCAP or .npz); RecordingError for anything else."""
+    from gcs_tools.mcapfile import reader
+    if reader.is_mcap(path):
+        return Recording(*reader.read_arrays(path))
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}

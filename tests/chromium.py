@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import select
 import shutil
 import subprocess
 import tempfile
@@ -39,7 +40,8 @@ class Chromium:
         page = next(t for t in targets if t["type"] == "page")
         self.session = self.call("Target.attachToTarget", targetId=page["targetId"], flatten=True)["sessionId"]
 
-    def call(self, method: str, session: str | None = None, **params) -> dict:
+    def call(self, method: str, session: str | None = None, timeout: float = 60.0, **params) -> dict:
+        """One DevTools command; TimeoutError when chromium has not answered within `timeout` seconds."""
         self._id += 1
         message = {"id": self._id, "method": method, "params": params}
         if session:
@@ -47,6 +49,8 @@ class Chromium:
         os.write(self._out, json.dumps(message).encode() + b"\0")
         while True:
             while b"\0" not in self._buffer:
+                if not select.select([self._in], [], [], timeout)[0]:
+                    raise TimeoutError(f"chromium did not answer {method} within {timeout} s")
                 chunk = os.read(self._in, 1 << 20)
                 if not chunk:
                     raise ConnectionError("chromium closed its DevTools pipe")

@@ -5,6 +5,8 @@ import json
 import socket
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 VENV_BIN = Path(sys.executable).parent
@@ -52,3 +54,21 @@ class Gcs:
         code, result, err = self.run(*args, timeout=timeout)
         assert code == 0, f"rov-gcs {' '.join(args)} failed ({code}): {err}"
         return result
+
+
+class Lines:
+    """Collects a pipe's lines on a thread."""
+
+    def __init__(self, stream):
+        self.lines: list[str] = []
+        self._thread = threading.Thread(target=lambda: [self.lines.append(line) for line in stream], daemon=True)
+        self._thread.start()
+
+    def wait_for(self, text: str, timeout: float) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for line in self.lines:
+                if text in line:
+                    return line
+            time.sleep(0.1)
+        raise AssertionError(f"no {text!r} within {timeout} s; got {self.lines}")

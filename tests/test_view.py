@@ -11,7 +11,6 @@ import shutil
 import signal
 import socket
 import subprocess
-import threading
 import time
 from pathlib import Path
 
@@ -22,7 +21,7 @@ from matplotlib.image import imread
 from gcs_tools import record
 from gcs_tools.client import Vehicle
 from tests.chromium import CHROMIUM, Chromium
-from tests.gcs_helpers import ROV_GCS, free_port, start_vehicle, stop_vehicle
+from tests.gcs_helpers import ROV_GCS, Lines, free_port, start_vehicle, stop_vehicle
 
 pytestmark = pytest.mark.slow
 RENDER_TIMEOUT_S = 300        # the software rasteriser's first frame takes ~20 s on 2 idle cores, longer when loaded
@@ -49,24 +48,6 @@ def loopback_listeners(ports: set[int]) -> dict[int, str]:
     return found
 
 
-class Lines:
-    """Collects a pipe's lines on a thread."""
-
-    def __init__(self, stream):
-        self.lines: list[str] = []
-        self._thread = threading.Thread(target=lambda: [self.lines.append(line) for line in stream], daemon=True)
-        self._thread.start()
-
-    def wait_for(self, text: str, timeout: float) -> str:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            for line in self.lines:
-                if text in line:
-                    return line
-            time.sleep(0.1)
-        raise AssertionError(f"no {text!r} within {timeout} s; got {self.lines}")
-
-
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     if CHROMIUM is None:
@@ -82,7 +63,6 @@ def flight(tmp_path_factory):
     out: dict = {"tmp": tmp}
     try:
         with Vehicle(f"udpin:127.0.0.1:{cmd_port}", timeout=30) as v:
-            v.param_set("FS_GCS_TIMEOUT", 60)
             view = subprocess.Popen([ROV_GCS, "--json", "view", "--web", "--zenoh", zenoh, "--grpc-port", str(grpc_port),
                                      "--web-port", str(web_port), "--save", str(rrd), "--stale", "3"],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -97,7 +77,10 @@ def flight(tmp_path_factory):
             deadline, best = time.monotonic() + RENDER_TIMEOUT_S, (-1, b"")
             while time.monotonic() < deadline:
                 time.sleep(3)
-                png = browser.screenshot()
+                try:
+                    png = browser.screenshot()
+                except TimeoutError:                   # a starved renderer: try again until the deadline
+                    continue
                 count = orange_in_viewport(png)
                 best = max(best, (count, png))
                 if count >= ORANGE_PIXELS:
