@@ -22,6 +22,7 @@ import threading
 import time
 
 from gcs_tools import client as gcs
+from gcs_tools import conventions
 from gcs_tools import waypoints
 from gcs_tools.paramfile import ParamFileError
 from gcs_tools.view import options as view_options
@@ -49,7 +50,7 @@ def _finite(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="rov-gcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = conventions.Parser(prog="rov-gcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--connect", default=gcs.DEFAULT_URL, metavar="URL", help=f"MAVLink link (default {gcs.DEFAULT_URL})")
     p.add_argument("--json", action="store_true", help="print results as JSON")
     p.add_argument("--timeout", type=_positive, default=10.0, metavar="S",
@@ -113,6 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, metavar="DIR")
     s.add_argument("--no-progress", action="store_true")
     s.add_argument("--all-modes", action="store_true", help="tracking over every mode, not only AUTO")
+    conventions.finish(p, "rov-gcs")
     return p
 
 
@@ -274,6 +276,7 @@ def _watch(v: gcs.Vehicle, args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    conventions.Parser.json_errors = conventions.json_requested(argv)
     args = build_parser().parse_args(argv)
     try:
         if args.command == "record":
@@ -304,16 +307,16 @@ def main(argv: list[str] | None = None) -> int:
             _emit(args, run_vehicle_command(v, args))
         return 0
     except gcs.GcsError as e:
-        print(f"rov-gcs: {e}", file=sys.stderr)
+        conventions.emit_error(f"rov-gcs: {e}", e.exit_code, args.json)
         return e.exit_code
     except ConnectionError as e:                       # zenoh could not reach the vehicle's endpoint
-        print(f"rov-gcs: {e}", file=sys.stderr)
+        conventions.emit_error(f"rov-gcs: {e}", 3, args.json)
         return 3
     except (WaypointFileError, ParamFileError) as e:
-        print(f"rov-gcs: {e}", file=sys.stderr)
+        conventions.emit_error(f"rov-gcs: {e}", 2, args.json)
         return 2
     except (ValueError, KeyError, OSError) as e:      # bad recordings, unwritable files, zenoh refusals
-        print(f"rov-gcs: {e}", file=sys.stderr)
+        conventions.emit_error(f"rov-gcs: {e}", 2, args.json)
         return 2
 
 

@@ -17,6 +17,7 @@ import argparse
 import sys
 import time
 
+from gcs_tools import conventions
 from gcs_tools.lab import helix, linearize, steps, sweep, tune
 from gcs_tools.lab.report import DEFAULT_SEED, write_json
 
@@ -80,6 +81,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+", help="JSON files of rov-lab step/helix --connect runs")
     p.add_argument("--out", default="lab_reports/compare", help="folder for report.md and the PNG plots")
     p.add_argument("--quiet", action="store_true")
+    conventions.finish(ap, "rov-lab")
     return ap
 
 

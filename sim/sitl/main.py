@@ -19,7 +19,10 @@ import signal
 import sys
 import time
 import socket
+from importlib import metadata
 from pathlib import Path
+
+import shtab
 
 log = logging.getLogger("rov-vehicle")
 
@@ -88,6 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip running the compiled kernels once before the first heartbeat (a fresh install "
                         "then compiles them during the first seconds of flight and falls behind real time)")
     p.add_argument("-v", "--verbose", action="store_true")
+    p.add_argument("--version", action="version", version=f"rov-vehicle {metadata.version('rov-sitl')}")
+    shtab.add_argument_to(p, ["--print-completion"], help="print a bash or zsh completion script")
     return p
 
 
