@@ -24,7 +24,7 @@ from tests.chromium import CHROMIUM, Chromium
 from tests.gcs_helpers import ROV_GCS, Lines, free_port, start_vehicle, stop_vehicle
 
 pytestmark = pytest.mark.slow
-RENDER_TIMEOUT_S = 300        # the software rasteriser's first frame takes ~20 s on 2 idle cores, longer when loaded
+RENDER_TIMEOUT_S = 480        # the software rasteriser's first frame takes ~20 s on 2 idle cores, longer when loaded
 ORANGE_PIXELS = 150           # pixels of the vehicle's colour (scene.TRUTH_RGB) the 3-D viewport must show
 
 

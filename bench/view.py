@@ -1,0 +1,160 @@
+"""What watching and recording cost: `rov-gcs view` on every topic of a vehicle at --speedup 10, and
+`rov-gcs record --mcap` beside a vehicle at --speedup max, each a separate process on loopback.
+
+Prints, for the view: CPU seconds of the view process (and of its Rerun viewer child) per simulated second,
+frames received and lost per topic; for the recorder: frames lost, and the vehicle's real-time factor at
+--speedup max alone, then with the recorder attached (interleaved A/B, best of each).
+
+    .venv/bin/python bench/view.py [--seconds 20]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+
+
+def free_port(kind=socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def vehicle(tmp: Path, zenoh: str, speedup: str, duration: float | None = None) -> subprocess.Popen:
+    extra = ["--duration", str(duration)] if duration else []
+    return subprocess.Popen([str(BIN / "rov-vehicle"), "--speedup", speedup, "--store", str(tmp / f"store{time.time()}"),
+                             "--zenoh-listen", zenoh, "--mavlink", f"udpout:127.0.0.1:{free_port(socket.SOCK_DGRAM)}",
+                             *extra], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def wait_listening(port: int, timeout: float = 120) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.2)
+    raise RuntimeError(f"nothing listens on {port}")
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU of a process and its children so far (from /proc, clock ticks)."""
+    total = 0.0
+    for p in [pid] + children(pid):
+        try:
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError):
+            pass
+    return total
+
+
+def children(pid: int) -> list[int]:
+    try:
+        kids = [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+    return kids + [g for k in kids for g in children(k)]
+
+
+def bench_view_cpu(tmp: Path, seconds: float) -> dict:
+    """The same run, sampling the view's CPU (its own process and the Rerun viewer child) from /proc."""
+    zport = free_port()
+    zenoh = f"tcp/127.0.0.1:{zport}"
+    v = vehicle(tmp, zenoh, "10")
+    wait_listening(zport)
+    view = subprocess.Popen([str(BIN / "rov-gcs"), "--json", "view", "--web", "--zenoh", zenoh, "--grpc-port",
+                             str(free_port()), "--web-port", str(free_port()), "--duration", str(seconds)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(min(8.0, seconds / 3))                 # after start-up (imports, the viewer child)
+    c0, t0 = cpu_s(view.pid), time.monotonic()
+    time.sleep(seconds / 2)
+    c1, t1 = cpu_s(view.pid), time.monotonic()
+    out, _ = view.communicate(timeout=seconds + 180)
+    v.send_signal(signal.SIGINT)
+    v.wait(30)
+    result = json.loads(out.strip().splitlines()[-1])["vehicles"]["1"]
+    sim_rate = result["frames"].get("truth", 0) / 50.0 / seconds       # truth is 50 Hz of simulated time
+    return {"cpu_s": c1 - c0, "wall_s": t1 - t0, "lost": result["lost"], "frames": sum(result["frames"].values()),
+            "sim_rate": sim_rate, "topics": len(result["frames"])}
+
+
+def realtime_factor(tmp: Path, with_recorder: bool, sim_s: float) -> tuple[float, dict]:
+    zport = free_port()
+    zenoh = f"tcp/127.0.0.1:{zport}"
+    v = vehicle(tmp, zenoh, "max", duration=None)
+    wait_listening(zport)
+    rec = None
+    if with_recorder:
+        rec = subprocess.Popen([str(BIN / "rov-gcs"), "--json", "record", "--mcap", str(tmp / "bench.mcap"), "--zenoh",
+                                zenoh], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        while "recording to" not in rec.stderr.readline():
+            pass
+    probe = subprocess.run([sys.executable, "-c", PROBE, zenoh, str(sim_s)], capture_output=True, text=True, timeout=600)
+    lost = {}
+    if rec is not None:
+        rec.send_signal(signal.SIGINT)
+        out, _ = rec.communicate(timeout=120)
+        meta = json.loads(out.strip().splitlines()[-1])
+        lost = {"frames": sum(meta["frames"].values()), "lost": meta["lost"]}
+    v.send_signal(signal.SIGINT)
+    v.wait(30)
+    return float(probe.stdout.strip() or "nan"), lost
+
+
+# The vehicle's real-time factor seen from outside: simulated seconds of its status topic per wall second.
+PROBE = """
+import sys, time, threading
+from gcs_tools import telemetry
+zenoh, span = sys.argv[1], float(sys.argv[2])
+first, done = [], threading.Event()
+def on(m):
+    now = time.monotonic()
+    if not first:
+        first.append((now, m.time_s))
+    elif m.time_s - first[0][1] >= span and not done.is_set():
+        first.append((now, m.time_s)); done.set()
+s = telemetry.subscribe(1, zenoh, on, topics="status")
+done.wait(600)
+s.close()
+(w0, t0), (w1, t1) = first[0], first[1]
+print((t1 - t0) / (w1 - w0))
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=20.0, help="wall seconds of the view run")
+    ap.add_argument("--sim", type=float, default=300.0, help="simulated seconds per real-time-factor probe")
+    ap.add_argument("--rounds", type=int, default=2)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        view = bench_view_cpu(tmp, args.seconds)
+        print(f"rov-gcs view at --speedup 10 ({view['topics']} topics, {view['frames']} frames, the vehicle ran at "
+              f"{view['sim_rate']:.1f}x): {view['cpu_s'] / (view['wall_s'] * view['sim_rate']) * 1000:.0f} ms CPU per "
+              f"simulated second (view process and its Rerun viewer, {view['cpu_s']:.1f} s CPU over "
+              f"{view['wall_s']:.1f} s wall); lost frames: {view['lost'] or 'none'}")
+        alone, together, losses = [], [], []
+        for _ in range(args.rounds):
+            alone.append(realtime_factor(tmp, False, args.sim)[0])
+            rtf, lost = realtime_factor(tmp, True, args.sim)
+            together.append(rtf)
+            losses.append(lost)
+        print(f"rov-vehicle --speedup max real-time factor: alone {max(alone):.0f}x (runs {', '.join(f'{a:.0f}' for a in alone)}), "
+              f"with rov-gcs record --mcap {max(together):.0f}x (runs {', '.join(f'{a:.0f}' for a in together)})")
+        runs = ", ".join(f"{x['frames']} frames, lost {x['lost'] or 'none'}" for x in losses)
+        print(f"rov-gcs record --mcap at --speedup max: {runs}")
+
+
+if __name__ == "__main__":
+    main()
