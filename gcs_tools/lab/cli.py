@@ -76,6 +76,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=0.5)
     p.add_argument("--displacement", type=float, default=10.0)
     p.add_argument("--current", type=float, nargs=3, default=None, help="N E D current [m/s] (overrides)")
+    p.add_argument("--mcap", default=None, metavar="FILE", help="also write the run's trajectory as MCAP (docs/view.md)")
+    p.add_argument("--rrd", default=None, metavar="FILE", help="... and as a Rerun recording")
     _connect(p)
     p = sub.add_parser("compare", help="runs side by side: tables and overlaid plots (docs/ardupilot.md)")
     p.add_argument("runs", nargs="+", help="JSON files of rov-lab step/helix --connect runs")

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from gcs_tools.lab.report import Report, write_json
+from gcs_tools.mcapfile import lab as lab_files
 from gcs_tools.lab.paper import HELIX_PATH_CORRECTION_PCT, HELIX_STD_M, fmt
 from sim.sitl.lab import fly_helix
 
@@ -39,6 +40,7 @@ def run(args) -> dict:
         print(f"helix: {duration:.0f} s of flight at {args.speed:g} m/s, current {np.round(current, 3).tolist()} m/s")
     r = fly_helix(args.radius, args.depth_per_rad, args.turns, args.speed, current, vehicle=args.vehicle,
                   seed=args.seed, params=args.params)
+    lab_files.write_requested(args, r["t"], r["pos"], r["ref"])
     err = r["pos"] - r["ref"]
     rms = np.sqrt(np.mean(err ** 2, axis=0))
     std = np.std(err, axis=0)
