@@ -89,7 +89,7 @@ def flight(tmp_path_factory):
                     break
             out["orange"], out["png"] = best
             (tmp / "view.png").write_bytes(best[1])
-            if os.environ.get("VIEW_SCREENSHOT"):          # how docs/img/view.png is made
+            if os.environ.get("VIEW_SCREENSHOT") and best[0] >= ORANGE_PIXELS:   # how docs/img/view.png is made
                 shutil.copy(tmp / "view.png", os.environ["VIEW_SCREENSHOT"])
             browser.close()                                # the viewer disconnects ...
             browser = None
