@@ -9,7 +9,7 @@ numba's own cache beside the sources (filled by an untimed run first).
 "CPU" is the CPU time the vehicle process had used when its first heartbeat arrived (/proc/PID/stat utime +
 stime): what the wall time would be on an idle core, so the figure means something on a shared, loaded machine.
 "Behind" is the largest (wall time since the first heartbeat) - (simulated time since boot, ATTITUDE time_boot_ms;
-the first heartbeat leaves at boot) over the following WATCH_S seconds: the vehicle should keep real time (a few
+the first heartbeat leaves at boot) over the first WATCH_S simulated seconds: the vehicle should keep real time (a few
 tens of ms); a kernel compiled in flight shows as the seconds it stalled the loop. The bench arms the vehicle
 (forced, MANUAL) at its first heartbeat, as a pilot would, so the control law runs in that window.
 Reference: ArduSub SITL answers in under 0.05 s; the goal here is under 1 s warm.
@@ -71,14 +71,15 @@ def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
             gcs.mav.heartbeat_send(6, 8, 0, 0, 0)
             gcs.mav.command_long_send(gcs.target_system, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
                                       1, 21196, 0, 0, 0, 0, 0)          # arm, forced (ArduPilot's magic number)
-            behind, beat = 0.0, first
-            while time.monotonic() - first < WATCH_S:
+            behind, beat, sim = 0.0, first, 0.0
+            while sim < WATCH_S and time.monotonic() - first < 900:       # a stall delivers nothing: wait it out
                 if time.monotonic() - beat >= 1.0:
                     gcs.mav.heartbeat_send(6, 8, 0, 0, 0)
                     beat = time.monotonic()
                 m = gcs.recv_match(type="ATTITUDE", blocking=True, timeout=1.0)
                 if m is not None:
-                    behind = max(behind, (time.monotonic() - first) - m.time_boot_ms / 1000.0)
+                    sim = m.time_boot_ms / 1000.0
+                    behind = max(behind, (time.monotonic() - first) - sim)
             return to_heartbeat, cpu, behind
         finally:
             proc.terminate()
@@ -103,7 +104,7 @@ def main() -> None:
         with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
             to_hb, cpu, behind = one_run(None if cache == "warm" else cold, warmup)
         print(f"startup {cache} cache, {'warm-up' if warmup else 'no warm-up'}: first heartbeat after "
-              f"{to_hb:.2f} s wall ({cpu:.2f} s CPU), then at most {behind:.2f} s behind real time over {WATCH_S:g} s")
+              f"{to_hb:.2f} s wall ({cpu:.2f} s CPU), then at most {behind:.2f} s behind real time over its first {WATCH_S:g} s")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
