@@ -1,0 +1,321 @@
+"""The link to one vehicle: the reader and heartbeat threads, the latest message of each type, waits, and
+the COMMAND_LONG/COMMAND_ACK exchange every part of the client sends through.
+
+`Connection` is the base of `Vehicle` (vehicle.py); the parameter, mission and target protocols
+(params.py, missions.py, targets.py) talk through it with `_send`, `_watch` and `_timeout`.
+"""
+from __future__ import annotations
+
+import math
+import struct
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+from pymavlink import mavutil
+
+from gcs_tools.client.errors import BadInput, NoVehicle, Refused, TimedOut
+
+M = mavutil.mavlink
+DEFAULT_URL = "udpin:127.0.0.1:14550"
+GCS_SYSID, GCS_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
+MAX_HEARTBEAT_HZ = 50.0
+
+
+def load_signing_key(path: str | Path) -> bytes:
+    """A 32-byte key from a file as the vehicle reads it: 32 raw bytes, 64 hex characters, or a passphrase
+    line hashed with SHA-256 (MAVProxy's `signing setup PASSPHRASE`)."""
+    import hashlib
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise BadInput(f"signing key {path}: {e.strerror or e}") from None
+    if len(data) == 32 and any(b < 0x20 or b > 0x7E for b in data):
+        return data
+    try:
+        text = data.decode("utf-8").strip()
+    except UnicodeDecodeError:
+        raise BadInput(f"signing key {path}: not 32 raw bytes, 64 hex characters or a passphrase") from None
+    if not text:
+        raise BadInput(f"signing key {path}: empty")
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+def write_tlog_frame(f, msg) -> None:
+    """Append one received message to a .tlog: 8-byte big-endian arrival time [us since the epoch], then
+    the frame as received (pymavlink's format, which mavlogdump reads). pymavlink's own setup_logfile is
+    not used because its UDP reader bypasses it."""
+    f.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
+
+
+def _result_name(result: int) -> str:
+    e = M.enums["MAV_RESULT"].get(result)
+    return e.name[len("MAV_RESULT_"):] if e else str(result)
+
+
+class Text:
+    """A whole STATUSTEXT (MAVLink 2 chunks of 50 characters joined): severity (MAV_SEVERITY) and text."""
+    __slots__ = ("severity", "text")
+
+    def __init__(self, severity: int, text: str):
+        self.severity, self.text = severity, text
+
+    @staticmethod
+    def get_type() -> str:
+        return "STATUSTEXT"
+
+
+class _Watch:
+    """Messages of some types that arrived after the watch began (registered before sending)."""
+
+    def __init__(self, owner: "Connection", types: tuple[str, ...]):
+        self.owner, self.types, self.queue = owner, frozenset(types), deque()
+        self.seen_texts: list[str] = []      # warnings or worse that arrived during the watch
+
+    def __enter__(self):
+        with self.owner._cond:
+            self.owner._watches.append(self)
+        return self
+
+    def __exit__(self, *exc):
+        with self.owner._cond:
+            self.owner._watches.remove(self)
+
+    def get(self, match, timeout: float):
+        """The first queued message for which match(msg) is true, waiting up to timeout s; None if none."""
+        deadline = time.monotonic() + timeout
+        with self.owner._cond:
+            while True:
+                while self.queue:
+                    msg = self.queue.popleft()
+                    if msg.get_type() == "STATUSTEXT" and msg.severity <= M.MAV_SEVERITY_WARNING:
+                        self.seen_texts.append(msg.text)
+                    if match(msg):
+                        return msg
+                left = deadline - time.monotonic()
+                if left <= 0 or self.owner._closed:
+                    return None
+                self.owner._cond.wait(left)
+
+    def texts(self, settle: float = 0.3) -> list[str]:
+        """STATUSTEXTs (warnings or worse) queued now or within `settle` s: the reasons of a refusal."""
+        time.sleep(settle)
+        with self.owner._cond:
+            return self.seen_texts + [m.text for m in self.queue if m.get_type() == "STATUSTEXT"
+                                      and m.severity <= M.MAV_SEVERITY_WARNING]
+
+
+class Connection:
+    """A connection to one vehicle. Open with connect() or `with`; every wait has a timeout [s, wall].
+
+    url: pymavlink connection string (udpin:HOST:PORT, udpout:..., tcp:..., a serial device).
+    heartbeat_hz: our HEARTBEAT rate in wall Hz, or None for "auto" (2 Hz of the vehicle's clock).
+    signing_key: path of a MAVLink 2 signing key file, or None. sysid: the vehicle to talk to (None: the
+    first autopilot heard). tlog: a path to record every received message as a .tlog, or None.
+    """
+
+    def __init__(self, url: str = DEFAULT_URL, timeout: float = 10.0, heartbeat_hz: float | None = None,
+                 signing_key: str | Path | None = None, sysid: int | None = None, tlog: str | Path | None = None):
+        if not (math.isfinite(timeout) and timeout > 0):
+            raise BadInput(f"timeout must be > 0 s, got {timeout!r}")
+        if heartbeat_hz is not None and not (math.isfinite(heartbeat_hz) and 0 < heartbeat_hz <= MAX_HEARTBEAT_HZ):
+            raise BadInput(f"heartbeat rate must be in (0, {MAX_HEARTBEAT_HZ:g}] Hz, got {heartbeat_hz!r}")
+        self.url, self.timeout, self.heartbeat_hz = url, float(timeout), heartbeat_hz
+        self.key = load_signing_key(signing_key) if signing_key is not None else None
+        self.target_system = sysid
+        self.target_component = 1
+        self.tlog_path = Path(tlog) if tlog is not None else None
+        self.latest: dict[str, object] = {}
+        self.statustexts: deque = deque(maxlen=200)
+        self.speedup = None                  # vehicle seconds per wall second, measured
+        self._clock = deque(maxlen=40)       # (wall, vehicle) time pairs for the speedup estimate
+        self._watches: list[_Watch] = []
+        self._cond = threading.Condition()
+        self._send_lock = threading.Lock()
+        self._closed = False
+        self._conn = None
+        self._threads: list[threading.Thread] = []
+        self._tlog = None
+        self._chunks: dict[int, list[str]] = {}
+
+    def connect(self):
+        """Open the link, start beating, and wait for the vehicle's HEARTBEAT (NoVehicle after timeout)."""
+        try:
+            self._conn = mavutil.mavlink_connection(self.url, source_system=GCS_SYSID,
+                                                    source_component=GCS_COMPID, dialect="ardupilotmega")
+        except Exception as e:  # pymavlink raises many kinds for a bad URL or a busy port
+            raise NoVehicle(f"cannot open {self.url}: {e}") from None
+        if self.key is not None:
+            self._conn.setup_signing(self.key, sign_outgoing=True)
+        if self.tlog_path is not None:
+            try:
+                self._tlog = open(self.tlog_path, "wb")
+            except OSError as e:
+                self.close()
+                raise BadInput(f"cannot write {self.tlog_path}: {e.strerror or e}") from None
+        for target, name in ((self._read_loop, "mavlink reader"), (self._beat_loop, "gcs heartbeat")):
+            t = threading.Thread(target=target, name=name, daemon=True)
+            t.start()
+            self._threads.append(t)
+        with self._cond:
+            ok = self._cond.wait_for(lambda: "HEARTBEAT" in self.latest or self._closed, self.timeout)
+        if not ok or self._closed:
+            self.close()
+            raise NoVehicle(f"no vehicle heartbeat on {self.url} within {self.timeout:g} s")
+        return self
+
+    def close(self) -> None:
+        """Stop both threads and close the link (and the tlog)."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        for t in self._threads:
+            if t is not threading.current_thread():
+                t.join(2.0)
+        self._threads = []
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
+
+    def __enter__(self):
+        return self.connect()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _from_vehicle(self, msg) -> bool:
+        if self.target_system is None:
+            if msg.get_type() == "HEARTBEAT" and msg.type != M.MAV_TYPE_GCS \
+                    and msg.autopilot != M.MAV_AUTOPILOT_INVALID:
+                self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
+                return True
+            return False
+        return msg.get_srcSystem() == self.target_system and msg.get_srcComponent() == self.target_component
+
+    def _read_loop(self) -> None:
+        while not self._closed:
+            try:
+                msg = self._conn.recv_match(blocking=True, timeout=0.1)
+            except Exception:   # a closed socket at shutdown, or a transient read error
+                if self._closed:
+                    return
+                time.sleep(0.05)
+                continue
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            now = time.monotonic()
+            if self._tlog is not None:
+                write_tlog_frame(self._tlog, msg)
+            with self._cond:
+                if not self._from_vehicle(msg):
+                    continue
+                kind = msg.get_type()
+                if kind == "STATUSTEXT":
+                    msg = self._assemble(msg)
+                    if msg is None:
+                        continue
+                self.latest[kind] = msg
+                if kind == "STATUSTEXT":
+                    self.statustexts.append((now, msg.severity, msg.text))
+                boot_ms = getattr(msg, "time_boot_ms", None)
+                if kind == "ATTITUDE" and boot_ms is not None:
+                    self._measure_speedup(now, boot_ms / 1000.0)
+                for w in self._watches:
+                    if kind in w.types:
+                        w.queue.append(msg)
+                self._cond.notify_all()
+
+    def _assemble(self, msg) -> Text | None:
+        """Join a chunked STATUSTEXT (id != 0); None until its last chunk (shorter than 50) arrives."""
+        text, chunk_id = msg.text, getattr(msg, "id", 0)
+        if not chunk_id:
+            return Text(msg.severity, text)
+        parts = self._chunks.setdefault(chunk_id, [])
+        parts.append(text)
+        if len(text) >= 50 and len(parts) < 8:
+            return None
+        del self._chunks[chunk_id]
+        return Text(msg.severity, "".join(parts))
+
+    def _measure_speedup(self, wall: float, vehicle_s: float) -> None:
+        if self._clock and vehicle_s < self._clock[-1][1]:
+            self._clock.clear()                       # the vehicle rebooted
+        self._clock.append((wall, vehicle_s))
+        (w0, v0), (w1, v1) = self._clock[0], self._clock[-1]
+        if w1 - w0 > 0.2:
+            self.speedup = (v1 - v0) / (w1 - w0)
+
+    def heartbeat_period(self) -> float:
+        """Wall seconds between our heartbeats: fixed, or 2 Hz of the vehicle's measured clock."""
+        if self.heartbeat_hz is not None:
+            return 1.0 / self.heartbeat_hz
+        hz = 10.0 if self.speedup is None else 2.0 * self.speedup
+        return 1.0 / min(max(hz, 1.0), MAX_HEARTBEAT_HZ)
+
+    def _beat_loop(self) -> None:
+        while not self._closed:
+            self._send(lambda mav: mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                      M.MAV_STATE_ACTIVE))
+            with self._cond:
+                self._cond.wait(self.heartbeat_period())
+
+    def _send(self, fn) -> None:
+        with self._send_lock:
+            if self._conn is not None:
+                try:
+                    fn(self._conn.mav)
+                except OSError:
+                    pass          # udpin before the vehicle's first packet has no peer yet
+
+    def _watch(self, *types: str) -> _Watch:
+        return _Watch(self, types)
+
+    def _timeout(self, timeout: float | None) -> float:
+        t = self.timeout if timeout is None else float(timeout)
+        if not (math.isfinite(t) and t > 0):
+            raise BadInput(f"timeout must be > 0 s, got {timeout!r}")
+        return t
+
+    def wait_for(self, predicate, timeout: float | None = None, what: str = "condition"):
+        """Wait until predicate(latest) is true (re-checked on every message); TimedOut otherwise."""
+        timeout = self._timeout(timeout)
+        with self._cond:
+            if self._cond.wait_for(lambda: self._closed or predicate(self.latest), timeout) and not self._closed:
+                return True
+        raise TimedOut(f"timed out after {timeout:g} s waiting for {what}")
+
+    def command(self, command: int, *params: float, name: str = "", timeout: float | None = None) -> dict:
+        """COMMAND_LONG with up to seven parameters; waits for its COMMAND_ACK (re-sent every 1 s).
+
+        Returns {'command': name, 'result': 'ACCEPTED'}; Refused (with the STATUSTEXT reason) otherwise."""
+        timeout = self._timeout(timeout)
+        p = [float(v) for v in params] + [0.0] * (7 - len(params))
+        name = name or (M.enums["MAV_CMD"][command].name[len("MAV_CMD_"):] if command in M.enums["MAV_CMD"]
+                        else str(command))
+        deadline = time.monotonic() + timeout
+        with self._watch("COMMAND_ACK", "STATUSTEXT") as w:
+            confirmation = 0
+            while True:
+                self._send(lambda mav: mav.command_long_send(self.target_system, self.target_component,
+                                                             command, confirmation, *p))
+                ack = w.get(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command,
+                            min(1.0, max(0.0, deadline - time.monotonic())))
+                if ack is not None:
+                    break
+                if time.monotonic() >= deadline:
+                    raise TimedOut(f"{name}: no COMMAND_ACK within {timeout:g} s")
+                confirmation = min(confirmation + 1, 255)
+            if ack.result in (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_IN_PROGRESS):
+                return {"command": name, "result": _result_name(ack.result)}
+            reasons = w.texts()
+        raise Refused(f"{name} refused ({_result_name(ack.result)})" + (f": {'; '.join(reasons)}" if reasons else ""))
+

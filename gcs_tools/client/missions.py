@@ -1,0 +1,149 @@
+"""Missions (`vehicle.mission`): upload, download, clear and start with the MISSION_ITEM_INT protocol, and
+the paper's helix as a mission (DO_CHANGE_SPEED, then NAV_LOITER_TURNS in LOCAL_NED).
+
+Item 0 is home (HOME_POSITION, GLOBAL frame); items are `gcs_tools.waypoints.Waypoint`s.
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from gcs_tools import waypoints
+from gcs_tools.client.connection import M
+from gcs_tools.client.errors import BadInput, Refused, TimedOut
+from gcs_tools.waypoints import Waypoint
+
+if TYPE_CHECKING:
+    from gcs_tools.client.connection import _Watch
+    from gcs_tools.client.vehicle import Vehicle
+
+PAPER_RADIUS_M = 100.0             # paper eq. 16: x = 100 cos t, y = 100 sin t
+PAPER_DEPTH_PER_TURN_M = 4.0 * math.pi   # paper eq. 16: z = -2 t, 2 m per radian
+HOLDABLE_SPEED_M_S = 0.5          # path speed the BlueROV2 Heavy holds with margin (tops out near 0.85 m/s)
+
+
+class Missions:
+    """The vehicle's mission: upload, download, clear, start, home_item, helix."""
+
+    def __init__(self, vehicle: "Vehicle"):
+        self.vehicle = vehicle
+
+    def _refusal(self, w: "_Watch", what: str, result: int) -> Refused:
+        e = M.enums["MAV_MISSION_RESULT"].get(result)
+        reasons = w.texts()
+        return Refused(f"{what} refused ({e.name[len('MAV_MISSION_'):] if e else result})"
+                       + (f": {'; '.join(reasons)}" if reasons else ""))
+
+    def upload(self, items: list[Waypoint], timeout: float | None = None) -> dict:
+        """Upload items (item 0 is home) with the MISSION_ITEM_INT protocol; Refused with the vehicle's reason."""
+        timeout = self.vehicle._timeout(timeout)
+        if not items:
+            raise BadInput("a mission needs at least item 0 (home)")
+        items = waypoints.renumbered(items)
+        fields = [w.to_message_fields() for w in items]
+        with self.vehicle._watch("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "STATUSTEXT") as w:
+            self.vehicle._send(lambda mav: mav.mission_count_send(
+                self.vehicle.target_system, self.vehicle.target_component, len(items), M.MAV_MISSION_TYPE_MISSION))
+            while True:
+                msg = w.get(lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
+                            timeout)
+                if msg is None:
+                    raise TimedOut(f"mission upload: no answer from the vehicle within {timeout:g} s")
+                if msg.get_type() == "MISSION_ACK":
+                    if msg.type == M.MAV_MISSION_ACCEPTED:
+                        return {"command": "mission upload", "items": len(items)}
+                    raise self._refusal(w, "mission upload", msg.type)
+                if not 0 <= msg.seq < len(items):
+                    raise Refused(f"mission upload: the vehicle asked for item {msg.seq} of {len(items)}")
+                f = fields[msg.seq]
+                self.vehicle._send(lambda mav: mav.mission_item_int_send(
+                    self.vehicle.target_system, self.vehicle.target_component, f["seq"], f["frame"], f["command"],
+                    f["current"], f["autocontinue"], f["param1"], f["param2"], f["param3"], f["param4"],
+                    f["x"], f["y"], f["z"], M.MAV_MISSION_TYPE_MISSION))
+
+    def download(self, timeout: float | None = None) -> list[Waypoint]:
+        """The vehicle's stored mission (item 0 home first), each item asked for up to 3 times."""
+        timeout = self.vehicle._timeout(timeout)
+        with self.vehicle._watch("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK") as w:
+            count = None
+            for _ in range(3):
+                self.vehicle._send(lambda mav: mav.mission_request_list_send(
+                    self.vehicle.target_system, self.vehicle.target_component, M.MAV_MISSION_TYPE_MISSION))
+                msg = w.get(lambda m: m.get_type() == "MISSION_COUNT", timeout / 3)
+                if msg is not None:
+                    count = msg.count
+                    break
+            if count is None:
+                raise TimedOut(f"mission download: no MISSION_COUNT within {timeout:g} s")
+            items = []
+            for seq in range(count):
+                for _ in range(3):
+                    self.vehicle._send(lambda mav: mav.mission_request_int_send(
+                        self.vehicle.target_system, self.vehicle.target_component, seq, M.MAV_MISSION_TYPE_MISSION))
+                    msg = w.get(lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq == seq, timeout / 3)
+                    if msg is not None:
+                        items.append(waypoints.from_message(msg))
+                        break
+                else:
+                    raise TimedOut(f"mission download: item {seq} not received")
+            self.vehicle._send(lambda mav: mav.mission_ack_send(
+                self.vehicle.target_system, self.vehicle.target_component,
+                M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION))
+        return items
+
+    def clear(self, timeout: float | None = None) -> dict:
+        timeout = self.vehicle._timeout(timeout)
+        with self.vehicle._watch("MISSION_ACK", "STATUSTEXT") as w:
+            self.vehicle._send(lambda mav: mav.mission_clear_all_send(
+                self.vehicle.target_system, self.vehicle.target_component, M.MAV_MISSION_TYPE_MISSION))
+            msg = w.get(lambda m: m.get_type() == "MISSION_ACK", timeout)
+            if msg is None:
+                raise TimedOut(f"mission clear: no MISSION_ACK within {timeout:g} s")
+            if msg.type != M.MAV_MISSION_ACCEPTED:
+                raise self._refusal(w, "mission clear", msg.type)
+        return {"command": "mission clear"}
+
+    def start(self, timeout: float | None = None) -> dict:
+        """MISSION_START (armed only; the vehicle switches to AUTO from item 1)."""
+        return self.vehicle.command(M.MAV_CMD_MISSION_START, 0, 0, name="mission start", timeout=timeout)
+
+    def home_item(self) -> Waypoint:
+        """Item 0 for an upload: home from HOME_POSITION (GLOBAL frame, degrees, altitude m)."""
+        self.vehicle.wait_for(lambda s: "HOME_POSITION" in s, what="HOME_POSITION")
+        h = self.vehicle.latest["HOME_POSITION"]
+        return Waypoint(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, x=h.latitude / 1e7, y=h.longitude / 1e7,
+                        z=h.altitude / 1000.0)
+
+    def helix(self, centre: tuple[float, float] | None = None, radius: float = PAPER_RADIUS_M,
+              depth_per_turn: float = PAPER_DEPTH_PER_TURN_M, turns: float = 1.0,
+              speed: float = HOLDABLE_SPEED_M_S, clockwise: bool = True, start: bool = True,
+              timeout: float | None = None) -> dict:
+        """Upload a helix mission (DO_CHANGE_SPEED, then NAV_LOITER_TURNS in LOCAL_NED) and start it.
+
+        Defaults: the paper's eq. 16 geometry (100 m radius, 2 m of depth per radian, descending) at a path
+        speed the vehicle can hold. centre (north, east) [m]: default one radius south of the vehicle, so it
+        starts on the circle at the paper's t = 0 point (x = R, y = 0 from the centre). The vehicle must be
+        armed to start (MISSION_START refuses otherwise)."""
+        for label, v in (("radius", radius), ("turns", turns), ("speed", speed)):
+            if not (math.isfinite(v) and v > 0):
+                raise BadInput(f"helix {label} must be > 0, got {v!r}")
+        if not math.isfinite(depth_per_turn):
+            raise BadInput(f"helix depth per turn must be finite, got {depth_per_turn!r}")
+        n, e, d = self.vehicle.position()
+        cn, ce = (n - radius, e) if centre is None else (float(centre[0]), float(centre[1]))
+        end_depth = d + depth_per_turn * turns
+        if end_depth < 0:
+            raise BadInput(f"the helix would end {-end_depth:.2f} m above the surface")
+        items = [self.home_item(),
+                 Waypoint(1, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=speed, param3=-1),
+                 Waypoint(2, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_LOITER_TURNS, param1=turns,
+                          param3=radius if clockwise else -radius, x=cn, y=ce, z=end_depth)]
+        self.upload(items, timeout)
+        length = turns * math.hypot(2 * math.pi * radius, depth_per_turn)
+        out = {"command": "helix", "centre_ne": [cn, ce], "radius": radius, "depth_per_turn": depth_per_turn,
+               "turns": turns, "speed": speed, "start_depth": d, "end_depth": end_depth,
+               "path_length_m": length, "duration_s": length / speed}
+        if start:
+            self.start(timeout)
+        return out
+

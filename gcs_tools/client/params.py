@@ -1,0 +1,140 @@
+"""Parameters (`vehicle.param`): the MAVLink parameter protocol (PARAM_REQUEST_READ/LIST, PARAM_SET and its
+PARAM_VALUE echo) and parameter files (.parm/.param/.params, gcs_tools.paramfile).
+"""
+from __future__ import annotations
+
+import fnmatch
+import math
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from gcs_tools import paramfile
+from gcs_tools.client.errors import BadInput, GcsError, Refused, TimedOut
+
+if TYPE_CHECKING:
+    from gcs_tools.client.vehicle import Vehicle
+
+
+class Params:
+    """The vehicle's parameters: get, set, fetch, show, save, load, diff. Names are upper-cased."""
+
+    def __init__(self, vehicle: "Vehicle"):
+        self.vehicle = vehicle
+        self.types: dict[str, int] = {}       # MAV_PARAM_TYPE of each name heard, for PARAM_SET
+
+    @staticmethod
+    def _pname(msg) -> str:
+        pid = msg.param_id
+        return (pid.decode("ascii", "replace") if isinstance(pid, bytes) else str(pid)).split("\x00")[0]
+
+    def get(self, name: str, timeout: float | None = None) -> float:
+        """A parameter's value (PARAM_REQUEST_READ by name, asked up to 3 times); BadInput if unknown."""
+        name = name.upper()
+        timeout = self.vehicle._timeout(timeout)
+        with self.vehicle._watch("PARAM_VALUE") as w:
+            for _ in range(3):
+                self.vehicle._send(lambda mav: mav.param_request_read_send(
+                    self.vehicle.target_system, self.vehicle.target_component, name.encode("ascii"), -1))
+                msg = w.get(lambda m: self._pname(m) == name, min(1.0, timeout / 3))
+                if msg is not None:
+                    self.types[name] = msg.param_type
+                    return float(msg.param_value)
+        raise BadInput(f"unknown parameter {name} (the vehicle did not answer)")
+
+    def set(self, name: str, value: float, timeout: float | None = None) -> dict:
+        """PARAM_SET, waiting for the PARAM_VALUE echo; Refused if the echo holds another value (with the
+        vehicle's reason), BadInput for a name the vehicle does not answer (ArduPilot's way of saying unknown)."""
+        name = name.upper()
+        value = float(value)
+        if not math.isfinite(value):
+            raise BadInput(f"{name}: value must be finite, got {value!r}")
+        timeout = self.vehicle._timeout(timeout)
+        if name not in self.types:
+            self.get(name, timeout)
+        ptype = self.types[name]
+        with self.vehicle._watch("PARAM_VALUE", "STATUSTEXT") as w:
+            for _ in range(3):
+                self.vehicle._send(lambda mav: mav.param_set_send(
+                    self.vehicle.target_system, self.vehicle.target_component, name.encode("ascii"), value, ptype))
+                msg = w.get(lambda m: m.get_type() == "PARAM_VALUE" and self._pname(m) == name, min(1.0, timeout / 3))
+                if msg is None:
+                    continue
+                if paramfile.same_value(msg.param_value, value):
+                    return {"command": "param set", "name": name, "value": float(msg.param_value)}
+                reasons = w.texts()
+                raise Refused(f"param set {name} {value:g} refused (still {msg.param_value:g})"
+                              + (f": {'; '.join(reasons)}" if reasons else ""))
+        raise TimedOut(f"param set {name}: no PARAM_VALUE echo within {timeout:g} s")
+
+    def fetch(self, timeout: float | None = None) -> dict[str, tuple[float, int]]:
+        """Every parameter {name: (value, MAV_PARAM_TYPE)}: PARAM_REQUEST_LIST, then gaps asked by index."""
+        timeout = self.vehicle._timeout(timeout)
+        deadline = time.monotonic() + timeout
+        by_index: dict[int, tuple[str, float, int]] = {}
+        count = None
+        with self.vehicle._watch("PARAM_VALUE") as w:
+            self.vehicle._send(lambda mav: mav.param_request_list_send(self.vehicle.target_system,
+                                                                       self.vehicle.target_component))
+            while count is None or len(by_index) < count:
+                msg = w.get(lambda m: True, min(0.5, max(0.0, deadline - time.monotonic())))
+                if msg is not None:
+                    if msg.param_index < 0xFFFF and msg.param_count > 0:
+                        count = msg.param_count
+                        by_index[msg.param_index] = (self._pname(msg), float(msg.param_value), msg.param_type)
+                    continue
+                if time.monotonic() >= deadline:
+                    have = len(by_index)
+                    raise TimedOut(f"param list: {have} of {count or '?'} parameters within {timeout:g} s")
+                for i in sorted(set(range(count or 0)) - set(by_index))[:32]:    # ask for what went missing
+                    self.vehicle._send(lambda mav, i=i: mav.param_request_read_send(
+                        self.vehicle.target_system, self.vehicle.target_component, b"", i))
+        values = {n: (v, t) for n, v, t in by_index.values()}
+        self.types.update({n: t for n, (_, t) in values.items()})
+        return values
+
+    def show(self, pattern: str = "*", timeout: float | None = None) -> dict[str, float]:
+        """{name: value} of the parameters matching a shell pattern (case-insensitive)."""
+        values = self.fetch(timeout)
+        return {n: v for n, (v, _) in sorted(values.items()) if fnmatch.fnmatch(n, pattern.upper())}
+
+    def save(self, path: str | Path, timeout: float | None = None) -> dict:
+        """Write every parameter to a .parm/.param/.params file (format by extension)."""
+        paramfile.file_format(path)
+        values = self.fetch(timeout)
+        paramfile.write(path, values, sysid=self.vehicle.target_system or 1)
+        return {"command": "param save", "file": str(path), "count": len(values)}
+
+    def load(self, path: str | Path, timeout: float | None = None) -> dict:
+        """Set every parameter of a file that differs from the vehicle's, then read them all back and
+        verify. Refused listing every name that could not be set (unknown, refused, or not verified)."""
+        entries = paramfile.read(path)
+        current = {n: v for n, (v, _) in self.fetch(timeout).items()}
+        failed, changed = [], []
+        for e in entries:
+            if e.name not in current:
+                failed.append(f"{e.name}: unknown parameter")
+                continue
+            if paramfile.same_value(current[e.name], e.value):
+                continue
+            try:
+                self.set(e.name, e.value, timeout)
+                changed.append(e.name)
+            except GcsError as err:
+                failed.append(str(err))
+        after = {n: v for n, (v, _) in self.fetch(timeout).items()}
+        wrong = [e.name for e in entries if e.name in after and not paramfile.same_value(after[e.name], e.value)
+                 and not any(f.startswith(("param set " + e.name + " ", e.name + ":")) for f in failed)]
+        failed += [f"{n}: reads back {after[n]:g} after loading" for n in wrong]
+        result = {"command": "param load", "file": str(path), "entries": len(entries), "changed": changed,
+                  "failed": failed}
+        if failed:
+            raise Refused(f"param load {path}: {len(failed)} of {len(entries)} failed: " + "; ".join(failed))
+        return result
+
+    def diff(self, path: str | Path, timeout: float | None = None) -> dict:
+        """Differences between a parameter file and the vehicle (see paramfile.diff)."""
+        entries = paramfile.read(path)
+        vehicle = {n: v for n, (v, _) in self.fetch(timeout).items()}
+        return paramfile.diff({e.name: e.value for e in entries}, vehicle)
+
