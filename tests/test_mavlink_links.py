@@ -10,7 +10,8 @@ import pytest
 from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mavlink.links import Signing, key_from_bytes, open_link, parse_url
+from autopilot.mavlink.links import open_link, parse_url
+from autopilot.mavlink.signing import Signing, key_from_bytes
 
 KEY = hashlib.sha256(b"test passphrase").digest()
 

@@ -27,9 +27,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink import commands, messages, targets
 from autopilot.mavlink.ftp import FtpServer
-from autopilot.mavlink.links import Link, Signing, key_from_bytes, load_signing_key, open_link
+from autopilot.mavlink.links import Link, open_link
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.param_protocol import ParamProtocol
+from autopilot.mavlink.signing import Signing, key_from_bytes, load_signing_key
 from autopilot.mavlink.streams import StreamScheduler
 
 M = mavlink

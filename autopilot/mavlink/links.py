@@ -1,4 +1,4 @@
-"""MAVLink links: udpout, udpin and tcpin sockets, one parser per ground station, signing.
+"""MAVLink links: udpout, udpin and tcpin sockets, one parser per ground station.
 
 A *link* is one socket the vehicle was told to use (`udpout:127.0.0.1:14550`, `udpin:0.0.0.0:14551`,
 `tcpin:127.0.0.1:5760`). A *peer* is one ground station heard on a link (one UDP source address or one
@@ -19,27 +19,25 @@ what a flooding peer sends beyond that waits in (or overflows) the kernel's sock
 cannot stall the control loop. Malformed frames, bad CRCs, unknown message ids and bad signatures are
 counted in `LinkStats` and dropped.
 
-Signing (MAVLink 2 message signing): with a key, every frame we send is signed; incoming signed frames are
-checked here (hash first, then the timestamp, so a forged frame cannot poison the replay state, which
-pymavlink's own check would let it do). Frames whose signature is wrong, or whose timestamp is not newer
-than the last one of its stream (link id, system, component), are dropped and counted. Unsigned frames
-are delivered marked `trusted=False`; the endpoint decides what an untrusted frame may do.
+Signing (MAVLink 2 message signing, signing.py): with a key, every frame we send is signed; incoming
+signed frames are checked by the shared `Signing` state (hash first, then the timestamp). Frames whose
+signature is wrong, or whose timestamp is not newer than the last one of its stream (link id, system,
+component), are dropped and counted. Unsigned frames are delivered marked `trusted=False`; the endpoint
+decides what an untrusted frame may do.
 """
 from __future__ import annotations
 
 import errno
-import hashlib
-import os
 import select
 import socket
 import struct
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink.framing import FrameEncoder
+from autopilot.mavlink.signing import Signing
 
 SCHEMES = ("udpout", "udpin", "tcpin")
 MAX_PEERS_PER_LINK = 16          # a spoofing flood of source addresses evicts the stalest peer
@@ -47,11 +45,6 @@ UDP_PEER_TIMEOUT_S = 60.0        # an udpin peer silent this long (wall time) is
 TCP_SEND_BUFFER_MAX = 256 * 1024  # bytes queued for a slow TCP peer before frames are dropped
 TCP_READ_CHUNK = 16 * 1024
 DATAGRAM_MAX = 1400              # bytes of whole frames per held UDP datagram: under a 1500-byte Ethernet MTU
-
-# MAVLink 2 signing: timestamps count 10 us units since 2015-01-01 00:00 UTC (MAVLink signing spec).
-SIGNING_EPOCH_S = 1420070400
-SIGNING_TICKS_PER_S = 100_000
-SIGNING_NEW_STREAM_WINDOW = 60 * SIGNING_TICKS_PER_S   # a new stream may lag our clock by one minute
 
 
 @dataclass
@@ -92,81 +85,6 @@ def parse_url(url: str) -> tuple[str, str, int]:
     if not 0 <= port <= 65535 or (port == 0 and scheme == "udpout"):
         raise ValueError(f"MAVLink link {url!r}: port {port} out of range")
     return scheme, host, port
-
-
-def key_from_bytes(data: bytes) -> bytes:
-    """A 32-byte signing key from the contents of a key file.
-
-    Accepted forms: 32 raw bytes; 64 hexadecimal characters; otherwise a passphrase (one line), hashed
-    with SHA-256 as MAVProxy's `signing setup PASSPHRASE` does, so the same passphrase works on both ends.
-    """
-    if len(data) == 32 and any(b < 0x20 or b > 0x7E for b in data):
-        return bytes(data)
-    try:
-        text = bytes(data).decode("utf-8").strip()
-    except UnicodeDecodeError:
-        raise ValueError("signing key: not 32 raw bytes, 64 hex characters or a text passphrase") from None
-    if not text:
-        raise ValueError("signing key: empty")
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    return hashlib.sha256(text.encode("utf-8")).digest()
-
-
-def load_signing_key(path: str | os.PathLike) -> bytes:
-    """Read a signing key file (see key_from_bytes); ValueError names the file."""
-    try:
-        return key_from_bytes(Path(path).read_bytes())
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
-
-
-def signing_now() -> int:
-    """The current MAVLink signing timestamp (wall clock, 10 us ticks since 2015)."""
-    return int((max(time.time(), SIGNING_EPOCH_S) - SIGNING_EPOCH_S) * SIGNING_TICKS_PER_S)
-
-
-class Signing:
-    """MAVLink 2 signing state shared by every link and peer (like ArduPilot's one signing_streams table).
-
-    outgoing: pymavlink's signing state used to sign every frame we pack.
-    verify(frame) checks an incoming signed frame: "good", "bad" (hash mismatch) or "replay".
-    """
-
-    def __init__(self, key: bytes, link_id: int = 0):
-        if not isinstance(key, (bytes, bytearray)) or len(key) != 32:
-            raise ValueError("signing key must be 32 bytes")
-        self.key = bytes(key)
-        self.outgoing = mavlink.MAVLinkSigning()
-        self.outgoing.secret_key = self.key
-        self.outgoing.sign_outgoing = True
-        self.outgoing.link_id = link_id
-        self.outgoing.timestamp = signing_now()
-        self._streams: dict[tuple[int, int, int], int] = {}
-
-    def verify(self, frame: bytes | bytearray) -> str:
-        """Check a complete signed MAVLink 2 frame (header .. signature)."""
-        if len(frame) < 10 + 2 + 13:
-            return "bad"
-        digest = hashlib.sha256(self.key + bytes(frame[:-6])).digest()[:6]
-        if digest != bytes(frame[-6:]):
-            return "bad"
-        link_id = frame[-13]
-        timestamp = int.from_bytes(frame[-12:-6], "little")
-        stream = (link_id, frame[5], frame[6])
-        last = self._streams.get(stream)
-        now = max(self.outgoing.timestamp, signing_now())
-        if last is not None and timestamp <= last:
-            return "replay"
-        if last is None and timestamp + SIGNING_NEW_STREAM_WINDOW < now:
-            return "replay"
-        self._streams[stream] = timestamp
-        # Our next timestamp is never behind a good one we heard (MAVLink signing spec).
-        self.outgoing.timestamp = max(now, timestamp)
-        return "good"
 
 
 class Peer:
