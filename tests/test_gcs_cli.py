@@ -20,7 +20,10 @@ def gcs(tmp_path_factory):
     port = free_port()
     proc = start_vehicle(tmp_path_factory.mktemp("vehicle") / "store", port, "--no-zenoh")
     try:
-        yield Gcs(port)
+        gcs = Gcs(port)
+        # The vehicle's start-up (imports, compiled kernels) can outlast rov-gcs's 15 s on a loaded machine.
+        gcs.ok("--timeout", "120", "wait", "ready")
+        yield gcs
     finally:
         stop_vehicle(proc)
 
