@@ -28,10 +28,6 @@ FILE_SUFFIXES = (".py", ".md", ".toml", ".parm")
 FOREIGN = {"ArduSub", "ArduCopter", "libraries", "Tools", "src", "msg", "pymavlink", "MAVProxy", "modules",
            "mavproxy_modules", "site-packages", "dialects", "generator"}
 
-# gcs_tools/client.py is being split into the package gcs_tools/client/ by another change of issue 11 (section 4),
-# which rewrites its docstring: until then its one stale name is left to that change. The exemption ends by itself
-# when the file goes (its successors are checked like every other file).
-HANDED_OVER = {"gcs_tools/client.py": "shared/reference/ardusub_conventions.md"}
 
 _PATH = re.compile(r"(?<![\w./:@~$-])((?:\.\./)*(?:[A-Za-z_][\w.-]*/)+[\w.-]*)")
 
@@ -115,8 +111,6 @@ def unresolved(root: Path = ROOT) -> list[str]:
     for path in sources(root):
         for line, text in texts_of(path):
             for name in named_paths(text, tops, made):
-                if HANDED_OVER.get(str(path.relative_to(root))) == name:
-                    continue
                 if not resolves(name, path, root):
                     bad.append(f"{path.relative_to(root)}:{line}: {name}")
     return bad

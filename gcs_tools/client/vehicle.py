@@ -3,7 +3,7 @@
     with Vehicle("udpin:127.0.0.1:14550") as v:
         v.set_mode("GUIDED"); v.arm(); v.goto(5, 0, 3); v.wait_position(5, 0, 3, tol=0.3, timeout=120)
 
-Behaviour follows what ArduSub expects of a GCS (shared/reference/ardusub_conventions.md):
+Behaviour follows what ArduSub expects of a GCS (ArduSub 4.x GCS_Mavlink.cpp and the conventions QGroundControl, MAVProxy and MAVSDK rely on):
 - We are system 255 (MAV_GCS_SYSID's default), component 190 (MAV_COMP_ID_MISSIONPLANNER), MAVLink 2.
 - One background thread reads every message (the latest of each type is kept, and waiters get what they
   asked for); a second sends our HEARTBEAT. ArduSub counts FS_GCS_TIMEOUT in simulated time, so at
