@@ -18,7 +18,7 @@ from pymavlink import mavutil
 
 from gcs_tools import plot, record
 from gcs_tools.client import Vehicle
-from tests.gcs_helpers import ROV_GCS, free_port, start_vehicle, stop_vehicle
+from tests.gcs_helpers import ROV_GCS, Lines, free_port, start_vehicle, stop_vehicle
 
 
 pytestmark = pytest.mark.slow    # rov-vehicle and rov-gcs subprocesses
@@ -40,7 +40,8 @@ def flight(tmp_path_factory):
             recorder = subprocess.Popen([ROV_GCS, "--connect", f"udpin:127.0.0.1:{tlog_port}", "--json", "record",
                                          str(rec_path), "--zenoh", zenoh, "--tlog", str(tlog_path)],
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            time.sleep(1.5)                        # the recorder's session is up before the flight
+            Lines(recorder.stderr).wait_for("recording to", 120)   # its session is up (the line it prints once
+            time.sleep(0.5)                                          # subscribed) before the flight
             v.set_mode("GUIDED")
             time.sleep(2.0)                        # GUIDED long enough to be recorded by a slow-starting recorder
             v.arm()
