@@ -85,7 +85,11 @@ def flight(tmp_path_factory):
                 best = max(best, (count, png))
                 if count >= ORANGE_PIXELS:
                     time.sleep(6)                  # a few more seconds of flight and trail for the picture
-                    best = (orange_in_viewport(png := browser.screenshot()), png)
+                    try:
+                        later = browser.screenshot()
+                        best = max(best, (orange_in_viewport(later), later))
+                    except TimeoutError:           # a starved renderer: the first picture stands
+                        pass
                     break
             out["orange"], out["png"] = best
             (tmp / "view.png").write_bytes(best[1])
