@@ -15,6 +15,10 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 
+# Imported once by the fork server the local workers are forked from (numpy, the plant's and autopilot's
+# compiled kernels, the experiments), so a worker starts in well under a second.
+WORKER_PRELOAD = ("numpy", "distributed", "gcs_tools.lab.campaign.runs")
+
 
 def local_cores() -> int:
     """The cores this process may use (the default number of local workers)."""
@@ -43,11 +47,14 @@ class Engine:
         if self.scheduler:
             self.client = Client(self.scheduler, timeout="20s")
         else:
-            # fork, not spawn, where there is one: the workers start with the modules this process has imported
-            # (numpy, numba's compiled kernels, the experiment) instead of importing them again, 16 s each on a
-            # loaded 2-core machine against under 2 s (the lab's process pool forked too)
-            if "fork" in multiprocessing.get_all_start_methods():
-                dask.config.set({"distributed.worker.multiprocessing-method": "fork"})
+            # forkserver, not fork or spawn, where there is one. fork copies this process while its threads (the
+            # client's event loop, Zenoh's runtime, numba's) may hold locks: a forked worker was seen to hang at
+            # 0 % CPU for 20 minutes. spawn re-imports everything in every worker (16 s each on a loaded 2-core
+            # machine). The fork server is a fresh single-threaded process that imports the experiment's modules
+            # once (WORKER_PRELOAD) and forks each worker from that clean state.
+            if "forkserver" in multiprocessing.get_all_start_methods():
+                multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
+                dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"})
             self.cluster = LocalCluster(n_workers=self.workers or local_cores(), threads_per_worker=1,
                                         processes=True, host="127.0.0.1", scheduler_port=0,
                                         # the scheduler's HTTP server (health, and the dashboard if asked)
