@@ -247,3 +247,16 @@ def test_held_frames_leave_in_whole_frame_datagrams_under_the_size_limit():
         assert parse(gcs.recvfrom(65535)[0])[0].get_type() == "HEARTBEAT"
     finally:
         gcs.close(), link.close()
+
+
+def test_signing_remembers_a_bounded_number_of_streams_and_still_refuses_a_forgotten_streams_replay():
+    from autopilot.mavlink.signing import MAX_SIGNING_STREAMS
+    signing = Signing(KEY)
+    mav, out = packer(key=KEY)
+    first = heartbeat_frame(mav, out)
+    assert signing.verify(first) == "good"
+    for n in range(1000):                          # a thousand spoofed (system, component) streams
+        spoofed, spoofed_out = packer(system=n % 250 + 1, component=n // 250 + 1, key=KEY)
+        assert signing.verify(heartbeat_frame(spoofed, spoofed_out)) == "good"
+    assert len(signing._streams) == MAX_SIGNING_STREAMS
+    assert signing.verify(first) == "replay"       # forgotten, but not newer than what was last heard

@@ -57,6 +57,10 @@ def signing_now() -> int:
     return int((max(time.time(), SIGNING_EPOCH_S) - SIGNING_EPOCH_S) * SIGNING_TICKS_PER_S)
 
 
+# (link id, system, component) streams remembered for the replay check; spoofed system ids evict the stalest.
+MAX_SIGNING_STREAMS = 64
+
+
 class Signing:
     """MAVLink 2 signing state shared by every link and peer (like ArduPilot's one signing_streams table).
 
@@ -74,6 +78,7 @@ class Signing:
         self.outgoing.link_id = link_id
         self.outgoing.timestamp = signing_now()
         self._streams: dict[tuple[int, int, int], int] = {}
+        self._forgotten_up_to = -1      # the newest timestamp of a stream forgotten to stay within the cap
 
     def verify(self, frame: bytes | bytearray) -> str:
         """Check a complete signed MAVLink 2 frame (header .. signature)."""
@@ -89,9 +94,14 @@ class Signing:
         now = max(self.outgoing.timestamp, signing_now())
         if last is not None and timestamp <= last:
             return "replay"
-        if last is None and timestamp + SIGNING_NEW_STREAM_WINDOW < now:
+        if last is None and (timestamp + SIGNING_NEW_STREAM_WINDOW < now or timestamp <= self._forgotten_up_to):
             return "replay"
+        self._streams.pop(stream, None)          # re-inserted last: the dict is ordered by last heard
         self._streams[stream] = timestamp
+        if len(self._streams) > MAX_SIGNING_STREAMS:
+            # Forget the stalest stream, but keep its last timestamp as a floor for every new stream, so
+            # none of its frames can be replayed (ArduPilot instead refuses new streams once full).
+            self._forgotten_up_to = max(self._forgotten_up_to, self._streams.pop(next(iter(self._streams))))
         # Our next timestamp is never behind a good one we heard (MAVLink signing spec).
         self.outgoing.timestamp = max(now, timestamp)
         return "good"

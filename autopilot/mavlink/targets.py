@@ -85,17 +85,38 @@ def _apply_target(ap, mask: int, position, velocity, yaw: float, yaw_rate: float
     return Refused("position target ignores both position and velocity")
 
 
+def _used(ignore_bits: int, values) -> np.ndarray:
+    """The three axes as floats, an ignored axis (its bit set in ignore_bits: x=1, y=2, z=4) as 0."""
+    return np.array([0.0 if ignore_bits & (1 << i) else float(v) for i, v in enumerate(values)])
+
+
+def _non_finite(msg, position):
+    """A Refused for a used field that is NaN or infinite (MAVLink lets a sender mark a field unused with
+    its type_mask bit, never with NaN), or None. position: the message's three position fields."""
+    mask = msg.type_mask
+    for name, shift, values in (("position", 0, position), ("velocity", 3, (msg.vx, msg.vy, msg.vz))):
+        for i, v in enumerate(values):
+            if not (mask >> shift) & (1 << i) and not math.isfinite(v):
+                return Refused(f"{name} target must be finite")
+    if not mask & YAW_IGNORE and not math.isfinite(msg.yaw):
+        return Refused("yaw target must be finite")
+    if not mask & YAW_RATE_IGNORE and not math.isfinite(msg.yaw_rate):
+        return Refused("yaw rate target must be finite")
+    return None
+
+
 def set_position_target_local_ned(ap, msg):
     frame = msg.coordinate_frame
     if frame not in LOCAL_FRAMES:
         return Refused(f"SET_POSITION_TARGET_LOCAL_NED frame {frame} is not supported")
     est = ap.estimate
-    position = np.array([msg.x, msg.y, msg.z], dtype=float)
-    velocity = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
-    if not (np.all(np.isfinite(position)) or msg.type_mask & POS_IGNORE == POS_IGNORE):
-        return Refused("position target must be finite")
-    if not (np.all(np.isfinite(velocity)) or msg.type_mask & VEL_IGNORE == VEL_IGNORE):
-        return Refused("velocity target must be finite")
+    refused = _non_finite(msg, (msg.x, msg.y, msg.z))
+    if refused is not None:
+        return refused
+    # Ignored fields may hold anything (NaN, inf): zero them before the body-frame rotation, where
+    # inf * 0 would make NaN (and numpy warn) in the axes that are used.
+    position = _used(msg.type_mask & POS_IGNORE, (msg.x, msg.y, msg.z))
+    velocity = _used((msg.type_mask & VEL_IGNORE) >> 3, (msg.vx, msg.vy, msg.vz))
     if frame in BODY_FRAMES:
         yaw = float(est.euler[2])
         position = _rotate_yaw(position, yaw)
@@ -110,11 +131,12 @@ def set_position_target_global_int(ap, msg):
     frame = msg.coordinate_frame
     if frame not in GLOBAL_FRAMES:
         return Refused(f"SET_POSITION_TARGET_GLOBAL_INT frame {frame} is not supported")
-    velocity = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+    refused = _non_finite(msg, (0.0, 0.0, msg.alt))
+    if refused is not None:
+        return refused
+    velocity = _used((msg.type_mask & VEL_IGNORE) >> 3, (msg.vx, msg.vy, msg.vz))
     position = np.full(3, np.nan)
     if not msg.type_mask & Z_IGNORE:
-        if not math.isfinite(msg.alt):
-            return Refused("target altitude must be finite")
         alt_amsl = msg.alt + (ap.origin.alt_m if frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT else 0.0)
         position[2] = ap.origin.alt_m - alt_amsl                  # depth: the origin's altitude is the surface
         if (msg.type_mask & POS_IGNORE) == 0:
@@ -130,7 +152,12 @@ def set_attitude_target(ap, msg):
     if mask & ATT_ATTITUDE_IGNORE:
         return Refused("SET_ATTITUDE_TARGET without an attitude is not supported")
     thrust = 0.5 if mask & ATT_THRUST_IGNORE else float(msg.thrust)
+    if not all(math.isfinite(v) for v in msg.q) or not math.isfinite(thrust):
+        return Refused("attitude target must be finite")
+    body = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+    if any(not math.isfinite(r) for bit, r in zip(ATT_RATE_IGNORE, body) if not mask & bit):
+        return Refused("attitude rate target must be finite")
     rates = [math.nan if mask & bit else float(r)
-             for bit, r in zip(ATT_RATE_IGNORE, (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate))]
+             for bit, r in zip(ATT_RATE_IGNORE, body)]
     body_rates = None if all(math.isnan(r) for r in rates) else np.array(rates)
     return ap.set_guided_attitude(np.array(msg.q, dtype=float), thrust, body_rates=body_rates)
