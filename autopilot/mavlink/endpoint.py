@@ -31,7 +31,7 @@ from autopilot.mavlink.links import Link, open_link
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.param_protocol import ParamProtocol
 from autopilot.mavlink.signing import Signing, key_from_bytes, load_signing_key
-from autopilot.mavlink.streams import StreamScheduler
+from autopilot.mavlink.streams import LinkBudget, StreamScheduler, frame_bytes
 
 M = mavlink
 COMPONENT = M.MAV_COMP_ID_AUTOPILOT1
@@ -85,6 +85,7 @@ class MavlinkEndpoint:
             self.close()
             raise
         self.streams = {link: StreamScheduler(messages.BUILDERS) for link in self.links}
+        self.budgets = {link: LinkBudget() for link in self.links}     # MAV_LINK_BPS, one bucket per link
         self.params_protocol = ParamProtocol()
         self.missions = MissionProtocol(self.system, COMPONENT, clock)
         self.ftp = FtpServer()
@@ -244,7 +245,11 @@ class MavlinkEndpoint:
         if ap.mission.changed != self._last_mission_change:
             self._last_mission_change = ap.mission.changed
             self.broadcast_values(*messages.mission_current(ap, t))
+        rate_bps = ap.params["MAV_LINK_BPS"]
         for link in self.links:
+            budget = self.budgets[link]
+            if rate_bps:
+                budget.refill(rate_bps, t, link.stats.bytes_out)
             due = self.streams[link].due(t)
             if not due or not link.peers:
                 continue
@@ -252,8 +257,12 @@ class MavlinkEndpoint:
                 if msg_id not in built:
                     built[msg_id] = messages.build_values(msg_id, ap, t)
                 message = built[msg_id]
-                if message is not None:
-                    link.broadcast_values(*message)
+                if message is None:
+                    continue
+                if (rate_bps and msg_id != M.MAVLINK_MSG_ID_HEARTBEAT
+                        and not budget.allows(frame_bytes(message[0]) * len(link.peers))):
+                    continue
+                link.broadcast_values(*message)
 
     def _send_events(self, ap) -> None:
         events, self._event_cursor = ap.events_since(self._event_cursor)

@@ -61,6 +61,7 @@ class LinkStats:
     bad_signatures: int = 0
     replays: int = 0
     sent: int = 0
+    bytes_out: int = 0
     send_errors: int = 0
     dropped_frames: int = 0
 
@@ -119,6 +120,7 @@ class Peer:
         except (struct.error, ValueError, TypeError, IndexError):
             self.link.stats.send_errors += 1
             return False
+        self.link.stats.bytes_out += len(frame)
         self.link._transmit(self, frame)
         return True
 

@@ -167,3 +167,42 @@ class StreamScheduler:
                 earliest = next_t
         self._earliest = earliest
         return out
+
+
+# A budget holds at most this many seconds of bytes: a link that was idle may burst one second's worth.
+LINK_BURST_S = 1.0
+FRAME_OVERHEAD = 12       # MAVLink 2 header (10) and CRC (2) around a payload
+
+
+def frame_bytes(cls) -> int:
+    """The largest MAVLink 2 frame of a message class [bytes] (v2 trims trailing zeros, so often less)."""
+    return cls.unpacker.size + FRAME_OVERHEAD
+
+
+class LinkBudget:
+    """Bytes per second a link may carry (MAV_LINK_BPS), as a token bucket on simulated time, so a
+    50 Hz-everything request cannot flood a slow radio. Everything sent on the link is paid for (refill()
+    reads the link's byte counter), but only telemetry streams ask first: HEARTBEAT and replies (ACKs,
+    PARAM_VALUE, mission items) go out whatever the balance, and the streams wait until it recovers.
+    """
+
+    def __init__(self):
+        self.tokens = 0.0           # bytes that may still be sent [B]; negative after unasked-for traffic
+        self.throttled = 0          # stream messages skipped for want of budget
+        self._last_t: float | None = None
+        self._last_bytes = 0
+        self._pending = 0
+
+    def refill(self, rate_bps: float, t: float, bytes_out: int) -> None:
+        """Credit rate_bps for the simulated time since the last refill and debit what was sent since."""
+        dt = 0.0 if self._last_t is None or t < self._last_t else t - self._last_t
+        self.tokens = min(self.tokens + rate_bps * dt - (bytes_out - self._last_bytes), rate_bps * LINK_BURST_S)
+        self._last_t, self._last_bytes, self._pending = t, bytes_out, 0
+
+    def allows(self, n_bytes: int) -> bool:
+        """Whether a stream message of n_bytes fits this poll (what it spends is debited at the next refill)."""
+        if self.tokens - self._pending < n_bytes:
+            self.throttled += 1
+            return False
+        self._pending += n_bytes
+        return True

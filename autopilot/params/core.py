@@ -34,6 +34,12 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef(name="MAV_GCS_SYSID", type=INT16, default=255, min=1, max=255, units="",
              description="MAVLink system ID of the ground station whose HEARTBEAT and MANUAL_CONTROL are obeyed and "
                          "reset the GCS failsafe timer."),
+    # A link budget as ArduPilot's per-channel bandwidth estimate from SERIALn_BAUD (GCS_MAVLINK::txspace):
+    # telemetry streams are skipped when a link has spent its bytes; HEARTBEAT and replies never are.
+    ParamDef(name="MAV_LINK_BPS", type=INT32, default=0, min=0, max=12_500_000, units="B/s",
+             description="Bytes per second each MAVLink link may carry (0: no cap; 960 is a 9600-baud radio). "
+                         "Telemetry streams are throttled to fit; HEARTBEAT, command ACKs and protocol replies "
+                         "are always sent and count against the budget."),
     # Older ArduPilot (ArduSub 3.x/4.0) had SYSID_SW_TYPE, 40 for ArduSub; QGC's APM plugin names it as the
     # parameter that marks the autopilot component (getDefaultComponentIdParam). Harmless, so kept.
     ParamDef(name="SYSID_SW_TYPE", type=INT8, default=40, min=0, max=127, units="",

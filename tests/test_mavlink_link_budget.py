@@ -1,0 +1,77 @@
+"""MAV_LINK_BPS: a 50 Hz-everything request cannot flood a slow link. Telemetry streams are throttled to the
+link's byte budget (on simulated time), while HEARTBEAT (1 Hz) and command ACKs still get through."""
+from __future__ import annotations
+
+import socket
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mavlink import MavlinkEndpoint
+from sim.sitl import SimulatedVehicle
+
+M = mavlink
+
+
+class Out:
+    def __init__(self):
+        self.frames = []
+
+    def write(self, b):
+        self.frames.append(bytes(b))
+
+
+def _flooded_link(bps: int, sim_s: float = 20.0):
+    """Bytes received per simulated second, heartbeats seen and whether a command was ACKed, on a link whose
+    ground station asked for every stream at 50 Hz, with MAV_LINK_BPS = bps."""
+    v = SimulatedVehicle()
+    v.params["MAV_LINK_BPS"] = bps
+    ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+    s.bind(("127.0.0.1", 0))
+    s.setblocking(False)
+    out = Out()
+    mav = M.MAVLink(out, 255, 190)
+    parser = M.MAVLink(None)
+    address = ep.links[0].local_address
+
+    def send(msg):
+        mav.send(msg)
+        s.sendto(out.frames.pop(), address)
+
+    received, heartbeats, acks = 0, 0, 0
+    try:
+        send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+        send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 50, 1))
+        v.run(1.0)
+        t0 = v.time_s
+        while v.time_s < t0 + sim_s:
+            if int(v.time_s * 50) % 100 == 0:           # a command every 2 s of simulated time
+                send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                                                    0, 1, 0, 0, 0, 0, 0, 0))
+            v.run(0.02)
+            while True:
+                try:
+                    data = s.recv(65535)
+                except BlockingIOError:
+                    break
+                received += len(data)
+                for m in parser.parse_buffer(data) or []:
+                    heartbeats += m.get_type() == "HEARTBEAT"
+                    acks += m.get_type() == "COMMAND_ACK"
+        return received / sim_s, heartbeats, acks, ep.budgets[ep.links[0]].throttled
+    finally:
+        s.close(), ep.close()
+
+
+def test_a_9600_baud_budget_throttles_streams_but_heartbeat_and_acks_get_through():
+    free_bps, free_beats, free_acks, free_throttled = _flooded_link(0)
+    capped_bps, beats, acks, throttled = _flooded_link(960)        # 9600 baud, 8N1: 960 bytes/s
+    print(f"\n50 Hz everything: {free_bps:.0f} B/s uncapped, {capped_bps:.0f} B/s with MAV_LINK_BPS 960")
+    assert free_throttled == 0 and free_bps > 10 * 960         # the request does flood an uncapped link
+    assert throttled > 0
+    assert capped_bps <= 960 * 1.1                              # within the budget (plus the 1 s burst)
+    assert capped_bps > 960 * 0.5                               # and the budget is used, not starved
+    assert beats >= 19 and free_beats >= 19                     # 1 Hz HEARTBEAT over 20 s either way
+    assert acks >= 9 and acks == free_acks                      # every command answered
