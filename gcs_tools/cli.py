@@ -1,21 +1,26 @@
 """rov-gcs: a command-line ground station for an ArduSub-compatible vehicle (and for scripts).
 
-    rov-gcs [--connect URL] [--json] [--timeout S] COMMAND ...
+    rov-gcs [--connect URL] [--sysid N] [--json] [--timeout S] COMMAND ...
 
 Each run connects (default udpin:127.0.0.1:14550, where `rov-vehicle` sends), waits for the vehicle's
 heartbeat, beats itself while it runs, does one command and exits: 0 on success, else a one-line reason on
-stderr and 1 refused by the vehicle, 2 bad input or file, 3 no vehicle, 4 timed out. --json prints the
-result as one JSON object. Angles on the command line are degrees; positions metres NED from home.
+stderr and 1 refused by the vehicle, 2 bad input or file, 3 no vehicle (or the port is another program's),
+4 timed out. --json prints the result as one JSON object. Angles on the command line are degrees; positions
+metres NED from home; depth metres down. `rov-gcs COMMAND --help` gives each option's default and units.
 
-Between two runs nobody beats: at --speedup 10 ArduSub's 5 s FS_GCS_TIMEOUT is 0.5 s of wall time, so a
-script of separate commands raises it first (`rov-gcs param set FS_GCS_TIMEOUT 60`), or uses the Python
-API (gcs_tools.client.Vehicle), which keeps one connection.
+Several vehicles on one port: --sysid chooses (a run that heard more than one says which it talked to).
+A UDP port has one listener: a port another program holds is refused (two listeners would split the
+stream); give the vehicle a second link (`rov-vehicle --mavlink udpout:127.0.0.1:14550 --mavlink
+udpout:127.0.0.1:14551`) for a recorder, which then beats (`rov-gcs --connect udpin:127.0.0.1:14551 record
+run.npz --tlog run.tlog`). Between two runs only such a recorder beats; rov-vehicle counts FS_GCS_TIMEOUT in
+wall seconds, so the gaps of a script of separate runs stay inside it.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import re
 import signal
 import sys
 import threading
@@ -23,7 +28,7 @@ import time
 
 from gcs_tools import client as gcs
 from gcs_tools import conventions
-from gcs_tools import waypoints
+from gcs_tools import faults, waypoints
 from gcs_tools.paramfile import ParamFileError
 from gcs_tools.view import options as view_options
 from gcs_tools.waypoints import WaypointFileError
@@ -49,70 +54,136 @@ def _finite(text: str) -> float:
     return v
 
 
+def _identifier(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number 1..255, got {text!r}") from None
+    if not 1 <= v <= 255:
+        raise argparse.ArgumentTypeError(f"expected a whole number 1..255, got {text!r}")
+    return v
+
+
+def _stick(text: str) -> float:
+    v = _finite(text)
+    if not -1.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a stick position in -1..1, got {text!r}")
+    return v
+
+
+class _Help(argparse.HelpFormatter):
+    """Every option's default in its help line, as ArgumentDefaultsHelpFormatter writes it, but not for
+    flags and options whose help already says what happens without them."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text or action.default is None or action.default is False
+                or action.default == argparse.SUPPRESS or not action.option_strings):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+class _RawHelp(_Help, argparse.RawDescriptionHelpFormatter):
+    """_Help, with the module docstring's layout kept for `rov-gcs --help`."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = conventions.Parser(prog="rov-gcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--connect", default=gcs.DEFAULT_URL, metavar="URL", help=f"MAVLink link (default {gcs.DEFAULT_URL})")
+    p = conventions.Parser(prog="rov-gcs", description=__doc__, formatter_class=_RawHelp)
+    p.add_argument("--connect", default=gcs.DEFAULT_URL, metavar="URL", help="MAVLink link (pymavlink URL)")
+    p.add_argument("--sysid", type=_identifier, default=None, metavar="N",
+                   help="the vehicle to talk to, when several send to one port (default: the first heard)")
+    p.add_argument("--target-component", type=_identifier, default=None, metavar="N",
+                   help="its autopilot component (default: the first heard of that sysid, ArduPilot's 1)")
     p.add_argument("--json", action="store_true", help="print results as JSON")
     p.add_argument("--timeout", type=_positive, default=10.0, metavar="S",
-                   help="seconds to wait for the vehicle and each answer (default 10)")
+                   help="wall seconds to wait for the vehicle and each answer")
     p.add_argument("--heartbeat-hz", type=_positive, default=None, metavar="HZ",
                    help="our heartbeat rate, wall Hz (default: 2 Hz of the vehicle's clock, so faster at a speedup)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 bytes, 64 hex chars or a passphrase)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    s = sub.add_parser("status", help="the vehicle's state (once, or --watch until interrupted)")
-    s.add_argument("--watch", action="store_true")
-    s.add_argument("--interval", type=_positive, default=1.0, metavar="S")
+    def command(name: str, help: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=help, formatter_class=_Help)
+
+    s = command("status", "the vehicle's state (once, or --watch until interrupted)")
+    s.add_argument("--watch", action="store_true", help="print the state every --interval")
+    s.add_argument("--interval", type=_positive, default=1.0, metavar="S", help="wall seconds between lines")
     for name in ("arm", "disarm"):
-        sub.add_parser(name, help=f"{name} the motors").add_argument("--force", action="store_true")
-    sub.add_parser("mode", help="change flight mode").add_argument("name", help=", ".join(gcs.MODES))
-    sub.add_parser("depth", help="depth target [m] (GUIDED, or ALT_HOLD)").add_argument("depth", type=_finite)
-    s = sub.add_parser("goto", help="GUIDED position target N E D [m]")
+        command(name, f"{name} the motors").add_argument("--force", action="store_true",
+                                                         help="skip the vehicle's checks (ArduPilot's magic 2989/21196)")
+    command("mode", "change flight mode").add_argument("name", help=", ".join(gcs.MODES))
+    command("depth", "depth target [m below the surface] (GUIDED, or ALT_HOLD)").add_argument(
+        "depth", type=_finite, help="metres down, >= 0")
+    s = command("goto", "GUIDED position target N E D [m NED from home]")
     for axis in ("north", "east", "down"):
-        s.add_argument(axis, type=_finite)
-    s.add_argument("--yaw", type=_finite, metavar="DEG")
-    s = sub.add_parser("attitude", help="GUIDED attitude target [deg], streamed for --duration vehicle seconds")
+        s.add_argument(axis, type=_finite, help=f"{axis} [m]")
+    s.add_argument("--yaw", type=_finite, metavar="DEG", help="heading [deg clockwise from north] (default: kept)")
+    s = command("attitude", "GUIDED attitude target [deg], streamed for --duration vehicle seconds")
     for axis in ("roll", "pitch", "yaw"):
-        s.add_argument(axis, type=_finite)
+        s.add_argument(axis, type=_finite, help=f"{axis} [deg]")
     s.add_argument("--thrust", type=_finite, default=0.5, help="0..1, 0.5 holds depth")
-    s.add_argument("--duration", type=_positive, default=3.0, metavar="S")
-    s = sub.add_parser("helix", help="fly a NAV_LOITER_TURNS helix (default: the paper's eq. 16 geometry)")
-    s.add_argument("--centre", type=_finite, nargs=2, metavar=("N", "E"), help="default: one radius south")
-    s.add_argument("--radius", type=_positive, default=gcs.PAPER_RADIUS_M)
-    s.add_argument("--depth-per-turn", type=_finite, default=gcs.PAPER_DEPTH_PER_TURN_M, metavar="M")
-    s.add_argument("--turns", type=_positive, default=1.0)
-    s.add_argument("--speed", type=_positive, default=gcs.HOLDABLE_SPEED_M_S, metavar="M/S")
+    s.add_argument("--duration", type=_positive, default=3.0, metavar="S", help="vehicle seconds")
+    s = command("drive", "joystick-style driving (MANUAL_CONTROL) for --duration vehicle seconds, then sticks centred")
+    s.add_argument("--forward", type=_stick, default=0.0, metavar="F", help="surge stick, -1..1 (+ ahead)")
+    s.add_argument("--lateral", type=_stick, default=0.0, metavar="L", help="sway stick, -1..1 (+ starboard)")
+    s.add_argument("--down", type=_stick, default=0.0, metavar="D", help="heave stick, -1..1 (+ descends)")
+    s.add_argument("--yaw", type=_stick, default=0.0, metavar="R", help="yaw stick, -1..1 (+ clockwise)")
+    s.add_argument("--duration", type=_positive, default=3.0, metavar="S", help="vehicle seconds")
+    s = command("helix", "fly a NAV_LOITER_TURNS helix (default: the paper's eq. 16 geometry)")
+    s.add_argument("--centre", type=_finite, nargs=2, metavar=("N", "E"),
+                   help="centre [m NED] (default: one radius south)")
+    s.add_argument("--radius", type=_positive, default=gcs.PAPER_RADIUS_M, metavar="M", help="radius [m]")
+    depth = s.add_mutually_exclusive_group()
+    depth.add_argument("--depth-per-turn", type=_finite, default=None, metavar="M",
+                       help=f"descent per turn [m, + down] (default: the paper's {gcs.PAPER_DEPTH_PER_TURN_M:.4g})")
+    depth.add_argument("--depth-per-rad", type=_finite, default=None, metavar="M",
+                       help="the same per radian [m/rad] (the paper's eq. 16 form: 2 m/rad), as rov-lab helix")
+    s.add_argument("--turns", type=_positive, default=1.0, help="number of turns")
+    s.add_argument("--speed", type=_positive, default=gcs.HOLDABLE_SPEED_M_S, metavar="M/S", help="path speed [m/s]")
     s.add_argument("--ccw", action="store_true", help="counter-clockwise seen from above")
     s.add_argument("--no-start", action="store_true", help="upload only")
 
-    s = sub.add_parser("mission", help="mission upload|download FILE (QGC WPL 110), start, clear")
+    s = command("mission", "mission upload|download FILE (QGC WPL 110), start, clear")
     s.add_argument("action", choices=("upload", "download", "start", "clear"))
-    s.add_argument("file", nargs="?")
-    s = sub.add_parser("param", help="param get NAME | set NAME VALUE | show [PATTERN] | save|load|diff FILE")
-    s.add_argument("action", choices=("get", "set", "show", "save", "load", "diff"))
-    s.add_argument("args", nargs="*")
-    s = sub.add_parser("wait", help="wait depth D | position N E D | mode NAME | armed | disarmed | ready | "
-                                    "mission-complete")
+    s.add_argument("file", nargs="?", help="a .waypoints file (upload, download)")
+    s = command("param", "param get NAME | set NAME VALUE | show [PATTERN] | save|load|diff FILE | reset")
+    s.add_argument("action", choices=("get", "set", "show", "save", "load", "diff", "reset"))
+    s.add_argument("args", nargs="*", help="NAME [VALUE], PATTERN or FILE (.parm, .param, .params)")
+    s.add_argument("--reboot", action="store_true", help="reset: reboot the vehicle afterwards (ArduSub needs it)")
+    s = command("fault", "inject a simulated fault (the vehicle's SIM_ parameters, as ArduPilot SITL): "
+                         "fault thruster N --off | dvl dropout | position bias N E | depth ok | leak | clear | show")
+    s.add_argument("kind", help=", ".join(faults.KINDS))
+    s.add_argument("args", nargs="*", help="thruster: its number (1..); dvl, position, depth: dropout, ok, or bias "
+                                           "and the values (dvl VX VY VZ [m/s], position N E [m], depth D [m])")
+    s.add_argument("--off", action="store_true", help="thruster: dead (the default); leak: dry again")
+    s.add_argument("--on", action="store_true", help="thruster: working again")
+    s.add_argument("--scale", type=_finite, default=None, metavar="X",
+                   help="thruster: its command times X in 0..1 (one factor for every failed thruster)")
+    s = command("wait", "wait depth D | position N E D | mode NAME | armed | disarmed | ready | mission-complete")
     s.add_argument("condition", choices=("depth", "position", "mode", "armed", "disarmed", "ready", "mission-complete"))
-    s.add_argument("args", nargs="*")
-    s.add_argument("--tol", type=_positive, default=None, metavar="M", help="depth 0.1 m, position 0.5 m")
-    s.add_argument("--timeout", type=_positive, default=60.0, dest="wait_timeout", metavar="S")
+    s.add_argument("args", nargs="*", help="D [m], N E D [m] or NAME")
+    s.add_argument("--tol", type=_positive, default=None, metavar="M", help="tolerance [m] (default: depth 0.1, position 0.5)")
+    s.add_argument("--timeout", type=_positive, default=60.0, dest="wait_timeout", metavar="S", help="wall seconds")
 
-    s = sub.add_parser("record", help="record Zenoh telemetry to OUT (MCAP; .npz by its suffix), optionally MAVLink to --tlog")
+    s = command("record", "record Zenoh telemetry to OUT (MCAP; .npz by its suffix) and, with --tlog, the MAVLink "
+                          "stream on --connect; with --tlog the recorder is a ground station: it beats, so the "
+                          "vehicle's GCS failsafe holds off while it runs (unless --passive)")
     s.add_argument("out", nargs="?", help="FILE.mcap (the default format) or FILE.npz")
     s.add_argument("--mcap", metavar="FILE", help="the MCAP file (instead of OUT)")
     s.add_argument("--duration", type=_positive, default=None, metavar="S", help="wall seconds (default: until interrupted)")
-    s.add_argument("--sysid", type=int, default=1)
-    s.add_argument("--zenoh", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
-    s.add_argument("--tlog", metavar="FILE", help="also log the MAVLink stream heard on --connect (passively)")
+    s.add_argument("--sysid", type=_identifier, default=None, dest="record_sysid", metavar="N",
+                   help="the vehicle's sysid on zenoh (default: rov-gcs --sysid, else the one heard, else 1)")
+    s.add_argument("--zenoh", default="tcp/127.0.0.1:7447", metavar="ENDPOINT", help="the vehicle's zenoh endpoint")
+    s.add_argument("--tlog", metavar="FILE", help="also log the MAVLink stream heard on --connect (a port of its own)")
+    s.add_argument("--passive", action="store_true", help="with --tlog: listen only, send no heartbeat")
     s = sub.add_parser("convert", help="a MAVLink telemetry log (.tlog) to MCAP (Foxglove, PlotJuggler, Rerun)")
     s.add_argument("tlog")
     s.add_argument("--mcap", required=True, metavar="OUT")
     view_options.add_parser(sub)
-    s = sub.add_parser("plot", help="PNG figures and tracking figures from a recording")
-    s.add_argument("recording")
-    s.add_argument("--out", required=True, metavar="DIR")
-    s.add_argument("--no-progress", action="store_true")
+    s = command("plot", "PNG figures and tracking figures from a recording (MCAP or .npz) or a MAVLink log (.tlog)")
+    s.add_argument("recording", help="an MCAP or .npz of rov-gcs record, or a .tlog")
+    s.add_argument("--out", required=True, metavar="DIR", help="where the PNGs and tracking.json go")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--all-modes", action="store_true", help="tracking over every mode, not only AUTO")
     conventions.finish(p, "rov-gcs")
     return p
@@ -146,8 +217,26 @@ def run_param(v: gcs.Vehicle, args) -> dict:
         if len(args.args) > 1:
             raise gcs.BadInput("usage: param show [PATTERN]")
         return {"params": v.param_show(args.args[0] if args.args else "*")}
+    if a == "reset":
+        _need(args, 0, "param reset [--reboot]")
+        return v.param_reset(reboot=args.reboot)
     (path,) = _need(args, 1, f"param {a} FILE")
     return {"save": v.param_save, "load": v.param_load, "diff": v.param_diff}[a](path)
+
+
+def run_fault(v: gcs.Vehicle, args) -> dict:
+    current = v.param_show("SIM_*")
+    if not current:
+        raise gcs.BadInput("the vehicle has no SIM_ fault parameters (only a simulated vehicle, rov-vehicle, has them)")
+    if args.kind == "show":
+        return {"params": current}
+    try:
+        wanted = faults.changes(args.kind, args.args, current, off=args.off, on=args.on, scale=args.scale)
+    except faults.FaultUsage as e:
+        raise gcs.BadInput(str(e)) from None
+    for name, value in wanted.items():
+        v.param_set(name, value)
+    return {"command": f"fault {args.kind}", "set": wanted}
 
 
 def run_mission(v: gcs.Vehicle, args) -> dict:
@@ -192,15 +281,23 @@ def run_vehicle_command(v: gcs.Vehicle, args) -> dict:
     if c == "depth":
         return v.set_depth(args.depth)
     if c == "goto":
-        return v.goto(args.north, args.east, args.down, None if args.yaw is None else math.radians(args.yaw))
+        r = v.goto(args.north, args.east, args.down, None if args.yaw is None else math.radians(args.yaw))
+        r.pop("yaw")
+        return dict(r, yaw_deg=args.yaw)               # echo what was typed: degrees
     if c == "attitude":
         r = v.attitude(*(math.radians(a) for a in (args.roll, args.pitch, args.yaw)), thrust=args.thrust,
                        duration=args.duration)
         return dict(r, target_deg=[math.degrees(a) for a in r.pop("target")],
                     reached_deg=[round(math.degrees(a), 2) for a in r.pop("reached")])
+    if c == "drive":
+        return v.drive(args.forward, args.lateral, args.down, args.yaw, args.duration)
     if c == "helix":
-        return v.helix(tuple(args.centre) if args.centre else None, args.radius, args.depth_per_turn, args.turns,
+        per_turn = (args.depth_per_turn if args.depth_per_rad is None else args.depth_per_rad * 2 * math.pi)
+        return v.helix(tuple(args.centre) if args.centre else None, args.radius,
+                       gcs.PAPER_DEPTH_PER_TURN_M if per_turn is None else per_turn, args.turns,
                        args.speed, clockwise=not args.ccw, start=not args.no_start)
+    if c == "fault":
+        return run_fault(v, args)
     if c == "mission":
         return run_mission(v, args)
     if c == "param":
@@ -211,6 +308,12 @@ def run_vehicle_command(v: gcs.Vehicle, args) -> dict:
 
 
 def _text(result: dict) -> str:
+    if result.get("command") == "param load":
+        lines = [f"{n:<16} {old:g} -> {new:g}" for n, old, new in result["changes"]]
+        lines += [f"{n:<16} skipped: {why}" for n, why in result["skipped"]]
+        lines.append(f"loaded {result['file']}: {len(result['changes'])} changed, {len(result['skipped'])} skipped, "
+                     f"{result['unchanged']} already equal")
+        return "\n".join(lines)
     if "params" in result:
         return "\n".join(f"{n:<16} {val:g}" for n, val in result["params"].items())
     if "changed" in result and "missing" in result:
@@ -251,12 +354,30 @@ def _record(args) -> dict:
         raise gcs.BadInput("usage: record OUT | record --mcap FILE")
     if args.mcap is not None and args.mcap.endswith(".npz"):
         raise gcs.BadInput(f"--mcap {args.mcap}: an MCAP file does not end in .npz")
-    return record.record(args.out or args.mcap, args.duration, args.sysid, args.zenoh, tlog=args.tlog,
-                         mavlink_url=args.connect, stop=stop, on_tick=tick)
+    if args.tlog is None:
+        print("rov-gcs: recording zenoh only: no MAVLink link, so this recorder sends no heartbeat "
+              "(--tlog FILE on a port of its own makes it a ground station that beats)", file=sys.stderr)
+    elif args.passive:
+        print("rov-gcs: --passive: this recorder sends no heartbeat; the vehicle's GCS failsafe counts only "
+              "the other ground stations", file=sys.stderr)
+    return record.record(args.out or args.mcap, args.duration, args.record_sysid or args.sysid, args.zenoh, tlog=args.tlog,
+                         mavlink_url=args.connect, stop=stop, on_tick=tick, beat=not args.passive,
+                         timeout=args.timeout, target_component=args.target_component,
+                         heartbeat_hz=args.heartbeat_hz, signing_key=args.signing_key)
 
 
 def _plot(args) -> dict:
     from gcs_tools import plot, record
+    if args.recording.lower().endswith(".tlog"):
+        from gcs_tools import tlog
+        result = tlog.plot_all(args.recording, args.out, sysid=args.sysid)
+        if not args.json:
+            t = result.get("tracking")
+            print(f"vehicle {result['sysid']}: {', '.join(result['files'])}" + (
+                "" if t is None else f"\ntracking ({t['source']}, {t['modes']} modes, {t['samples']} samples, "
+                f"{t['duration_s']:.0f} s): RMS x {t['rms_x_m']:.3f} m, y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, "
+                f"3-D {t['rms_3d_m']:.3f} m"))
+        return result
     result = plot.plot_all(record.load(args.recording), args.out, progress=not args.no_progress,
                            all_modes=args.all_modes)
     if not args.json:
@@ -264,6 +385,20 @@ def _plot(args) -> dict:
         print(f"tracking ({t['source']}, {t['modes']} modes, {t['samples']} samples, {t['duration_s']:.0f} s): RMS x {t['rms_x_m']:.3f} m, "
               f"y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, 3-D {t['rms_3d_m']:.3f} m")
     return result
+
+
+def _without_rust_paths(text: str) -> str:
+    """Zenoh's errors end in ' at /root/.cargo/.../file.rs:123.': where in zenoh, not what to do."""
+    return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", text)
+
+
+def _say_whom(v: gcs.Vehicle) -> None:
+    """When several vehicles were heard on the link: which one this run talked to, on stderr."""
+    others = v.others()
+    if others:
+        heard = ", ".join(f"sysid {s}" + (f" component {c}" if c != 1 else "") for s, c in others)
+        print(f"rov-gcs: talked to sysid {v.target_system} component {v.target_component}; also heard {heard} "
+              f"on {v.url} (--sysid N chooses)", file=sys.stderr)
 
 
 def _watch(v: gcs.Vehicle, args) -> None:
@@ -296,21 +431,24 @@ def main(argv: list[str] | None = None) -> int:
                 _emit(args, result)
             return 0
         with gcs.Vehicle(args.connect, timeout=args.timeout, heartbeat_hz=args.heartbeat_hz,
-                         signing_key=args.signing_key) as v:
-            if args.command == "status":
-                if args.watch:
-                    _watch(v, args)
-                else:
-                    time.sleep(0.3)          # let one round of telemetry arrive
-                    _emit(args, v.status())
-                return 0
-            _emit(args, run_vehicle_command(v, args))
+                         signing_key=args.signing_key, sysid=args.sysid, target_component=args.target_component) as v:
+            try:
+                if args.command == "status":
+                    if args.watch:
+                        _watch(v, args)
+                    else:
+                        time.sleep(0.3)          # let one round of telemetry arrive
+                        _emit(args, v.status())
+                    return 0
+                _emit(args, run_vehicle_command(v, args))
+            finally:
+                _say_whom(v)
         return 0
     except gcs.GcsError as e:
         conventions.emit_error(f"rov-gcs: {e}", e.exit_code, args.json)
         return e.exit_code
     except ConnectionError as e:                       # zenoh could not reach the vehicle's endpoint
-        conventions.emit_error(f"rov-gcs: {e}", 3, args.json)
+        conventions.emit_error(f"rov-gcs: {_without_rust_paths(str(e))}", 3, args.json)
         return 3
     except (WaypointFileError, ParamFileError) as e:
         conventions.emit_error(f"rov-gcs: {e}", 2, args.json)

@@ -21,19 +21,16 @@ received MAVLink frame prefixed by its 8-byte big-endian arrival time in microse
 from __future__ import annotations
 
 import json
-import os
 import threading
 import time
+import zipfile
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MAVLINK20", "1")      # before pymavlink loads its dialect (as gcs_tools.client)
-from pymavlink import mavutil  # noqa: E402
-
-from gcs_tools import telemetry  # noqa: E402
-from gcs_tools.client import write_tlog_frame  # noqa: E402
+from gcs_tools import telemetry
+from gcs_tools.client import Vehicle
 
 FORMAT, VERSION = "rov-gcs recording", 1
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -115,47 +112,17 @@ class Recorder:
         return json.loads(str(arrays["meta"]))
 
 
-class TlogWriter:
-    """Listens passively on a MAVLink URL and logs every frame it hears to a .tlog.
-
-    Passive: it sends nothing, so the vehicle must send to it (a `--mavlink udpout:` link of its own)."""
-
-    def __init__(self, url: str, path: str | Path):
-        self.path = Path(path)
-        self._file = open(self.path, "wb")
-        try:
-            self._conn = mavutil.mavlink_connection(url, source_system=255, source_component=191)
-        except Exception as e:   # pymavlink raises many kinds for a bad URL or a busy port
-            self._file.close()
-            raise OSError(f"cannot open {url} for the tlog: {e}") from None
-        self.messages = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="tlog", daemon=True)
-        self._thread.start()
-
-    def _loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                msg = self._conn.recv_match(blocking=True, timeout=0.2)
-                if msg is not None and msg.get_type() != "BAD_DATA":
-                    write_tlog_frame(self._file, msg)
-                    self.messages += 1
-            except OSError:
-                time.sleep(0.05)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
-        self._file.close()
-        self._conn.close()
-
-
-def record(out: str | Path, duration: float | None = None, sysid: int = 1, endpoint: str = DEFAULT_ENDPOINT,
-           tlog: str | Path | None = None, mavlink_url: str | None = None, stop: threading.Event | None = None,
-           on_tick=None) -> dict:
+def record(out: str | Path, duration: float | None = None, sysid: int | None = None,
+           endpoint: str = DEFAULT_ENDPOINT, tlog: str | Path | None = None, mavlink_url: str | None = None,
+           stop: threading.Event | None = None, on_tick=None, beat: bool = True, timeout: float = 10.0,
+           **link_options) -> dict:
     """Record until `duration` wall seconds have passed or `stop` is set; write `out` (MCAP, or .npz by its
     suffix) and the tlog.
 
+    With a tlog the recorder holds a MAVLink link on mavlink_url (a port no other program listens on:
+    client.PortInUse otherwise) and, unless beat=False, is a ground station that beats: the vehicle's GCS
+    failsafe sees a GCS for as long as the recording runs. sysid: the vehicle's (None: the one heard on the
+    link, else 1). link_options go to client.Vehicle (signing_key, target_component, heartbeat_hz).
     on_tick(frames_so_far, elapsed_s) is called about twice a second (for a progress line)."""
     if duration is not None and not duration > 0:
         raise ValueError(f"duration must be > 0 s, got {duration!r}")
@@ -163,12 +130,21 @@ def record(out: str | Path, duration: float | None = None, sysid: int = 1, endpo
     if not out.parent.is_dir():
         raise OSError(f"{out}: no folder {out.parent}")
     stop = stop or threading.Event()
+    link = None
+    if tlog is not None:
+        link = Vehicle(mavlink_url, timeout=timeout, sysid=sysid, tlog=tlog, beat=beat, **link_options).connect()
+        sysid = link.target_system
+    sysid = 1 if sysid is None else sysid
     writer_mcap = None
-    if out.suffix != ".npz":
-        from gcs_tools.mcapfile.writer import McapWriter
-        writer_mcap = McapWriter(out, {"sysid": sysid, "endpoint": endpoint})
-    rec = Recorder(sysid, endpoint, mcap=writer_mcap)
-    writer = TlogWriter(mavlink_url, tlog) if tlog is not None else None
+    try:
+        if out.suffix != ".npz":
+            from gcs_tools.mcapfile.writer import McapWriter
+            writer_mcap = McapWriter(out, {"sysid": sysid, "endpoint": endpoint})
+        rec = Recorder(sysid, endpoint, mcap=writer_mcap)
+    except BaseException:
+        if link is not None:
+            link.close()
+        raise
     try:
         rec.start()
         t0 = time.monotonic()
@@ -181,8 +157,8 @@ def record(out: str | Path, duration: float | None = None, sysid: int = 1, endpo
                 on_tick(rec.frames, time.monotonic() - t0)
     finally:
         rec.stop()
-        if writer is not None:
-            writer.close()
+        if link is not None:
+            link.close()
     if writer_mcap is not None:
         meta = writer_mcap.close()
         prefix = f"/rov/{sysid}/"      # the channels' counts by topic, as the .npz meta gives them
@@ -192,8 +168,8 @@ def record(out: str | Path, duration: float | None = None, sysid: int = 1, endpo
     else:
         meta = rec.save(out)
     meta["file"] = str(out)
-    if writer is not None:
-        meta["tlog"], meta["tlog_messages"] = str(writer.path), writer.messages
+    if link is not None:
+        meta["tlog"], meta["tlog_messages"], meta["heartbeat"] = str(tlog), link.tlog_messages, beat
     return meta
 
 
@@ -226,9 +202,18 @@ def load(path: str | Path) -> Recording:
     if reader.is_mcap(path):
         return Recording(*reader.read_arrays(path))
     try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+    except OSError as e:
+        raise RecordingError(f"{path}: cannot read: {e.strerror or e}") from None
+    if head != b"PK\x03\x04":          # every .npz is a zip archive
+        kind = "text" if head.isascii() and head.strip() else "not one"
+        raise RecordingError(f"{path}: not a recording: rov-gcs record writes MCAP or .npz files (zip archives) "
+                             f"and this one is {kind}; rov-gcs plot reads those and .tlog files")
+    try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as e:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
         raise RecordingError(f"{path}: not a readable recording: {e}") from None
     try:
         meta = json.loads(str(arrays.pop("meta")))

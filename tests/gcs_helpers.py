@@ -50,6 +50,11 @@ class Gcs:
         result = json.loads(p.stdout.strip().splitlines()[-1]) if json_out and p.returncode == 0 and p.stdout.strip() else None
         return p.returncode, result, p.stderr.strip()
 
+    def wait_up(self, seconds: float = 300) -> dict:
+        """Wait for a just-started vehicle's first heartbeat and readiness (a first start compiles; a loaded
+        machine takes minutes), then the usual 15 s per run applies."""
+        return self.ok("--timeout", f"{seconds:g}", "wait", "ready", "--timeout", f"{seconds:g}", timeout=2 * seconds + 30)
+
     def ok(self, *args: str, timeout: float = 90) -> dict:
         code, result, err = self.run(*args, timeout=timeout)
         assert code == 0, f"rov-gcs {' '.join(args)} failed ({code}): {err}"

@@ -3,12 +3,13 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from gcs_tools import client, paramfile, plot, record, waypoints
+from gcs_tools import client, faults, paramfile, plot, record, waypoints
 from gcs_tools.waypoints import Waypoint
 
 MAVPROXY_WPL = """QGC WPL 110
@@ -182,6 +183,51 @@ def test_not_a_recording_is_refused(tmp_path):
     with pytest.raises(record.RecordingError, match="format 'other'"):
         record.load(bad)
     (tmp_path / "y.npz").write_text("hello")
-    with pytest.raises(record.RecordingError, match="not a readable recording"):
+    with pytest.raises(record.RecordingError, match="not a recording: rov-gcs record writes .npz files") as e:
         record.load(tmp_path / "y.npz")
+    assert "this one is text" in str(e.value) and "pickle" not in str(e.value)
+    (tmp_path / "z.npz").write_bytes(b"PK\x03\x04 truncated")
+    with pytest.raises(record.RecordingError, match="not a readable recording"):
+        record.load(tmp_path / "z.npz")
 
+
+
+
+@pytest.mark.parametrize("kind, args, options, current, wanted", [
+    ("thruster", ["3"], {"off": True}, {"SIM_ENGINE_FAIL": 1}, {"SIM_ENGINE_FAIL": 5, "SIM_ENGINE_MUL": 0.0}),
+    ("thruster", ["3"], {}, {"SIM_ENGINE_FAIL": 0}, {"SIM_ENGINE_FAIL": 4, "SIM_ENGINE_MUL": 0.0}),
+    ("thruster", ["1"], {"scale": 0.5}, {"SIM_ENGINE_FAIL": 0}, {"SIM_ENGINE_FAIL": 1, "SIM_ENGINE_MUL": 0.5}),
+    ("thruster", ["3"], {"on": True}, {"SIM_ENGINE_FAIL": 5}, {"SIM_ENGINE_FAIL": 1}),
+    ("thruster", ["3"], {"on": True}, {"SIM_ENGINE_FAIL": 4}, {"SIM_ENGINE_FAIL": 0, "SIM_ENGINE_MUL": 1.0}),
+    ("dvl", ["dropout"], {}, {}, {"SIM_DVL_DISABLE": 1}),
+    ("dvl", ["bias", "0.1", "0", "-0.05"], {}, {}, {"SIM_DVL_VBIAS_X": 0.1, "SIM_DVL_VBIAS_Y": 0.0, "SIM_DVL_VBIAS_Z": -0.05}),
+    ("position", ["ok"], {}, {}, {"SIM_GPS_DISABLE": 0}),
+    ("depth", ["bias", "0.5"], {}, {}, {"SIM_DEPTH_BIAS": 0.5}),
+    ("leak", [], {}, {}, {"SIM_LEAK": 1}),
+    ("leak", [], {"off": True}, {}, {"SIM_LEAK": 0}),
+])
+def test_fault_commands_are_the_sim_parameters_they_set(kind, args, options, current, wanted):
+    assert faults.changes(kind, args, current, **options) == wanted
+
+
+@pytest.mark.parametrize("kind, args, options, problem", [
+    ("thruster", [], {}, "usage: fault thruster N"),
+    ("thruster", ["3"], {"off": True, "on": True}, "one of --off, --on, --scale"),
+    ("thruster", ["2"], {"scale": 1.5}, "in 0..1"),
+    ("dvl", ["bias", "1"], {}, "needs 3 numbers"),
+    ("depth", ["sideways"], {}, "usage: fault depth dropout | ok | bias D [m]"),
+    ("gremlin", [], {}, "unknown fault 'gremlin'"),
+])
+def test_fault_command_lines_that_name_no_fault_are_refused(kind, args, options, problem):
+    with pytest.raises(faults.FaultUsage, match=re.escape(problem)):
+        faults.changes(kind, args, {}, **options)
+
+
+def test_fault_clear_heals_every_fault_the_vehicle_has():
+    current = {n: 1.0 for n in faults.HEALTHY}
+    assert faults.changes("clear", [], current) == faults.HEALTHY
+
+
+def test_the_ground_knows_every_fault_parameters_healthy_value():
+    from sim.sitl import faults as vehicle_faults
+    assert faults.HEALTHY == vehicle_faults.DEFAULTS

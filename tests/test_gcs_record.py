@@ -16,7 +16,7 @@ import pytest
 from matplotlib.image import imread
 from pymavlink import mavutil
 
-from gcs_tools import plot, record
+from gcs_tools import plot, record, tlog
 from gcs_tools.client import Vehicle
 from tests.gcs_helpers import ROV_GCS, Lines, free_port, start_vehicle, stop_vehicle
 
@@ -153,3 +153,22 @@ def test_plot_progress_bar_on_a_terminal(flight, tmp_path, terminal_stderr):
     assert len(result["files"]) == 5
     plot.plot_all(record.load(flight["rec"]), tmp_path / "quiet", progress=False)     # rov-gcs plot --no-progress
     assert terminal_stderr.written() == ""
+
+
+def test_plot_reads_the_tlog(flight):
+    log = tlog.read(flight["tlog"])
+    assert log["sysid"] == 1 and len(log["attitude"]) > 100 and len(log["position"]) > 100
+    modes = set(log["mode"][:, 1].astype(int))
+    assert {4, 3} <= modes                                       # GUIDED, then the helix in AUTO
+    assert set(log["mode"][:, 2]) == {0.0, 1.0}                  # disarmed and armed
+    assert np.all(np.diff(log["attitude"][:, 0]) >= 0)           # the vehicle's clock, in order
+    out = flight["dir"] / "tlog-plots"
+    p = subprocess.run([ROV_GCS, "--json", "plot", str(flight["tlog"]), "--out", str(out)], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    result = json.loads(p.stdout)
+    assert result["tracking"]["modes"] == "auto" and result["tracking"]["samples"] > 10
+    # The helix as the tlog saw it: set-points on the circle, the estimate within a few cm of them.
+    assert result["tracking"]["rms_3d_m"] < 0.2
+    for name in ("attitude", "position", "track"):
+        assert imread(out / f"{name}.png").shape[0] > 100

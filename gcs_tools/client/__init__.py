@@ -14,8 +14,9 @@ import os
 os.environ.setdefault("MAVLINK20", "1")      # before pymavlink loads its dialect: signing needs MAVLink 2
 
 from gcs_tools.client.connection import (  # noqa: E402
-    DEFAULT_URL, GCS_COMPID, GCS_SYSID, MAX_HEARTBEAT_HZ, M, Connection, Text, load_signing_key, write_tlog_frame)
-from gcs_tools.client.errors import BadInput, GcsError, NoVehicle, Refused, TimedOut  # noqa: E402
+    DEFAULT_URL, GCS_COMPID, GCS_SYSID, MAX_HEARTBEAT_HZ, M, Connection, Text, check_port_free, load_signing_key,
+    write_tlog_frame)
+from gcs_tools.client.errors import BadInput, GcsError, NoVehicle, PortInUse, Refused, TimedOut  # noqa: E402
 from gcs_tools.client.missions import (  # noqa: E402
     HOLDABLE_SPEED_M_S, PAPER_DEPTH_PER_TURN_M, PAPER_RADIUS_M, Missions)
 from gcs_tools.client.params import Params  # noqa: E402
@@ -25,5 +26,5 @@ from gcs_tools.client.vehicle import (  # noqa: E402
 
 __all__ = ["ARM_FORCE", "DEFAULT_URL", "DISARM_FORCE", "GCS_COMPID", "GCS_SYSID", "HOLDABLE_SPEED_M_S", "M",
            "MAX_HEARTBEAT_HZ", "MODES", "MODE_NAMES", "PAPER_DEPTH_PER_TURN_M", "PAPER_RADIUS_M", "STATE_NAMES",
-           "BadInput", "Connection", "GcsError", "Missions", "NoVehicle", "Params", "Refused", "Targets", "Text",
-           "TimedOut", "Vehicle", "connect", "load_signing_key", "mode_number", "write_tlog_frame"]
+           "BadInput", "Connection", "GcsError", "Missions", "NoVehicle", "Params", "PortInUse", "Refused", "Targets",
+           "Text", "TimedOut", "Vehicle", "check_port_free", "connect", "load_signing_key", "mode_number", "write_tlog_frame"]

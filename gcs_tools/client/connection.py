@@ -6,7 +6,9 @@ the COMMAND_LONG/COMMAND_ACK exchange every part of the client sends through.
 """
 from __future__ import annotations
 
+import errno
 import math
+import socket
 import struct
 import threading
 import time
@@ -15,12 +17,40 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-from gcs_tools.client.errors import BadInput, NoVehicle, Refused, TimedOut
+from gcs_tools.client.errors import BadInput, NoVehicle, PortInUse, Refused, TimedOut
 
 M = mavutil.mavlink
 DEFAULT_URL = "udpin:127.0.0.1:14550"
 GCS_SYSID, GCS_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
 MAX_HEARTBEAT_HZ = 50.0
+
+
+def check_port_free(url: str) -> None:
+    """PortInUse if `url` is udpin:HOST:PORT and something already listens there.
+
+    pymavlink binds udpin with SO_REUSEADDR, so a second pymavlink process binds the same port without an
+    error and the kernel then delivers each datagram to only one of them (the ATTITUDE gaps seen with
+    `rov-gcs record --tlog` beside `rov-gcs goto`). A bind without SO_REUSEADDR fails if anyone holds the
+    port, so it tells us first."""
+    scheme, _, rest = url.partition(":")
+    if scheme != "udpin":
+        return
+    host, _, port = rest.rpartition(":")
+    try:
+        address = (host or "0.0.0.0", int(port))
+    except ValueError:
+        return                                  # pymavlink reports the bad URL
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind(address)
+    except OSError as e:
+        if e.errno == errno.EADDRINUSE:
+            raise PortInUse(f"{url} is already in use by another program (a second rov-gcs, MAVProxy or QGC?): "
+                            f"two listeners on one UDP port each get part of the vehicle's stream; give the "
+                            f"vehicle a second link (rov-vehicle --mavlink udpout:{address[0]}:{address[1] + 1}) "
+                            f"and connect there") from None
+    finally:
+        probe.close()
 
 
 def load_signing_key(path: str | Path) -> bytes:
@@ -117,19 +147,29 @@ class Connection:
     url: pymavlink connection string (udpin:HOST:PORT, udpout:..., tcp:..., a serial device).
     heartbeat_hz: our HEARTBEAT rate in wall Hz, or None for "auto" (2 Hz of the vehicle's clock).
     signing_key: path of a MAVLink 2 signing key file, or None. sysid: the vehicle to talk to (None: the
-    first autopilot heard). tlog: a path to record every received message as a .tlog, or None.
+    first autopilot heard), target_component: its component (None: the first autopilot component of that
+    system heard). tlog: a path to record every received message as a .tlog, or None. beat: send our
+    HEARTBEAT (False: a passive listener, which the vehicle does not count as a ground station).
+    `heard` holds every autopilot (sysid, compid) whose HEARTBEAT arrived; `others()` those we do not talk to.
     """
 
     def __init__(self, url: str = DEFAULT_URL, timeout: float = 10.0, heartbeat_hz: float | None = None,
-                 signing_key: str | Path | None = None, sysid: int | None = None, tlog: str | Path | None = None):
+                 signing_key: str | Path | None = None, sysid: int | None = None, tlog: str | Path | None = None,
+                 target_component: int | None = None, beat: bool = True):
+
         if not (math.isfinite(timeout) and timeout > 0):
             raise BadInput(f"timeout must be > 0 s, got {timeout!r}")
         if heartbeat_hz is not None and not (math.isfinite(heartbeat_hz) and 0 < heartbeat_hz <= MAX_HEARTBEAT_HZ):
             raise BadInput(f"heartbeat rate must be in (0, {MAX_HEARTBEAT_HZ:g}] Hz, got {heartbeat_hz!r}")
         self.url, self.timeout, self.heartbeat_hz = url, float(timeout), heartbeat_hz
+        for label, ident in (("sysid", sysid), ("target component", target_component)):
+            if ident is not None and not (isinstance(ident, int) and 1 <= ident <= 255):
+                raise BadInput(f"{label} must be a whole number in 1..255, got {ident!r}")
         self.key = load_signing_key(signing_key) if signing_key is not None else None
-        self.target_system = sysid
-        self.target_component = 1
+        self.wanted = (sysid, target_component)            # None: any
+        self.target_system, self.target_component = sysid, target_component
+        self._chosen = False
+        self.heard: dict[tuple[int, int], float] = {}     # autopilot (sysid, compid) -> wall time first heard
         self.tlog_path = Path(tlog) if tlog is not None else None
         self.latest: dict[str, object] = {}
         self.statustexts: deque = deque(maxlen=200)
@@ -142,10 +182,13 @@ class Connection:
         self._conn = None
         self._threads: list[threading.Thread] = []
         self._tlog = None
+        self.tlog_messages = 0
+        self.beat = beat
         self._chunks: dict[int, list[str]] = {}
 
     def connect(self):
         """Open the link, start beating, and wait for the vehicle's HEARTBEAT (NoVehicle after timeout)."""
+        check_port_free(self.url)
         try:
             self._conn = mavutil.mavlink_connection(self.url, source_system=GCS_SYSID,
                                                     source_component=GCS_COMPID, dialect="ardupilotmega")
@@ -159,7 +202,8 @@ class Connection:
             except OSError as e:
                 self.close()
                 raise BadInput(f"cannot write {self.tlog_path}: {e.strerror or e}") from None
-        for target, name in ((self._read_loop, "mavlink reader"), (self._beat_loop, "gcs heartbeat")):
+        loops = [(self._read_loop, "mavlink reader")] + ([(self._beat_loop, "gcs heartbeat")] if self.beat else [])
+        for target, name in loops:
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
@@ -167,8 +211,18 @@ class Connection:
             ok = self._cond.wait_for(lambda: "HEARTBEAT" in self.latest or self._closed, self.timeout)
         if not ok or self._closed:
             self.close()
-            raise NoVehicle(f"no vehicle heartbeat on {self.url} within {self.timeout:g} s")
+            sysid, compid = self.wanted
+            wanted = ("" if sysid is None else f" from sysid {sysid}") + (
+                "" if compid is None else f" component {compid}")
+            others = f" (heard only {_idents(self.heard)}: --sysid chooses)" if self.heard else ""
+            raise NoVehicle(f"no vehicle heartbeat{wanted} on {self.url} within {self.timeout:g} s{others}")
         return self
+
+    def others(self) -> list[tuple[int, int]]:
+        """Autopilots heard on the link other than the one we talk to: [(sysid, compid)], sorted."""
+        with self._cond:
+            return sorted(k for k in self.heard if k != (self.target_system, self.target_component))
+
 
     def close(self) -> None:
         """Stop both threads and close the link (and the tlog)."""
@@ -193,13 +247,15 @@ class Connection:
         self.close()
 
     def _from_vehicle(self, msg) -> bool:
-        if self.target_system is None:
-            if msg.get_type() == "HEARTBEAT" and msg.type != M.MAV_TYPE_GCS \
-                    and msg.autopilot != M.MAV_AUTOPILOT_INVALID:
-                self.target_system, self.target_component = msg.get_srcSystem(), msg.get_srcComponent()
-                return True
-            return False
-        return msg.get_srcSystem() == self.target_system and msg.get_srcComponent() == self.target_component
+        """True for a message of the vehicle we talk to; the first autopilot HEARTBEAT that fits --sysid
+        (and --target-component) chooses it."""
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.get_type() == "HEARTBEAT" and msg.type != M.MAV_TYPE_GCS and msg.autopilot != M.MAV_AUTOPILOT_INVALID:
+            self.heard.setdefault(src, time.time())
+            if not self._chosen and all(w in (None, got) for w, got in zip(self.wanted, src)):
+                self.target_system, self.target_component = src
+                self._chosen = True
+        return self._chosen and src == (self.target_system, self.target_component)
 
     def _read_loop(self) -> None:
         while not self._closed:
@@ -215,6 +271,7 @@ class Connection:
             now = time.monotonic()
             if self._tlog is not None:
                 write_tlog_frame(self._tlog, msg)
+                self.tlog_messages += 1
             with self._cond:
                 if not self._from_vehicle(msg):
                     continue
@@ -319,3 +376,6 @@ class Connection:
             reasons = w.texts()
         raise Refused(f"{name} refused ({_result_name(ack.result)})" + (f": {'; '.join(reasons)}" if reasons else ""))
 
+
+def _idents(heard) -> str:
+    return ", ".join(f"sysid {s} component {c}" for s, c in sorted(heard))

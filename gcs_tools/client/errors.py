@@ -21,3 +21,8 @@ class TimedOut(GcsError):
 
 class BadInput(GcsError):
     exit_code = 2
+
+
+class PortInUse(NoVehicle):
+    """A udpin port another program already listens on: the kernel would split the vehicle's datagrams
+    between the two listeners, so each would see only part of the stream."""

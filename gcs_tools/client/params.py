@@ -106,31 +106,54 @@ class Params:
         return {"command": "param save", "file": str(path), "count": len(values)}
 
     def load(self, path: str | Path, timeout: float | None = None) -> dict:
-        """Set every parameter of a file that differs from the vehicle's, then read them all back and
-        verify. Refused listing every name that could not be set (unknown, refused, or not verified)."""
+        """Load a parameter file by the one load rule (paramfile.plan_load, as `rov-vehicle --params`): the whole
+        file checked against the vehicle's list first (unknown names, integer values, types), read-only entries
+        skipped with a note, then the values that differ set all or nothing: if the vehicle refuses one (its
+        range, which no MAVLink message carries), the ones already set are put back and Refused names it.
+        Returns changes [[name, old, new]], changed (names), skipped [[name, why]], unchanged (count)."""
         entries = paramfile.read(path)
-        current = {n: v for n, (v, _) in self.fetch(timeout).items()}
-        failed, changed = [], []
-        for e in entries:
-            if e.name not in current:
-                failed.append(f"{e.name}: unknown parameter")
-                continue
-            if paramfile.same_value(current[e.name], e.value):
-                continue
+        vehicle = self.fetch(timeout)
+        plan = paramfile.plan_load(entries, vehicle, str(path))
+        changes = [(n, vehicle[n][0], v) for n, (v, _) in plan.changes.items()]
+        done: list[tuple[str, float, float]] = []
+        try:
+            for change in changes:
+                self.set(change[0], change[2], timeout)
+                done.append(change)
+            after = {n: v for n, (v, _) in self.fetch(timeout).items()}
+            wrong = [n for n, _, new in changes if not paramfile.same_value(after[n], new)]
+            if wrong:
+                raise Refused("; ".join(f"{n} reads back {after[n]:g}" for n in wrong))
+        except GcsError as err:
+            undone = self._put_back(done, timeout)
+            raise Refused(f"param load {path}: {err}; nothing changed"
+                          + (f" ({len(done)} already set put back)" if done and undone else "")
+                          + ("" if undone else " (putting back failed: check with param diff)")) from None
+        skipped = [[n, f"read-only (the file's {e.value:g} is the saving vehicle's; kept {vehicle[n][0]:g})"]
+                   for e in entries for n in plan.skipped_read_only if e.name == n]
+        return {"command": "param load", "file": str(path), "entries": len(entries),
+                "changes": [list(c) for c in changes], "changed": [c[0] for c in changes], "skipped": skipped,
+                "unchanged": len(entries) - len(changes) - len(skipped), "failed": []}
+
+    def _put_back(self, done: list[tuple[str, float, float]], timeout: float | None) -> bool:
+        """Set the old values of the changes done, newest first; False if any could not be put back."""
+        ok = True
+        for name, old, _ in reversed(done):
             try:
-                self.set(e.name, e.value, timeout)
-                changed.append(e.name)
-            except GcsError as err:
-                failed.append(str(err))
-        after = {n: v for n, (v, _) in self.fetch(timeout).items()}
-        wrong = [e.name for e in entries if e.name in after and not paramfile.same_value(after[e.name], e.value)
-                 and not any(f.startswith(("param set " + e.name + " ", e.name + ":")) for f in failed)]
-        failed += [f"{n}: reads back {after[n]:g} after loading" for n in wrong]
-        result = {"command": "param load", "file": str(path), "entries": len(entries), "changed": changed,
-                  "failed": failed}
-        if failed:
-            raise Refused(f"param load {path}: {len(failed)} of {len(entries)} failed: " + "; ".join(failed))
-        return result
+                self.set(name, old, timeout)
+            except GcsError:
+                ok = False
+        return ok
+
+    def reset(self, reboot: bool = False, timeout: float | None = None) -> dict:
+        """Every writable parameter back to its default: MAV_CMD_PREFLIGHT_STORAGE param1 = 2, as ArduSub
+        (which keeps its statistics and says "reboot board"); then, if asked, PREFLIGHT_REBOOT_SHUTDOWN 1 and
+        a wait for the vehicle to come back. Some values (frame, loop rate, sysid) act only after a reboot."""
+        r = self.vehicle.command(M.MAV_CMD_PREFLIGHT_STORAGE, 2, name="param reset", timeout=timeout)
+        out = {"command": "param reset", "result": r["result"], "rebooted": False}
+        if reboot:
+            out.update(rebooted=True, **{k: v for k, v in self.vehicle.reboot(timeout).items() if k != "command"})
+        return out
 
     def diff(self, path: str | Path, timeout: float | None = None) -> dict:
         """Differences between a parameter file and the vehicle (see paramfile.diff)."""

@@ -45,9 +45,9 @@ class Targets:
         raise TimedOut(f"{what}: the vehicle did not confirm the target within {timeout:g} s")
 
     def goto(self, north: float, east: float, down: float, yaw: float | None = None,
-             timeout: float | None = None) -> dict:
+             timeout: float | None = None, what: str = "goto") -> dict:
         """GUIDED position target [m NED from home], optional yaw [rad]; returns once the vehicle holds it
-        as its target (use wait_position to wait for arrival)."""
+        as its target (use wait_position to wait for arrival). `what` names the action in a refusal."""
         target = [float(north), float(east), float(down)]
         if not all(math.isfinite(v) for v in target) or (yaw is not None and not math.isfinite(yaw)):
             raise BadInput(f"goto needs finite numbers, got {north}, {east}, {down}, yaw {yaw}")
@@ -60,7 +60,7 @@ class Targets:
 
         def matches(m):
             return all(abs(a - b) < 1e-3 * max(1.0, abs(b)) for a, b in zip((m.x, m.y, m.z), target))
-        self._confirm_target(send, matches, "goto", "position target refused", timeout)
+        self._confirm_target(send, matches, what, "position target refused", timeout)
         return {"command": "goto", "target_ned": target, "yaw": yaw}
 
     def set_depth(self, depth: float, timeout: float | None = None) -> dict:
@@ -73,7 +73,7 @@ class Targets:
         if self.vehicle.mode == "GUIDED":
             t = self.vehicle.latest.get("POSITION_TARGET_LOCAL_NED")
             north, east = (t.x, t.y) if t is not None and not t.type_mask & 0b11 else self.vehicle.position()[:2]
-            r = self.goto(north, east, depth, timeout=timeout)
+            r = self.goto(north, east, depth, timeout=timeout, what=f"depth {depth:g} m")
             return dict(r, command="depth", depth=depth)
         mask = 0b0000_1101_1111_1011 | _YAW_IGNORE | _YAW_RATE_IGNORE    # everything but z ignored
 
@@ -81,7 +81,7 @@ class Targets:
             mav.set_position_target_global_int_send(0, self.vehicle.target_system, self.vehicle.target_component,
                                                     M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mask, 0, 0, -depth,
                                                     0, 0, 0, 0, 0, 0, 0, 0)
-        self._confirm_target(send, lambda m: abs(m.z - depth) < 1e-3 * max(1.0, depth), "depth",
+        self._confirm_target(send, lambda m: abs(m.z - depth) < 1e-3 * max(1.0, depth), f"depth {depth:g} m",
                              "position target refused", timeout)
         return {"command": "depth", "depth": depth}
 
@@ -116,6 +116,45 @@ class Targets:
                     raise Refused(f"attitude refused: {got.text.split(': ', 1)[-1]}")
         a = self.vehicle.latest["ATTITUDE"]
         return {"command": "attitude", "target": angles, "reached": [a.roll, a.pitch, a.yaw]}
+
+    def drive(self, forward: float = 0.0, lateral: float = 0.0, down: float = 0.0, yaw: float = 0.0,
+              duration: float = 3.0, timeout: float | None = None) -> dict:
+        """Joystick-style driving: MANUAL_CONTROL with stick positions in [-1, 1] (forward +ahead, lateral
+        +starboard, down +descends, yaw +clockwise), streamed for `duration` seconds of the vehicle's clock,
+        then centred sticks (so the vehicle does not keep the last stick). What the sticks do depends on the
+        mode, as in ArduSub: MANUAL passes them to the thrusters, ALT_HOLD holds depth unless `down` is
+        moved, STABILIZE holds attitude. Returns the position and heading reached."""
+        v = self.vehicle
+        sticks = [float(s) for s in (forward, lateral, down, yaw)]
+        if not all(math.isfinite(s) and -1.0 <= s <= 1.0 for s in sticks):
+            raise BadInput(f"drive sticks must be in -1..1, got {sticks}")
+        if not (math.isfinite(duration) and duration > 0):
+            raise BadInput(f"duration must be > 0 s, got {duration!r}")
+        # MANUAL_CONTROL: x, y, r in -1000..1000; z in 0..1000 with 500 centred and 1000 full up (ArduSub).
+        x, y, z, r = (round(1000 * sticks[0]), round(1000 * sticks[1]), round(500 - 500 * sticks[2]),
+                      round(1000 * sticks[3]))
+        v.wait_for(lambda s: "ATTITUDE" in s, timeout, "ATTITUDE")
+        t_end = v.latest["ATTITUDE"].time_boot_ms / 1000.0 + duration
+        wall_limit = time.monotonic() + v._timeout(timeout) + duration * 2.0
+        try:
+            with v._watch("STATUSTEXT") as w:
+                while v.latest["ATTITUDE"].time_boot_ms / 1000.0 < t_end:
+                    if time.monotonic() > wall_limit:
+                        raise TimedOut("drive: the vehicle clock did not advance")
+                    v._send(lambda mav: mav.manual_control_send(v.target_system, x, y, z, r, 0))
+                    got = w.get(lambda m: m.text.startswith("MANUAL_CONTROL refused"), self._stream_period())
+                    if got is not None:
+                        raise Refused(f"drive refused: {got.text.split(': ', 1)[-1]}")
+        finally:
+            for _ in range(3):
+                v._send(lambda mav: mav.manual_control_send(v.target_system, 0, 0, 500, 0, 0))
+        a = v.latest["ATTITUDE"]
+        out = {"command": "drive", "sticks": {"forward": sticks[0], "lateral": sticks[1], "down": sticks[2],
+                                              "yaw": sticks[3]}, "duration_s": duration,
+               "yaw_deg": round(math.degrees(a.yaw), 2)}
+        if (p := v.latest.get("LOCAL_POSITION_NED")) is not None:
+            out["position_ned"] = [round(v, 3) for v in (p.x, p.y, p.z)]
+        return out
 
     def _stream_period(self) -> float:
         """Wall seconds between streamed targets: 5 per second of the vehicle's clock, at most 50 Hz."""

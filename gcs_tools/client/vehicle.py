@@ -68,13 +68,15 @@ class Vehicle(Connection):
     url: pymavlink connection string (udpin:HOST:PORT, udpout:..., tcp:..., a serial device).
     heartbeat_hz: our HEARTBEAT rate in wall Hz, or None for "auto" (2 Hz of the vehicle's clock).
     signing_key: path of a MAVLink 2 signing key file, or None. sysid: the vehicle to talk to (None: the
-    first autopilot heard). tlog: a path to record every received message as a .tlog, or None.
+    first autopilot heard), target_component: its component (None: the first of that system heard). tlog: a
+    path to record every received message as a .tlog, or None. beat: send our HEARTBEAT (False: listen only).
     Parts: `param` (Params), `mission` (Missions), `targets` (Targets).
     """
 
     def __init__(self, url: str = DEFAULT_URL, timeout: float = 10.0, heartbeat_hz: float | None = None,
-                 signing_key: str | Path | None = None, sysid: int | None = None, tlog: str | Path | None = None):
-        super().__init__(url, timeout, heartbeat_hz, signing_key, sysid, tlog)
+                 signing_key: str | Path | None = None, sysid: int | None = None, tlog: str | Path | None = None,
+                 target_component: int | None = None, beat: bool = True):
+        super().__init__(url, timeout, heartbeat_hz, signing_key, sysid, tlog, target_component, beat)
         self.param = Params(self)
         self.mission = Missions(self)
         self.targets = Targets(self)
@@ -100,7 +102,7 @@ class Vehicle(Connection):
         """The vehicle's headline state from its latest telemetry (SI units, angles in degrees)."""
         s = self.latest
         hb = s["HEARTBEAT"]
-        out = {"sysid": self.target_system, "mode": self.mode, "armed": self.armed,
+        out = {"sysid": self.target_system, "component": self.target_component, "mode": self.mode, "armed": self.armed,
                "system_status": STATE_NAMES.get(hb.system_status, str(hb.system_status))}
         if (a := s.get("ATTITUDE")) is not None:
             out["time_boot_s"] = a.time_boot_ms / 1000.0
@@ -120,6 +122,8 @@ class Vehicle(Connection):
             out["speedup"] = round(self.speedup, 2)
         if self.statustexts:
             out["last_text"] = self.statustexts[-1][2]
+        if others := self.others():
+            out["others_heard"] = [list(o) for o in others]
         return out
 
     # ----- arming and modes ----------------------------------------------------------------------------
@@ -192,10 +196,20 @@ class Vehicle(Connection):
                          lambda s: s[1] == M.MISSION_STATE_COMPLETE, timeout, "mission complete")
         return {"wait": "mission-complete"}
 
+    def reboot(self, timeout: float | None = None) -> dict:
+        """PREFLIGHT_REBOOT_SHUTDOWN 1 (disarmed only), then wait until the vehicle's clock restarts."""
+        timeout = self._timeout(timeout)
+        before = self.latest["ATTITUDE"].time_boot_ms if "ATTITUDE" in self.latest else None
+        self.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, name="reboot", timeout=timeout)
+        if before is not None:
+            self.wait_for(lambda s: s["ATTITUDE"].time_boot_ms < before, timeout, "the vehicle to reboot")
+        return {"command": "reboot"}
+
     # ----- the parts under their flat names ---------------------------------------------------------------
     goto = _part("targets", Targets.goto)
     set_depth = _part("targets", Targets.set_depth)
     attitude = _part("targets", Targets.attitude)
+    drive = _part("targets", Targets.drive)
     mission_upload = _part("mission", Missions.upload)
     mission_download = _part("mission", Missions.download)
     mission_clear = _part("mission", Missions.clear)
@@ -209,6 +223,7 @@ class Vehicle(Connection):
     param_save = _part("param", Params.save)
     param_load = _part("param", Params.load)
     param_diff = _part("param", Params.diff)
+    param_reset = _part("param", Params.reset)
 
 
 def _fmt(v) -> str:

@@ -4,7 +4,7 @@
     rov-lab tune      [--rise S --settle S --steady PCT --overshoot PCT --margin F --parm FILE]
     rov-lab step      [--feedback ekf|truth --noise-m M --noise-deg DEG]
     rov-lab sweep     [--feedback ekf|truth --axes x y ... --band PCT --tail S]
-    rov-lab helix     [--radius M --depth-per-rad M --turns N --speed M/S --displacement M --current N E D]
+    rov-lab helix     [--radius M --depth-per-rad M | --depth-per-turn M, --turns N --speed M/S --displacement M --current N,E,D]
     rov-lab step|helix --connect URL [--zenoh EP --sysid N --label NAME]   any MAVLink vehicle, scored on truth
     rov-lab compare   A.json B.json ... [--out DIR]
     rov-lab campaign  SPEC.toml [--workers N | --scheduler tcp://HOST:8786] [--resume]   (docs/campaigns.md)
@@ -14,12 +14,27 @@ The first five commands: --json FILE, --out DIR (report.md + PNG), --workers N, 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
 from gcs_tools import conventions
 from gcs_tools.lab import helix, linearize, steps, sweep, tune
 from gcs_tools.lab.report import DEFAULT_SEED, write_json
+
+
+class _Vector3(argparse.Action):
+    """N,E,D as rov-vehicle --current writes it; N E D (three words, this tool's older form) also accepted."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        words = [w for v in values for w in v.split(",") if w]
+        try:
+            vector = tuple(float(w) for w in words)
+        except ValueError:
+            vector = ()
+        if len(vector) != 3:
+            parser.error(f"{option_string} must be three numbers N,E,D [m/s], got {' '.join(values)!r}")
+        setattr(namespace, self.dest, vector)
 
 
 def _common(p: argparse.ArgumentParser, name: str) -> None:
@@ -71,11 +86,15 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("helix", help="paper eq. 16 under current, Fig. 9-10")
     _common(p, "helix")
     p.add_argument("--radius", type=float, default=10.0)
-    p.add_argument("--depth-per-rad", type=float, default=0.2)
+    depth = p.add_mutually_exclusive_group()
+    depth.add_argument("--depth-per-rad", type=float, default=0.2, help="descent per radian [m] (paper eq. 16: 2)")
+    depth.add_argument("--depth-per-turn", type=float, default=None, metavar="M",
+                       help="the same per turn [m], as rov-gcs helix (2 pi times the per-radian figure)")
     p.add_argument("--turns", type=float, default=1.0)
     p.add_argument("--speed", type=float, default=0.5)
     p.add_argument("--displacement", type=float, default=10.0)
-    p.add_argument("--current", type=float, nargs=3, default=None, help="N E D current [m/s] (overrides)")
+    p.add_argument("--current", nargs="+", action=_Vector3, default=None, metavar="N,E,D",
+                   help="current [m/s NED] (overrides), as rov-vehicle --current; 'N E D' also accepted")
     p.add_argument("--mcap", default=None, metavar="FILE", help="also write the run's trajectory as MCAP (docs/view.md)")
     p.add_argument("--rrd", default=None, metavar="FILE", help="... and as a Rerun recording")
     _connect(p)
@@ -96,6 +115,8 @@ def main(argv=None) -> int:
         from gcs_tools.lab.campaign.cli import main as campaign_main
         return campaign_main(argv[1:])
     args = parser().parse_args(argv)
+    if getattr(args, "depth_per_turn", None) is not None:
+        args.depth_per_rad = args.depth_per_turn / (2 * math.pi)
     if args.command == "compare" or getattr(args, "connect", None):
         return _remote(args)
     if args.workers < 1:

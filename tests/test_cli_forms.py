@@ -1,0 +1,36 @@
+"""One spelling of each command-line quantity across rov-vehicle, rov-lab and rov-gcs: a current is N,E,D (the
+older 'N E D' of rov-lab still read), a helix's descent is given per turn or per radian on both helix commands."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gcs_tools import cli as gcs_cli
+from gcs_tools.lab import cli as lab_cli
+from sim.sitl import main as vehicle_main
+
+
+@pytest.mark.parametrize("words", [["0.1,0.05,0.02"], ["0.1", "0.05", "0.02"]])
+def test_rov_lab_reads_a_current_as_rov_vehicle_writes_it(words):
+    assert lab_cli.parser().parse_args(["helix", "--current", *words]).current == (0.1, 0.05, 0.02)
+    assert vehicle_main.build_parser().parse_args(["--current", "0.1,0.05,0.02"]).current == (0.1, 0.05, 0.02)
+
+
+def test_rov_lab_refuses_a_current_that_is_not_three_numbers(capsys):
+    with pytest.raises(SystemExit):
+        lab_cli.parser().parse_args(["helix", "--current", "1,2"])
+    assert "--current must be three numbers N,E,D" in capsys.readouterr().err
+
+
+def test_both_helix_commands_take_the_descent_per_turn_or_per_radian():
+    gcs = gcs_cli.build_parser()
+    assert gcs.parse_args(["helix", "--depth-per-rad", "0.2"]).depth_per_rad == 0.2
+    assert gcs.parse_args(["helix", "--depth-per-turn", "1.2566"]).depth_per_turn == 1.2566
+    lab = lab_cli.parser()
+    assert lab.parse_args(["helix", "--depth-per-turn", "1.2566"]).depth_per_turn == 1.2566
+    with pytest.raises(SystemExit):
+        gcs.parse_args(["helix", "--depth-per-rad", "0.2", "--depth-per-turn", "1"])
+    with pytest.raises(SystemExit):
+        lab.parse_args(["helix", "--depth-per-rad", "0.2", "--depth-per-turn", "1"])
+    assert math.isclose(2 * math.pi * 0.2, 1.2566, rel_tol=1e-4)
