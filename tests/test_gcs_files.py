@@ -183,7 +183,7 @@ def test_not_a_recording_is_refused(tmp_path):
     with pytest.raises(record.RecordingError, match="format 'other'"):
         record.load(bad)
     (tmp_path / "y.npz").write_text("hello")
-    with pytest.raises(record.RecordingError, match="not a recording: rov-gcs record writes .npz files") as e:
+    with pytest.raises(record.RecordingError, match="not a recording: rov-gcs record writes MCAP or .npz files") as e:
         record.load(tmp_path / "y.npz")
     assert "this one is text" in str(e.value) and "pickle" not in str(e.value)
     (tmp_path / "z.npz").write_bytes(b"PK\x03\x04 truncated")
