@@ -7,19 +7,24 @@
     rov-lab helix     [--radius M --depth-per-rad M | --depth-per-turn M, --turns N --speed M/S --displacement M --current N,E,D]
     rov-lab step|helix --connect URL [--zenoh EP --sysid N --label NAME]   any MAVLink vehicle, scored on truth
     rov-lab compare   A.json B.json ... [--out DIR]
+    rov-lab all       [--axes x y ... --turns N]   tune, then step, sweep and helix on the gains tune wrote
     rov-lab campaign  SPEC.toml [--workers N | --scheduler tcp://HOST:8786] [--resume]   (docs/campaigns.md)
     rov-lab campaign  replay RESULTS ROW
-The first five commands: --json FILE, --out DIR (report.md + PNG), --workers N, --vehicle, --params FILE, --seed N, --quiet.
+linearize, tune, step, sweep, helix and all: --json FILE, --out DIR (report.md + PNG), --workers N, --vehicle, --params FILE, --seed N,
+--quiet; every report states the parameter set it flew (the --params file and its sha256, or the built-in defaults).
 """
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 import time
+from pathlib import Path
 
 from gcs_tools import conventions
 from gcs_tools.lab import helix, linearize, steps, sweep, tune
+from gcs_tools.lab.metrics import DEFINITIONS
 from gcs_tools.lab.report import DEFAULT_SEED, write_json
 
 
@@ -39,7 +44,8 @@ class _Vector3(argparse.Action):
 
 def _common(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument("--vehicle", default="bluerov2_heavy", help="vehicle name in sim/vehicles/ or a TOML path")
-    p.add_argument("--params", default=None, help=".parm file loaded over the SITL defaults")
+    p.add_argument("--params", default=None, metavar="FILE",
+                   help=".parm file loaded over the built-in SITL defaults (default: none, the built-in defaults)")
     p.add_argument("--json", default=None, help="write the figures as JSON to this file")
     p.add_argument("--out", default=f"lab_reports/{name}", help="folder for report.md and the PNG plots")
     p.add_argument("--workers", type=int, default=1, help="processes for independent runs")
@@ -69,7 +75,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--steady", type=float, default=None, help="steady-error target [%%] (seed: 5)")
     p.add_argument("--overshoot", type=float, default=None, help="overshoot target [%%] (seed: 30)")
     p.add_argument("--margin", type=float, default=0.5, help="fraction of the rise/settling targets to design for")
-    p.add_argument("--parm", default=None, help="output .parm (default params/tuned_<vehicle>.parm)")
+    p.add_argument("--parm", default=None, metavar="FILE",
+                   help="output .parm (default OUT/tuned_<vehicle>.parm; the committed params/ file is never "
+                        "overwritten unless named here)")
     p = sub.add_parser("step", help="Table 3, Fig. 8a and Fig. 8b")
     _common(p, "step")
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
@@ -102,11 +110,56 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+", help="JSON files of rov-lab step/helix --connect runs")
     p.add_argument("--out", default="lab_reports/compare", help="folder for report.md and the PNG plots")
     p.add_argument("--quiet", action="store_true")
+    p = sub.add_parser("all", help="tune, then step, sweep and helix flying the gains tune wrote, in one report")
+    _common(p, "all")
+    p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None, help="sweep only these axes")
+    p.add_argument("--turns", type=float, default=None, help="helix turns (default: helix's default)")
     conventions.finish(ap, "rov-lab")
     return ap
 
 
-COMMANDS = {"linearize": linearize.run, "tune": tune.run, "step": steps.run, "sweep": sweep.run, "helix": helix.run}
+def _sub_args(command: str, out: Path, args, *extra: str) -> argparse.Namespace:
+    """The arguments of `rov-lab command` with its own defaults, the shared options of `args`, --out out."""
+    argv = [command, "--out", str(out), "--vehicle", str(args.vehicle), "--workers", str(args.workers),
+            "--seed", str(args.seed), *extra] + (["--quiet"] if args.quiet else [])
+    return parser().parse_args(argv)
+
+
+def _merged_report(out: Path, title: str, parts: list[str]) -> Path:
+    """One report.md from the parts' reports in out/<part>/: headings one level down, images re-pointed,
+    the metric definitions stated once."""
+    lines = [f"# {title}", "", DEFINITIONS, ""]
+    for part in parts:
+        for line in (out / part / "report.md").read_text().splitlines():
+            if line == DEFINITIONS:
+                continue
+            if line.startswith("#"):
+                line = "#" + line
+            lines.append(re.sub(r"!\[(.*?)\]\((?!/)([^)]+)\)", rf"![\1]({part}/\2)", line))
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_all_commands(args) -> dict:
+    """`rov-lab all`: tune (from --params or the defaults), then step, sweep and helix with --params set to
+    the .parm tune wrote, so every figure in the one report comes from the same gains (same sha256)."""
+    out = Path(args.out)
+    tuned = tune.run(_sub_args("tune", out / "tune", args, *(["--params", args.params] if args.params else [])))
+    flown = ["--params", tuned["parm"]]
+    data = {"params": tuned["params"], "tune": tuned,
+            "step": steps.run(_sub_args("step", out / "step", args, *flown)),
+            "sweep": sweep.run(_sub_args("sweep", out / "sweep", args, *flown,
+                                         *(["--axes", *args.axes] if args.axes else []))),
+            "helix": helix.run(_sub_args("helix", out / "helix", args, *flown,
+                                         *(["--turns", str(args.turns)] if args.turns else [])))}
+    _merged_report(out, f"rov-lab all: tuned, then flown on {tuned['params']['label']}",
+                   ["tune", "step", "sweep", "helix"])
+    return data
+
+
+COMMANDS = {"linearize": linearize.run, "tune": tune.run, "step": steps.run, "sweep": sweep.run, "helix": helix.run,
+            "all": run_all_commands}
 
 
 def main(argv=None) -> int:
@@ -128,8 +181,10 @@ def main(argv=None) -> int:
     except (ValueError, FileNotFoundError, RuntimeError) as e:
         print(f"rov-lab {args.command}: {e}", file=sys.stderr)
         return 1
-    if args.command in ("linearize", "tune"):
+    if args.command in ("linearize", "tune", "all"):
         write_json(args.json, data)
+    if args.command == "tune":
+        print(f"rov-lab tune: gains written to {data['parm']}; {data['install']}")
     if not args.quiet:
         print(f"rov-lab {args.command}: report in {args.out}/report.md ({time.perf_counter() - t0:.1f} s)")
     return 0

@@ -98,7 +98,8 @@ def run(args) -> dict:
             "dofs": {d: {"b": m["b"], "d": m["d"], "c": m["c"], "num": m["num"].tolist(), "den": m["den"].tolist(),
                          "A": m["A"].tolist(), "B": m["B"].tolist()} for d, m in models.items()},
             "controllability": ctrl}
-    rep = Report(args.out, f"Linearisation of {lin['model'].name} at {args.depth:g} m (paper Fig. 6)")
+    rep = Report(args.out, f"Linearisation of {lin['model'].name} at {args.depth:g} m (paper Fig. 6)",
+                 params={"label": "none: the plant model alone, no autopilot parameters"})
     rep.text("Numerical Jacobian (central differences) of the reference model sim/kinetics.py at rest, level, "
              f"with the trimmed wrench tau0 = g(eta0) = {np.round(lin['tau0'], 4).tolist()} [N, N m]. "
              f"Equilibrium residual |x_dot| = {np.max(np.abs(lin['residual'])):.2e}. Thruster lag "

@@ -2,6 +2,7 @@
 independent runs over worker processes (with a tqdm progress bar on stderr when it is a terminal)."""
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from collections.abc import Callable, Iterable, Sequence
@@ -14,15 +15,40 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
 DEFAULT_SEED = 1
+DEFAULTS_LABEL = "built-in SITL defaults (no --params file)"
+
+
+def param_set(path: str | Path | None) -> dict:
+    """Which parameter set a run flew: {'file', 'sha256', 'label'}; file None = the built-in defaults.
+    The hash is of the file's bytes, so two reports that name the same hash flew the same gains."""
+    if path is None:
+        return {"file": None, "sha256": None, "label": DEFAULTS_LABEL}
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no parameter file {path}")
+    sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    return {"file": str(path), "sha256": sha, "label": f"{path} (sha256 {sha[:12]}) over the built-in defaults"}
+
+
+def step_band(ax, target: float, half_width: float, label: str | None = None) -> None:
+    """The target line and the settling band target +- half_width, shaded, on a step plot."""
+    ax.axhspan(target - half_width, target + half_width, color="tab:green", alpha=0.15, lw=0, label=label)
+    ax.axhline(target, color="k", lw=0.6)
 
 
 class Report:
     """A Markdown report in `<out>/report.md` with figures saved next to it as PNG."""
 
-    def __init__(self, out: str | Path, title: str) -> None:
+    def __init__(self, out: str | Path, title: str, params: dict | None = None, definitions: bool = True) -> None:
+        """params: param_set() of what the runs flew, stated at the top; definitions: state metrics.DEFINITIONS."""
+        from gcs_tools.lab.metrics import DEFINITIONS
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         self.lines = [f"# {title}", ""]
+        if params is not None:
+            self.lines += [f"Parameters flown: {params['label']}.", ""]
+        if definitions:
+            self.lines += [DEFINITIONS, ""]
 
     def text(self, *paragraphs: str) -> None:
         for p in paragraphs:

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from gcs_tools.lab.metrics import step_info
-from gcs_tools.lab.report import Report, run_all, write_json
+from gcs_tools.lab.metrics import SETTLE_PCT, step_info
+from gcs_tools.lab.report import Report, param_set, run_all, step_band, write_json
 from gcs_tools.lab.paper import DOFS, FIG8A_OVERSHOOT_PCT, FIG8A_STEP_DEG, FIG8B_DIFF_PCT, TABLE3, TARGETS, fmt
 from sim.sitl.lab import LabVehicle
 
@@ -32,10 +32,10 @@ def delta_for(dofs_deg: dict) -> np.ndarray:
 
 def step_run(job: dict) -> dict:
     """One step experiment (module docstring). job keys: vehicle, params, seed, dof (a DOF name, or `steps`:
-    {dof: size m or deg}), active (DOF names), feedback, noise_std (6) [m, rad], pre_s, seconds, measure
-    ("truth": the true motion, the default; "feedback": the signal the loop closes on, for x and y under the
-    EKF, whose acoustic-fix wander of a few cm is the size of a 1 m step's 5 % band; the true end error is
-    then returned as truth_error_m)."""
+    {dof: size m or deg}), active (DOF names), feedback, noise_std (6) [m, rad], pre_s, seconds, settle_pct
+    (metrics.step_info's band, default 5 %), measure ("truth": the true motion, the default; "feedback": the
+    signal the loop closes on, for x and y under the EKF, whose acoustic-fix wander of a few cm is the size of
+    a 1 m step's 5 % band; the true end error is then returned as truth_error_m)."""
     steps = job.get("steps") or {job["dof"]: STEP_M if DOFS.index(job["dof"]) < 3 else STEP_DEG}
     delta = delta_for(steps)
     v = LabVehicle(job.get("vehicle", "bluerov2_heavy"), seed=job.get("seed", 1), params=job.get("params"),
@@ -58,7 +58,8 @@ def step_run(job: dict) -> dict:
         y = rec["fb" if on_feedback else "eta"][:, k]
         if k == 5:
             y = initial[5] + np.unwrap(y - initial[5])
-        infos[d] = step_info(t, y, initial[k], start[k] + delta[k]).as_dict()
+        infos[d] = step_info(t, y, initial[k], start[k] + delta[k],
+                             settle_pct=job.get("settle_pct", SETTLE_PCT)).as_dict()
         ys[d] = (y - initial[k]) / (start[k] + delta[k] - initial[k])
     first = next(iter(steps))
     truth_error = {d: float(rec["eta"][-1, DOFS.index(d)] - (start + delta)[DOFS.index(d)]) for d in steps}
@@ -82,6 +83,7 @@ def jobs_for(args) -> dict:
 
 
 def run(args) -> dict:
+    flown = param_set(args.params)
     jobs = jobs_for(args)
     results = dict(zip(jobs, run_all(step_run, list(jobs.values()), args.workers, "step", args.quiet)))
     data = {d: dict(results[f"table3_{d}"]["info"], truth_end_error_m=results[f"table3_{d}"]["truth_error"][d])
@@ -91,6 +93,7 @@ def run(args) -> dict:
     diff = {d: abs(results["fig8b_3"]["ys"][d][-200:].mean() - results["fig8b_6"]["ys"][d][-200:].mean()) * 100
             for d in FIG8A_STEP_DEG}
     data["fig8b"]["final_difference_pct"] = diff
+    data["params"] = flown
     data["settings"] = {"feedback": args.feedback, "noise_m": args.noise_m, "noise_deg": args.noise_deg,
                         "seed": args.seed, "step_m": STEP_M, "step_deg": STEP_DEG}
     _report(args, data, results)
@@ -98,26 +101,42 @@ def run(args) -> dict:
     return data
 
 
+PEAK_NONE = "none (no overshoot)"
+# Legends in words for the runs of jobs_for.
+RUN_LABELS = {"fig8a_on": "all six controllers on", "fig8a_off": "controllers off",
+              "fig8b_3": "noise on the 3 angles", "fig8b_6": "noise on all 6 channels"}
+
+
+def cell(info: dict, key: str) -> str:
+    """One figure of a step_info dict as a table cell: peak time None reads 'none (no overshoot)', a settling
+    time of inf 'not settled'."""
+    if key == "peak_time_s" and info[key] is None:
+        return PEAK_NONE
+    if key == "settling_time_s" and not math.isfinite(info[key]):
+        return "not settled"
+    return fmt(info[key])
+
+
 def _report(args, data, results) -> None:
     import matplotlib.pyplot as plt
-    rep = Report(args.out, "Step responses (paper Table 3, Fig. 8)")
+    rep = Report(args.out, "Step responses (paper Table 3, Fig. 8)", params=data["params"])
     rep.text(__doc__.split("\n", 1)[1].strip(),
              f"Feedback: {args.feedback}; steps {STEP_M:g} m and {STEP_DEG:g} deg; seed {args.seed}; figures on "
-             "the true motion (metrics.step_info: rise 10-90 %, settling 5 % band, peak normalised to the step), "
-             "except x and y with the EKF: those on the EKF position the loop closes on, after 20 s of "
-             "convergence, with the true end error in the JSON (`truth_end_error_m`). "
-             "the paper's Table 3 is shown as printed (its 'settling time (ms)' row is seconds).")
+             "the true motion, except x and y with the EKF: those on the EKF position the loop closes on, after "
+             "20 s of convergence, with the true end error in the JSON (`truth_end_error_m`). "
+             "The paper's Table 3 is shown as printed (its 'settling time (ms)' row is seconds).")
     rep.heading("Table 3: each DOF alone (ours / paper / target)")
     rows = []
     for key in KEYS:
-        rows.append([key] + [f"{fmt(data[d][key])} / {fmt(TABLE3.get(key, {}).get(d, '-'))}"
+        rows.append([key] + [f"{cell(data[d], key)} / {fmt(TABLE3.get(key, {}).get(d, '-'))}"
                              f" / {fmt(TARGETS.get(key, '-'))}" for d in DOFS])
     rep.table(["figure", *DOFS], rows)
     rep.heading("Fig. 8a: attitude step (roll 10, pitch 10, yaw -10 deg), all controllers on")
-    rep.table(["angle", "overshoot % (ours)", "overshoot % (paper)", "rise s", "settling s", "steady error %",
-               "steady error % without control"],
+    rep.table(["angle", "overshoot % (ours)", "overshoot % (paper)", "rise s", "peak time s", "settling s",
+               "steady error %", "steady error % without control"],
               [[d, fmt(data["fig8a"]["on"][d]["overshoot_pct"]), fmt(FIG8A_OVERSHOOT_PCT[d]),
-                fmt(data["fig8a"]["on"][d]["rise_time_s"]), fmt(data["fig8a"]["on"][d]["settling_time_s"]),
+                cell(data["fig8a"]["on"][d], "rise_time_s"), cell(data["fig8a"]["on"][d], "peak_time_s"),
+                cell(data["fig8a"]["on"][d], "settling_time_s"),
                 fmt(data["fig8a"]["on"][d]["steady_error_pct"]), fmt(data["fig8a"]["off"][d]["steady_error_pct"])]
                for d in FIG8A_STEP_DEG])
     rep.heading("Fig. 8b: the same step with noisy feedback")
@@ -127,23 +146,34 @@ def _report(args, data, results) -> None:
                "difference % (paper)"],
               [[d, fmt(data["fig8b"]["3"][d]["steady_error_pct"]), fmt(data["fig8b"]["6"][d]["steady_error_pct"]),
                 fmt(data["fig8b"]["final_difference_pct"][d]), f"< {FIG8B_DIFF_PCT:g}"] for d in FIG8A_STEP_DEG])
-    fig, axes = plt.subplots(2, 3, figsize=(11, 6))
+    band = f"±{SETTLE_PCT:g} % settling band"
+    fig, axes = plt.subplots(2, 3, figsize=(11, 6), layout="constrained", sharex=True)
     for ax, d in zip(axes.flat, DOFS):
         r = results[f"table3_{d}"]
-        ax.plot(r["t"], r["y"])
-        ax.axhline(1.0, color="k", lw=0.5)
-        ax.set_title(f"{d} alone")
+        step_band(ax, 1.0, SETTLE_PCT / 100.0, band)
+        ax.plot(r["t"], r["y"], label="response")
+        size = f"{STEP_M:g} m" if DOFS.index(d) < 3 else f"{STEP_DEG:g} deg"
+        ax.set_title(f"{d}: {size} step, others off")
+        ax.set_ylabel(f"{d} / step size [-]")
         ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time from the step [s]")
+    axes.flat[0].legend(loc="lower right", fontsize="small")
     rep.figure(fig, "table3_steps", "Table 3: normalised step of each DOF with the other controllers off")
-    for name, keys, title in (("fig8a", ("fig8a_on", "fig8a_off"), "Fig. 8a: controllers on / off"),
-                              ("fig8b", ("fig8b_3", "fig8b_6"), "Fig. 8b: 3 / 6 noisy channels")):
-        fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
+    for name, keys, title in (("fig8a", ("fig8a_on", "fig8a_off"), "Fig. 8a: controllers on and off"),
+                              ("fig8b", ("fig8b_3", "fig8b_6"), "Fig. 8b: 3 and 6 noisy channels")):
+        fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), layout="constrained")
         for ax, d in zip(axes, FIG8A_STEP_DEG):
+            size = FIG8A_STEP_DEG[d]
+            step_band(ax, size, abs(size) * SETTLE_PCT / 100.0, band)
             for key in keys:
                 r = results[key]
-                ax.plot(r["t"], np.degrees(r["ys"][d] * math.radians(FIG8A_STEP_DEG[d])), label=key)
-            ax.set_title(f"{d} [deg]")
+                ax.plot(r["t"], np.degrees(r["ys"][d] * math.radians(size)), label=RUN_LABELS[key])
+            ax.set_title(f"{d}: {size:+g} deg step")
+            ax.set_xlabel("time from the step [s]")
+            ax.set_ylabel(f"{d} change [deg]")
             ax.grid(alpha=0.3)
-        axes[0].legend()
+        axes[0].legend(loc="best", fontsize="small")
+        fig.suptitle(title)
         rep.figure(fig, name, title)
     rep.write()

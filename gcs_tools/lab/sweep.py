@@ -3,8 +3,10 @@
 Set points as the paper: -90..+90 deg in 5 deg steps for roll, pitch and yaw (0 is no step and is left out),
 10..90 m in 5 m steps for x, y and z: 36 x 3 + 17 x 3 = 159 runs. Each run holds all six DOFs (the stepped
 one moves; the paper does not say whether the others were on for Table 4) and stops once the response has stayed
-within +-`band` % of the step for `tail_s` (or after the time a run that long could need); the settling
-error is |mean of the last tail_s - target| in percent of the step (metrics.step_info's steady error).
+within +-`band` % of the step for `tail_s` (or after the time a run that long could need: such a run has
+not settled, is flagged "not settled" and counted apart); the settling error is |mean of the last tail_s -
+target| in percent of the step (metrics.step_info's steady error), the settling time metrics.step_info's with
+the sweep's band (+-`band` %, not the 5 % of the step tables).
 Feedback: by default the EKF's estimate, the autopilot as it flies (159 runs in about 45 s on 2 workers);
 `--feedback truth` runs the real Controller and Allocator on the true state of a sensorless plant, ~3x faster,
 to separate control from estimation.
@@ -15,7 +17,7 @@ import math
 
 import numpy as np
 
-from gcs_tools.lab.report import Report, run_all, write_json
+from gcs_tools.lab.report import Report, param_set, run_all, write_json
 from gcs_tools.lab.paper import ANGLES, DOFS, TABLE4, fmt
 from gcs_tools.lab.steps import step_run
 
@@ -29,7 +31,7 @@ class _Settled:
 
     def __init__(self, k: int, delta: float, band_pct: float, tail_s: float):
         self.k, self.band, self.tail_s = k, abs(delta) * band_pct / 100.0, tail_s
-        self.target, self.inside_since = None, None
+        self.target, self.inside_since, self.settled = None, None, False
 
     def __call__(self, v) -> bool:
         if self.target is None:
@@ -43,7 +45,8 @@ class _Settled:
             return False
         if self.inside_since is None:
             self.inside_since = v.t
-        return v.t - self.inside_since >= self.tail_s
+        self.settled = v.t - self.inside_since >= self.tail_s
+        return self.settled
 
 
 def sweep_run(job: dict) -> dict:
@@ -52,10 +55,12 @@ def sweep_run(job: dict) -> dict:
     k = DOFS.index(d)
     job = dict(job, steps={d: size}, pre_s=job.get("pre_s", 2.0), depth=5.0,
                seafloor_depth=(5.0 + size + 30.0) if d == "z" else 50.0)
-    job["until"] = _Settled(k, size if k < 3 else math.radians(size), job["band_pct"], job["tail_s"])
-    job["seconds"] = (abs(size) / 0.5 + 30.0) if k < 3 else 30.0
+    until = _Settled(k, size if k < 3 else math.radians(size), job["band_pct"], job["tail_s"])
+    job["until"] = until
+    job["seconds"] = job.get("seconds") or ((abs(size) / 0.5 + 30.0) if k < 3 else 30.0)
+    job["settle_pct"] = job["band_pct"]
     r = step_run(job)
-    return {"dof": d, "size": size, "error_pct": r["info"]["steady_error_pct"],
+    return {"dof": d, "size": size, "error_pct": r["info"]["steady_error_pct"], "settled": bool(until.settled),
             "settling_time_s": r["info"]["settling_time_s"], "duration_s": float(r["t"][-1])}
 
 
@@ -66,15 +71,26 @@ def jobs_for(args) -> list[dict]:
     return [dict(base, dof=d, size=float(s)) for d in axes for s in (ANGLE_SET_DEG if d in ANGLES else LINEAR_SET_M)]
 
 
+def summary(by_dof: dict) -> dict:
+    """Per axis: average and max settling error [%] over all its runs, average settling time [s] over the
+    runs that settled, and the set points that did not settle."""
+    out = {"avg_error_pct": {}, "max_error_pct": {}, "avg_settling_time_s": {}, "not_settled": {}}
+    for d, rs in by_dof.items():
+        out["avg_error_pct"][d] = float(np.mean([r["error_pct"] for r in rs]))
+        out["max_error_pct"][d] = float(np.max([r["error_pct"] for r in rs]))
+        settled = [r["settling_time_s"] for r in rs if r["settled"]]
+        out["avg_settling_time_s"][d] = float(np.mean(settled)) if settled else math.inf
+        out["not_settled"][d] = [r["size"] for r in rs if not r["settled"]]
+    return out
+
+
 def run(args) -> dict:
+    flown = param_set(args.params)
     jobs = jobs_for(args)
     results = run_all(sweep_run, jobs, args.workers, "sweep", args.quiet)
     by_dof = {d: [r for r in results if r["dof"] == d] for d in DOFS if any(r["dof"] == d for r in results)}
-    data = {"avg_error_pct": {d: float(np.mean([r["error_pct"] for r in rs])) for d, rs in by_dof.items()},
-            "max_error_pct": {d: float(np.max([r["error_pct"] for r in rs])) for d, rs in by_dof.items()},
-            "avg_settling_time_s": {d: float(np.mean([r["settling_time_s"] for r in rs])) for d, rs in by_dof.items()},
-            "runs": results, "settings": {"feedback": args.feedback, "band_pct": args.band, "tail_s": args.tail,
-                                          "seed": args.seed}}
+    data = dict(summary(by_dof), params=flown, runs=results,
+                settings={"feedback": args.feedback, "band_pct": args.band, "tail_s": args.tail, "seed": args.seed})
     _report(args, data, by_dof)
     write_json(args.json, data)
     return data
@@ -82,22 +98,42 @@ def run(args) -> dict:
 
 def _report(args, data, by_dof) -> None:
     import matplotlib.pyplot as plt
-    rep = Report(args.out, "Set-point sweep (paper Table 4)")
+    rep = Report(args.out, "Set-point sweep (paper Table 4)", params=data["params"])
     rep.text(__doc__.split("\n", 1)[1].strip(), f"This run: feedback {args.feedback}, band {args.band:g} %, "
              f"tail {args.tail:g} s, seed {args.seed}, {len(data['runs'])} runs.")
-    rep.table(["axis", "average error % (ours)", "max error %", "average settling time s", "paper % (Table 4)"],
-              [[d, fmt(data["avg_error_pct"][d]), fmt(data["max_error_pct"][d]),
-                fmt(data["avg_settling_time_s"][d]), fmt(TABLE4[d])] for d in by_dof])
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.5))
-    for d, rs in by_dof.items():
-        ax = axes[0] if d in ANGLES else axes[1]
-        ax.plot([r["size"] for r in rs], [r["error_pct"] for r in rs], "o-", ms=3, label=d)
-    axes[0].set_xlabel("set point [deg]")
-    axes[1].set_xlabel("set point [m]")
+    rep.table(["axis", "average error % (ours)", "max error %", f"average settling time s (+-{args.band:g} %)",
+               "not settled", "paper % (Table 4)"],
+              [[d, fmt(data["avg_error_pct"][d]), fmt(data["max_error_pct"][d]), fmt(data["avg_settling_time_s"][d]),
+                not_settled_cell(data["not_settled"][d], len(by_dof[d]), "deg" if d in ANGLES else "m"),
+                fmt(TABLE4[d])] for d in by_dof])
+    panels = [(name, unit, [d for d in by_dof if (d in ANGLES) == angles])
+              for name, unit, angles in (("attitude", "deg", True), ("position", "m", False))]
+    panels = [p for p in panels if p[2]]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.8), layout="constrained", squeeze=False)
+    axes = axes[0]
+    for ax, (name, unit, dofs) in zip(axes, panels):
+        for d in dofs:
+            rs = by_dof[d]
+            ax.plot([r["size"] for r in rs], [r["error_pct"] for r in rs], "o-", ms=3, label=d)
+            bad = [r for r in rs if not r["settled"]]
+            if bad:
+                ax.plot([r["size"] for r in bad], [r["error_pct"] for r in bad], "x", color="tab:red", ms=9,
+                        mew=2, label=f"{d}: not settled")
+        ax.set_xlabel(f"set point (step size) [{unit}]")
+        ax.set_title(name)
     for ax in axes:
-        ax.set_ylabel("settling error [%]")
+        ax.axhline(args.band, color="tab:green", ls="--", lw=1, label=f"±{args.band:g} % band (stop criterion)")
+        ax.set_ylabel("settling error [% of the step]")
+        ax.set_ylim(bottom=0.0)
         ax.grid(alpha=0.3)
-        if ax.lines:
-            ax.legend()
-    rep.figure(fig, "sweep", "Settling error per set point")
+        if len(ax.lines) > 1:
+            ax.legend(fontsize="small")
+    fig.suptitle(f"Settling error per set point (mean of the last {args.tail:g} s)")
+    rep.figure(fig, "sweep", "Settling error per set point; a red cross marks a run that did not settle")
     rep.write()
+
+
+def not_settled_cell(sizes: list, n: int, unit: str) -> str:
+    if not sizes:
+        return f"0 of {n}"
+    return f"{len(sizes)} of {n} ({', '.join(f'{s:g}' for s in sizes)} {unit})"

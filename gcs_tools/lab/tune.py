@@ -28,8 +28,8 @@ import scipy.optimize
 import scipy.signal
 
 from gcs_tools.lab import linearize as lz
-from gcs_tools.lab.metrics import step_info
-from gcs_tools.lab.report import Report, run_all, write_json
+from gcs_tools.lab.metrics import SETTLE_PCT, step_info
+from gcs_tools.lab.report import Report, param_set, run_all, step_band, write_json
 from gcs_tools.lab.paper import DOFS, TARGETS, fmt
 from gcs_tools.lab.steps import STEP_DEG, STEP_M, step_run
 from sim.sitl.lab import controller_nominal
@@ -216,7 +216,9 @@ def run(args) -> dict:
                                  ("steady_error_pct", args.steady), ("overshoot_pct", args.overshoot)) if v is not None}
     vehicle = str(args.vehicle)
     result = tune(vehicle, args.params, targets, margin=args.margin)
-    parm = write_parm(args.parm or f"params/tuned_{Path(vehicle).stem}.parm", result, vehicle)
+    # Into the report's folder, never over the committed params/tuned_<vehicle>.parm: installing a tuning is
+    # the user's decision (install_hint says how).
+    parm = write_parm(args.parm or Path(args.out) / f"tuned_{Path(vehicle).stem}.parm", result, vehicle)
     # x and y are judged on the EKF position the loop closes on (see steps.step_run), the rest on the truth;
     # 20 s of hold first lets the EKF's position converge on the 1 Hz fixes, as an operator would wait.
     jobs = [dict(vehicle=vehicle, params=str(parm), seed=args.seed, dof=d, active=DOFS, feedback="ekf",
@@ -225,6 +227,7 @@ def run(args) -> dict:
     verified = dict(zip([j["dof"] for j in jobs], run_all(step_run, jobs, args.workers, "verify", args.quiet)))
     tg = result["targets"]
     data = {"structure": result["structure"], "parm": str(parm), "targets": tg, "margin": result["margin"],
+            "params": param_set(parm), "base_params": param_set(args.params), "install": install_hint(parm, vehicle),
             "gains": {}, "linear": {}, "nonlinear": {}}
     for group, g in result["groups"].items():
         for d in GROUPS[group]:
@@ -239,11 +242,19 @@ def run(args) -> dict:
     return data
 
 
+def install_hint(parm: Path, vehicle: str) -> str:
+    """How to fly and how to install a tuning written by `rov-lab tune` (one line)."""
+    committed = f"params/tuned_{Path(vehicle).stem}.parm"
+    return (f"fly it: `rov-lab step --params {parm}` (or `rov-lab all`), `rov-vehicle --params {parm}`, "
+            f"`rov-gcs param load {parm}`; install it as the committed tuning: `cp {parm} {committed}`")
+
+
 def _report(out, data, result, verified, vehicle) -> None:
     import matplotlib.pyplot as plt
-    rep = Report(out, f"PID tuning for {vehicle} (CTL_STRUCTURE {data['structure']})")
+    rep = Report(out, f"PID tuning for {vehicle} (CTL_STRUCTURE {data['structure']})", params=data["params"])
     rep.text(__doc__.split("Method", 1)[1].split("Verification")[0].join(["Method", ""]).replace("\n  ", "\n"),
-             f"Written: `{data['parm']}`. Targets (paper section 2.3): " +
+             f"Tuned from: {data['base_params']['label']}. Written: `{data['parm']}` (the nonlinear verification "
+             f"flies it); {data['install']}. Targets (paper section 2.3): " +
              ", ".join(f"{k} {v:g}" for k, v in data["targets"].items()) + f"; margin {data['margin']:g}.")
     rep.heading("Gains")
     rep.table(["group", "gains", "cost"], [[g, ", ".join(f"{n} = {v:g}" for n, v in r["gains"].items()),
@@ -256,18 +267,24 @@ def _report(out, data, result, verified, vehicle) -> None:
         rows.append([d] + [f"{fmt(lm[k])} / {fmt(nm[k])} / {fmt(data['targets'][k])}" for k in keys]
                     + [fmt(lm["crossover_rad_s"]), fmt(lm["phase_margin_deg"]), str(lm["meets"]), str(nm["meets"])])
     rep.table(["DOF", *keys, "w_c [rad/s]", "PM [deg]", "linear meets", "nonlinear meets"], rows)
-    fig, axes = plt.subplots(2, 3, figsize=(11, 6))
+    fig, axes = plt.subplots(2, 3, figsize=(11, 6), layout="constrained", sharex=True)
     for ax, d in zip(axes.flat, DOFS):
+        step_band(ax, 1.0, SETTLE_PCT / 100.0, f"±{SETTLE_PCT:g} % settling band")
         for group, r in result["groups"].items():
             if d in r["linear"]:
-                ax.plot(r["linear"][d]["t"], r["linear"][d]["y"], label="linear")
+                ax.plot(r["linear"][d]["t"], r["linear"][d]["y"], label="linear model (with limits)")
         if d in verified:
             v = verified[d]
-            ax.plot(v["t"], v["y"], label="nonlinear + EKF")
-        ax.set_title(d)
+            ax.plot(v["t"], v["y"], label="nonlinear plant, EKF in the loop")
+        ax.axvline(data["targets"]["settling_time_s"], color="tab:red", ls=":", lw=1, label="settling-time target")
+        size = f"{STEP_M:g} m" if DOFS.index(d) < 3 else f"{STEP_DEG:g} deg"
+        ax.set_title(f"{d}: {size} step")
+        ax.set_ylabel(f"{d} / step size [-]")
         ax.set_xlim(0, 15)
         ax.grid(alpha=0.3)
-    axes.flat[0].legend()
+    for ax in axes[-1]:
+        ax.set_xlabel("time from the step [s]")
+    axes.flat[0].legend(loc="lower right", fontsize="small")
     rep.figure(fig, "tune_steps", "Normalised unit steps: linear model and nonlinear plant (EKF in the loop)")
     rep.write()
 
