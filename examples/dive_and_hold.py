@@ -3,7 +3,11 @@
     rov-vehicle --speedup 10 &        # sends MAVLink to udp 127.0.0.1:14550
     python examples/dive_and_hold.py --depth 5 --hold 30
 
-Depth is metres down; the hold time is seconds of the vehicle's clock.
+ALT_HOLD holds the depth it has on entry (as ArduSub's), which is within the GUIDED tolerance (0.1 m) of
+--depth, not --depth itself: the hold is judged against the depth at the switch. Printed: that entry depth,
+then the hold's own figures, the deviation from it (depth - entry depth, positive = deeper): mean, standard
+deviation, worst and the drift over the hold (last - first second's mean). Depth is metres down (VFR_HUD,
+the estimate); the hold time is seconds of the vehicle's clock.
 """
 from __future__ import annotations
 
@@ -42,16 +46,25 @@ def main() -> int:
             v.arm()
             v.set_depth(args.depth)
             v.wait_depth(args.depth, tol=0.1, timeout=300)
+            entry = -v.latest["VFR_HUD"].alt       # the depth ALT_HOLD will hold
             v.set_mode("ALT_HOLD")                 # holds the depth it has on entry
             d = sample_depth(v, args.hold)
             v.disarm()
     except GcsError as e:
         print(f"dive_and_hold: {e}", file=sys.stderr)
         return 1
-    err = d - args.depth
-    print(f"held {args.depth:g} m for {args.hold:g} s: mean error {err.mean():+.3f} m, "
-          f"std {err.std():.3f} m, worst {np.abs(err).max():.3f} m ({len(d)} samples)")
+    print(hold_report(entry, d, args.depth, args.hold))
     return 0
+
+
+def hold_report(entry: float, d: np.ndarray, asked: float, hold_s: float) -> str:
+    """One line: the entry depth and the hold's deviation from it (module docstring)."""
+    dev = d - entry
+    second = max(1, len(d) // max(int(round(hold_s)), 1))          # samples in one second of the hold
+    drift = float(np.mean(dev[-second:]) - np.mean(dev[:second]))
+    return (f"ALT_HOLD entered at {entry:.3f} m (asked {asked:g} m), held for {hold_s:g} s: deviation mean "
+            f"{dev.mean():+.3f} m, std {dev.std():.3f} m, worst {np.abs(dev).max():.3f} m, drift {drift:+.3f} m "
+            f"({len(d)} samples)")
 
 
 if __name__ == "__main__":

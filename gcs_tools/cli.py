@@ -184,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("recording", help="an MCAP or .npz of rov-gcs record, or a .tlog")
     s.add_argument("--out", required=True, metavar="DIR", help="where the PNGs and tracking.json go")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.add_argument("--all-modes", action="store_true", help="tracking over every mode, not only AUTO")
+    s.add_argument("--all-modes", action="store_true", help="tracking over every sample, not only the segment\n                   armed in AUTO (or GUIDED)")
     conventions.finish(p, "rov-gcs")
     return p
 
@@ -382,8 +382,10 @@ def _plot(args) -> dict:
                            all_modes=args.all_modes)
     if not args.json:
         t = result["tracking"]
-        print(f"tracking ({t['source']}, {t['modes']} modes, {t['samples']} samples, {t['duration_s']:.0f} s): RMS x {t['rms_x_m']:.3f} m, "
-              f"y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, 3-D {t['rms_3d_m']:.3f} m")
+        print(f"tracking ({t['source']}; segment: {t['segment']}; {t['samples']} samples): error {t['error_sign']}, "
+              f"RMS x {t['rms_x_m']:.3f} m, y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, 3-D {t['rms_3d_m']:.3f} m")
+        if t["timeline"]:
+            print("timeline: " + "; ".join(f"{m['t']:.1f} s {m['text']}" for m in t["timeline"]))
     return result
 
 
