@@ -109,3 +109,12 @@ def test_a_sweep_run_that_never_settles_is_flagged_not_averaged_as_settled():
     assert s["not_settled"] == {"yaw": [30.0]}
     assert s["avg_settling_time_s"]["yaw"] == easy["settling_time_s"]        # over the settled runs only
     assert not_settled_cell(s["not_settled"]["yaw"], 2, "deg") == "1 of 2 (30 deg)"
+
+
+def test_a_missing_params_file_is_one_line_and_runs_nothing(tmp_path, capsys):
+    for command in ("tune", "step", "sweep", "helix", "all"):
+        out = tmp_path / command
+        assert main([command, "--params", str(tmp_path / "nope.parm"), "--out", str(out), "--quiet"]) == 1
+        err = capsys.readouterr().err
+        assert err == f"rov-lab {command}: no parameter file {tmp_path / 'nope.parm'}\n"
+        assert not out.exists()

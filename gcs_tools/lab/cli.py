@@ -25,7 +25,7 @@ from pathlib import Path
 from gcs_tools import conventions
 from gcs_tools.lab import helix, linearize, steps, sweep, tune
 from gcs_tools.lab.metrics import DEFINITIONS
-from gcs_tools.lab.report import DEFAULT_SEED, write_json
+from gcs_tools.lab.report import DEFAULT_SEED, param_set, write_json
 
 
 class _Vector3(argparse.Action):
@@ -144,6 +144,7 @@ def _merged_report(out: Path, title: str, parts: list[str]) -> Path:
 def run_all_commands(args) -> dict:
     """`rov-lab all`: tune (from --params or the defaults), then step, sweep and helix with --params set to
     the .parm tune wrote, so every figure in the one report comes from the same gains (same sha256)."""
+    param_set(args.params)                 # a missing file: one line before anything runs
     out = Path(args.out)
     tuned = tune.run(_sub_args("tune", out / "tune", args, *(["--params", args.params] if args.params else [])))
     flown = ["--params", tuned["parm"]]

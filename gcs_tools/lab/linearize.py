@@ -125,13 +125,16 @@ def run(args) -> dict:
 
 def scipy_bode(models: dict):
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
     w = np.logspace(-2, 3, 300)
+    words = {"x": "x surge [m/N]", "y": "y sway [m/N]", "z": "z heave [m/N]", "roll": "roll [rad/(N m)]",
+             "pitch": "pitch [rad/(N m)]", "yaw": "yaw [rad/(N m)]"}
     for d, m in models.items():
         _, h = scipy.signal.freqs(m["num"], m["den_lag"], worN=w)
-        ax.loglog(w, np.abs(h), label=d)
+        ax.loglog(w, np.abs(h), label=words.get(d, d))
     ax.set_xlabel("frequency [rad/s]")
     ax.set_ylabel("|G(jw)| [m/N or rad/(N m)]")
+    ax.set_title("Bode magnitude of each DOF's G_k(s), thruster lag included")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize="small")
     return fig, ax

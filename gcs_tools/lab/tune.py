@@ -215,6 +215,7 @@ def run(args) -> dict:
     targets = {k: v for k, v in (("rise_time_s", args.rise), ("settling_time_s", args.settle),
                                  ("steady_error_pct", args.steady), ("overshoot_pct", args.overshoot)) if v is not None}
     vehicle = str(args.vehicle)
+    base = param_set(args.params)           # a missing file: one line before anything runs
     result = tune(vehicle, args.params, targets, margin=args.margin)
     # Into the report's folder, never over the committed params/tuned_<vehicle>.parm: installing a tuning is
     # the user's decision (install_hint says how).
@@ -227,7 +228,7 @@ def run(args) -> dict:
     verified = dict(zip([j["dof"] for j in jobs], run_all(step_run, jobs, args.workers, "verify", args.quiet)))
     tg = result["targets"]
     data = {"structure": result["structure"], "parm": str(parm), "targets": tg, "margin": result["margin"],
-            "params": param_set(parm), "base_params": param_set(args.params), "install": install_hint(parm, vehicle),
+            "params": param_set(parm), "base_params": base, "install": install_hint(parm, vehicle),
             "gains": {}, "linear": {}, "nonlinear": {}}
     for group, g in result["groups"].items():
         for d in GROUPS[group]:
