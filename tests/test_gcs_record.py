@@ -123,8 +123,9 @@ def test_plots_hold_the_recorded_data(flight):
     actual = np.column_stack([np.interp(t, rec["truth"]["t"], rec["truth"]["eta"][:, i]) for i in range(3)])
     status = rec["status"]
     last_status = np.searchsorted(status["t"], t, side="right") - 1
-    in_auto = (last_status >= 0) & (status["mode"][np.clip(last_status, 0, None)] == 3)
-    keep = np.all(np.isfinite(ref), axis=1) & in_auto            # the helix only, not the dive before it
+    at = np.clip(last_status, 0, None)
+    in_auto = (last_status >= 0) & (status["mode"][at] == 3) & (status["armed"][at] > 0.5)
+    keep = np.all(np.isfinite(ref), axis=1) & in_auto            # the helix armed, not the dive before it
     assert keep.sum() > 500 and saved_modes(flight) == "auto"
     rms = np.sqrt(np.mean((ref[keep] - actual[keep]) ** 2, axis=0))
     saved = json.loads((out / "tracking.json").read_text())
