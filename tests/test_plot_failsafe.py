@@ -38,8 +38,8 @@ def failsafed(tmp_path_factory):
             helix = v.helix(radius=1.0, depth_per_turn=0.5, turns=1, speed=0.3)     # AUTO holds its end after
             v.wait_for(lambda s: s["HEARTBEAT"].custom_mode == plot.AUTO, timeout=30, what="AUTO")
             time.sleep(2.0)
-        # The GCS is gone: FS_GCS_TIMEOUT (5 s, of wall time under rov-vehicle) later the vehicle disarms, in AUTO. A passive
-        # pymavlink listener (it sends no heartbeat) waits for it.
+        # The GCS is gone: FS_GCS_TIMEOUT (5 s, of wall time under rov-vehicle) later the vehicle disarms, in
+        # AUTO. A passive pymavlink listener (it sends no heartbeat) waits for it.
         watcher = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}")
         try:
             deadline = time.monotonic() + 90
