@@ -184,7 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("recording", help="an MCAP or .npz of rov-gcs record, or a .tlog")
     s.add_argument("--out", required=True, metavar="DIR", help="where the PNGs and tracking.json go")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.add_argument("--all-modes", action="store_true", help="tracking over every sample, not only the segment\n                   armed in AUTO (or GUIDED)")
+    s.add_argument("--all-modes", action="store_true",
+                   help="tracking over every sample, not only the segment armed in AUTO (or GUIDED)")
     conventions.finish(p, "rov-gcs")
     return p
 
