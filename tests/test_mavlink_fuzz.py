@@ -1,22 +1,29 @@
-"""Fuzz: tens of thousands of random, mutated and hostile datagrams into a real socket, after which the
+"""Fuzz: a hundred thousand of random, mutated and hostile datagrams into a real socket, after which the
 vehicle still answers, its state is unchanged, and it still flies. Seeded, so every run sends the same bytes.
 
 The vehicle is stepped in this thread (no pacing) so the flood is deterministic and the loop's own
 timing under the flood can be measured (printed, not asserted: timing belongs to bench/)."""
 from __future__ import annotations
 
+import gc
+import logging
 import math
 import socket
 import time
+import tracemalloc
 
 import numpy as np
+import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink import MavlinkEndpoint
+from autopilot.mavlink.ftp import MAX_SESSIONS
+from autopilot.mavlink.links import MAX_PEERS_PER_LINK
 from sim.sitl import SimulatedVehicle
 
 M = mavlink
-N_DATAGRAMS = 30_000
+N_DATAGRAMS = 100_000
+BATCH = 100          # datagrams sent before the endpoint is drained (well inside the socket buffer)
 
 
 class Out:
@@ -42,7 +49,8 @@ def hostile_messages(rng):
                                          int(rng.integers(-32768, 32768)), int(rng.integers(-32768, 32768)), 0),
         M.MAVLink_param_set_message(1, 1, bytes(rng.integers(0, 256, 16, dtype=np.uint8)), f(),
                                     int(rng.integers(0, 12))),
-        M.MAVLink_param_set_message(1, 1, b"FS_GCS_TIMEOUT", f(), 9),
+        # a real name with values out of its range (a value in range would rightly be set)
+        M.MAVLink_param_set_message(1, 1, b"FS_GCS_TIMEOUT", float(rng.choice([nan, inf, -inf, 1e38, -1.0])), 9),
         M.MAVLink_param_set_message(1, 1, b"SYSID_SW_TYPE", f(), 2),
         M.MAVLink_mission_count_message(1, 1, int(rng.integers(0, 65536)), int(rng.integers(0, 4))),
         M.MAVLink_mission_item_int_message(1, 1, int(rng.integers(0, 65536)), int(rng.integers(0, 40)),
@@ -59,7 +67,103 @@ def hostile_messages(rng):
     ]
 
 
-def test_fuzz_flood_changes_nothing_and_the_vehicle_still_answers_and_flies():
+def _ftp_open(rng) -> list:
+    """An FTP OpenFileRO of a random path in a random session, never terminated."""
+    path = rng.choice([b"@PARAM/param.pck", b"@MISSION/mission.dat", b"/etc/passwd", b"\xff" * 40])
+    header = bytes([0, 0, int(rng.integers(0, 256)), 4, len(path), 0, 0, 0, 0, 0, 0, 0])
+    return list((header + path).ljust(251, b"\0"))
+
+
+def hostile_sequences(rng, names: list[str]):
+    """Protocol steps out of order: a lying MISSION_COUNT then items from the wrong end, FTP sessions opened
+    and never closed, PARAM_SET of every MAV_PARAM_TYPE for a real name, SETUP_SIGNING with a junk key."""
+    name = names[int(rng.integers(0, len(names)))].encode()
+    return [
+        M.MAVLink_mission_count_message(1, 1, int(rng.integers(1, 65536)), 0),
+        M.MAVLink_mission_item_int_message(1, 1, int(rng.integers(0, 65536)), 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 1.0, 0),
+        M.MAVLink_mission_ack_message(1, 1, int(rng.integers(0, 256)), 0),
+        M.MAVLink_file_transfer_protocol_message(0, 1, 1, _ftp_open(rng)),
+        M.MAVLink_param_set_message(1, 1, name, float(rng.choice([math.nan, math.inf, -math.inf, 1e38, -1e38])),
+                                    int(rng.integers(1, 11))),
+        M.MAVLink_setup_signing_message(1, 1, list(rng.integers(0, 256, 32, dtype=np.uint8)),
+                                        int(rng.integers(0, 2**48))),
+        M.MAVLink_param_request_list_message(1, 1),
+        M.MAVLink_mission_request_list_message(1, 1, 0),
+    ]
+
+
+class FreshGroundStation:
+    """A ground station on a new socket (a new source port on the same link), parsing what comes back."""
+
+    def __init__(self, address):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.address = address
+        self.out = Out()
+        self.mav = M.MAVLink(self.out, 255, 190)
+        self.parser = M.MAVLink(None)
+        self.seen: list = []
+
+    def send(self, msg) -> None:
+        self.mav.send(msg)
+        self.sock.sendto(self.out.frames.pop(), self.address)
+
+    def read(self) -> None:
+        while True:
+            try:
+                data = self.sock.recv(65535)
+            except BlockingIOError:
+                return
+            self.seen.extend(self.parser.parse_buffer(data) or [])
+
+    def until(self, v, predicate, sim_s: float = 5.0):
+        """Step the vehicle until a received message satisfies predicate (beating at 1 Hz meanwhile)."""
+        t_end = v.time_s + sim_s
+        next_beat = v.time_s
+        while v.time_s < t_end:
+            if v.time_s >= next_beat:
+                self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+                next_beat += 1.0
+            v.run(0.02)
+            self.read()
+            for m in self.seen:
+                if predicate(m):
+                    return m
+        return None
+
+
+def _flood(rng, mav, out, good, names, send) -> int:
+    """Send one hostile datagram through send(data); returns how many were sent (1)."""
+    kind = rng.integers(0, 5)
+    if kind == 0:                                      # random bytes
+        return send(rng.integers(0, 256, int(rng.integers(0, 300)), dtype=np.uint8).tobytes())
+    if kind == 1:                                      # a valid frame with flipped bits
+        frame = bytearray(good[int(rng.integers(0, len(good)))])
+        for _ in range(int(rng.integers(1, 4))):
+            frame[int(rng.integers(0, len(frame)))] ^= 1 << int(rng.integers(0, 8))
+        return send(bytes(frame))
+    if kind == 2:                                      # valid frames, hostile content
+        pool = hostile_messages(rng)
+        for i in rng.integers(0, len(pool), 4):
+            mav.send(pool[int(i)])
+    elif kind == 3:                                    # protocol steps out of order
+        pool = hostile_sequences(rng, names)
+        for i in rng.integers(0, len(pool), 3):
+            mav.send(pool[int(i)])
+    else:                                              # truncated or concatenated frames
+        frame = good[int(rng.integers(0, len(good)))]
+        return send(frame[:int(rng.integers(0, len(frame)))] + good[0])
+    data = b"".join(out.frames)
+    out.frames.clear()
+    return send(data)
+
+
+@pytest.mark.filterwarnings("error")
+def test_fuzz_flood_changes_nothing_and_a_fresh_ground_station_still_flies_it(caplog):
+    """100,000 hostile datagrams, every one read (the endpoint is drained after each batch, so the kernel
+    drops none), with numpy's warnings as errors: a NaN reaching arithmetic would be a handler error."""
+    caplog.set_level(logging.WARNING)
     rng = np.random.default_rng(20240604)
     v = SimulatedVehicle(eta=[0, 0, 2.0, 0, 0, 0])
     ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
@@ -73,81 +177,108 @@ def test_fuzz_flood_changes_nothing_and_the_vehicle_still_answers_and_flies():
         v.run(2.0)
         params_before = dict(v.params.items())
         mission_before = v.mission.items
+        names = list(v.params.names())
         out = Out()
         mav = M.MAVLink(out, 255, 190)
         good = []
-        for m in hostile_messages(rng):
+        for m in hostile_messages(rng) + hostile_sequences(rng, names):
             mav.send(m)
             good.append(out.frames.pop())
-        tick_wall = []
+
+        def send(data: bytes) -> int:
+            s.sendto(data, address)
+            return 1
+
+        t0, cpu0 = time.perf_counter(), time.process_time()
         sent = 0
         while sent < N_DATAGRAMS:
-            for _ in range(200):
-                kind = rng.integers(0, 4)
-                if kind == 0:                                  # random bytes
-                    data = rng.integers(0, 256, int(rng.integers(0, 300)), dtype=np.uint8).tobytes()
-                elif kind == 1:                                # a valid frame with flipped bits
-                    frame = bytearray(good[int(rng.integers(0, len(good)))])
-                    for _ in range(int(rng.integers(1, 4))):
-                        frame[int(rng.integers(0, len(frame)))] ^= 1 << int(rng.integers(0, 8))
-                    data = bytes(frame)
-                elif kind == 2:                                # valid frame, hostile content
-                    for m in hostile_messages(rng):
-                        mav.send(m)
-                    data = b"".join(out.frames[:4])
-                    out.frames.clear()
-                else:                                           # truncated or concatenated frames
-                    frame = good[int(rng.integers(0, len(good)))]
-                    data = frame[:int(rng.integers(0, len(frame)))] + good[0]
-                try:
-                    s.sendto(data, address)
-                except BlockingIOError:
-                    pass
-                sent += 1
-            t0 = time.perf_counter()
-            v.run(0.02)                                       # one control tick and its poll
-            tick_wall.append(time.perf_counter() - t0)
-        for _ in range(100):
-            v.run(0.02)
+            for _ in range(BATCH):
+                sent += _flood(rng, mav, out, good, names, send)
+            while ep.wait(0.0):                      # drain: every datagram of the batch is read
+                ep.poll(v.time_s)
+            v.run(0.02)                               # one control tick and its poll
+        wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         stats = ep.links[0].stats
-        print(f"\nfuzz: {sent} datagrams, {stats.messages} frames accepted, {stats.bad_frames} bad, "
-              f"{stats.unknown_ids} unknown; tick p50 {np.median(tick_wall) * 1e3:.2f} ms, "
-              f"max {max(tick_wall) * 1e3:.2f} ms")
+        print(f"\nfuzz: {sent} datagrams in {wall:.1f} s wall, {cpu:.1f} s CPU (both sides), {stats.datagrams} read, "
+              f"{stats.messages} frames accepted, {stats.bad_frames} bad, {stats.unknown_ids} unknown")
+        assert stats.datagrams == sent
         assert ep.counts["handler_errors"] == 0, ep.last_error
-        assert stats.bad_frames > 1000 and stats.messages > 1000
-        # nothing changed: parameters, mission, arming (another system's arm was ignored)
+        assert stats.bad_frames > 10_000 and stats.messages > 10_000
+        # nothing changed: parameters, mission, arming (another system's arm was ignored); state bounded
         assert dict(v.params.items()) == params_before
         assert v.mission.items == mission_before or len(v.mission) == 0
         assert not v.armed
-        # the vehicle still answers a well-formed command ...
-        while True:
+        assert len(ep.links[0].peers) <= MAX_PEERS_PER_LINK and len(ep.ftp._sessions) <= MAX_SESSIONS
+        while True:                                   # the flood's socket is done with
             try:
                 s.recv(65535)
             except BlockingIOError:
                 break
-        mav.send(M.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
-        s.sendto(out.frames.pop(), address)
-        ack = None
-        deadline = time.monotonic() + 5
-        parser = M.MAVLink(None)
-        while ack is None and time.monotonic() < deadline:
-            v.run(0.02)
-            try:
-                data = s.recv(65535)
-            except BlockingIOError:
-                continue
-            for m in parser.parse_buffer(data) or []:
-                if m.get_type() == "COMMAND_ACK" and m.command == 400:
-                    ack = m
-        assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED and v.armed
-        # ... and flies: a GUIDED target is reached (the GCS keeps beating, or its failsafe would disarm)
-        v.tick_hooks.append(lambda vv: vv.gcs_heartbeat())
-        assert v.set_mode("GUIDED").ok
-        assert v.set_target(position=(1.0, 0.0, 2.5)).ok
-        v.run(30.0)
-        assert np.linalg.norm(v.truth.eta[:3] - np.array([1.0, 0.0, 2.5])) < 0.3
+        # a fresh ground station on the same link: heartbeat, parameter read, command ACK, attitude, goto
+        gcs = FreshGroundStation(address)
+        try:
+            assert gcs.until(v, lambda m: m.get_type() == "HEARTBEAT") is not None
+            gcs.send(M.MAVLink_param_request_read_message(1, 1, b"FS_GCS_TIMEOUT", -1))
+            value = gcs.until(v, lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "FS_GCS_TIMEOUT")
+            assert value is not None and value.param_value == params_before["FS_GCS_TIMEOUT"]
+            gcs.send(M.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+            ack = gcs.until(v, lambda m: m.get_type() == "COMMAND_ACK" and m.command == 400)
+            assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED and v.armed
+            attitude = gcs.until(v, lambda m: m.get_type() == "ATTITUDE")
+            assert attitude is not None and all(math.isfinite(x) for x in (attitude.roll, attitude.pitch,
+                                                                            attitude.yaw))
+            gcs.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0))
+            assert gcs.until(v, lambda m: m.get_type() == "COMMAND_ACK" and m.command == M.MAV_CMD_DO_SET_MODE
+                             and m.result == M.MAV_RESULT_ACCEPTED) is not None
+            gcs.send(M.MAVLink_set_position_target_local_ned_message(
+                0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111000, 1.0, 0.0, 2.5, 0, 0, 0, 0, 0, 0, 0, 0))
+            target = np.array([1.0, 0.0, 2.5])
+            gcs.until(v, lambda m: np.linalg.norm(v.truth.eta[:3] - target) < 0.3, sim_s=30.0)
+            assert np.linalg.norm(v.truth.eta[:3] - target) < 0.3
+        finally:
+            gcs.sock.close()
+        problems = [r for r in caplog.records if r.levelno >= logging.WARNING]
+        assert not problems, problems[:3]
     finally:
         s.close()
+        ep.close()
+
+
+def test_ten_thousand_spoofed_source_ports_do_not_grow_memory():
+    """Each spoofed port opens an FTP session, asks for the parameter list and starts a mission upload;
+    the per-peer state stays capped, so traced memory after 10,000 ports is what it was after 1,000."""
+    v = SimulatedVehicle()
+    ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    address = ep.links[0].local_address
+    rng = np.random.default_rng(7)
+    out = Out()
+    mav = M.MAVLink(out, 255, 190)
+    for m in (M.MAVLink_file_transfer_protocol_message(0, 1, 1, _ftp_open(rng)),
+              M.MAVLink_param_request_list_message(1, 1),
+              M.MAVLink_mission_count_message(1, 1, 50, 0)):
+        mav.send(m)
+    frames = b"".join(out.frames)
+    tracemalloc.start()
+    try:
+        sizes = {}
+        for i in range(1, 10_001):
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                s.bind(("127.0.0.1", 0))
+                s.sendto(frames, address)
+            if i % 50 == 0:
+                while ep.wait(0.0):
+                    ep.poll(v.time_s)
+            if i in (1000, 10_000):
+                gc.collect()
+                sizes[i] = tracemalloc.get_traced_memory()[0]
+        print(f"\ntraced memory after 1,000 ports {sizes[1000] / 1e3:.0f} kB, after 10,000 "
+              f"{sizes[10_000] / 1e3:.0f} kB; {ep.links[0].stats.datagrams} datagrams read")
+        assert ep.links[0].stats.datagrams > 9000
+        assert len(ep.links[0].peers) <= MAX_PEERS_PER_LINK
+        assert len(ep.ftp._sessions) <= MAX_SESSIONS and len(ep.params_protocol._streams) <= MAX_PEERS_PER_LINK
+        assert sizes[10_000] - sizes[1000] < 200_000
+    finally:
+        tracemalloc.stop()
         ep.close()
 
 
