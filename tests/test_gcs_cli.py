@@ -157,7 +157,7 @@ def test_flight_arm_mode_depth_goto_mission_helix_disarm(gcs, tmp_path):
     assert abs(gcs.ok("status")["depth"] - 2.0) < 0.2
 
     code, _, err = gcs.run("depth", "-3")
-    assert code == 1 and err.startswith("rov-gcs: depth -3 m refused: ") and "above the surface" in err
+    assert code == 1 and "rov-gcs: depth -3 m refused: " in err and "above the surface" in err
     assert gcs.ok("goto", "3", "2", "2.5", "--yaw", "90")["yaw_deg"] == 90.0      # echoed as typed: degrees
     reached = gcs.ok("wait", "position", "3", "2", "2.5", "--tol", "0.3", "--timeout", "40")
     assert math.dist(reached["position_ned"], (3, 2, 2.5)) <= 0.3

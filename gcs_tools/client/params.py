@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs_tools import paramfile
+from gcs_tools.client.connection import M
 from gcs_tools.client.errors import BadInput, GcsError, Refused, TimedOut
 
 if TYPE_CHECKING:
