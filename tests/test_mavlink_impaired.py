@@ -40,3 +40,9 @@ def test_the_full_parameter_list_arrives_complete_and_correct_through_loss_delay
     assert not wrong
     assert relay.counts["dropped"] > 0 and relay.counts["duplicated"] > 0
 
+
+
+def test_a_parameter_set_through_loss_is_echoed_and_the_store_holds_it(impaired):
+    v, _ = impaired
+    v.param.set("PSC_VELZ_IMAX", 1.5)
+    assert v.param.get("PSC_VELZ_IMAX") == pytest.approx(1.5)

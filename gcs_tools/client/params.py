@@ -54,11 +54,15 @@ class Params:
         if name not in self.types:
             self.get(name, timeout)
         ptype = self.types[name]
+        deadline = time.monotonic() + timeout
         with self.vehicle._watch("PARAM_VALUE", "STATUSTEXT") as w:
-            for _ in range(3):
+            # PARAM_SET is idempotent: sent again every second until the echo comes or the timeout ends (three
+            # tries only, as before, lost all three 0.7 % of the time on a link losing 10 % each way)
+            while time.monotonic() < deadline:
                 self.vehicle._send(lambda mav: mav.param_set_send(
                     self.vehicle.target_system, self.vehicle.target_component, name.encode("ascii"), value, ptype))
-                msg = w.get(lambda m: m.get_type() == "PARAM_VALUE" and self._pname(m) == name, min(1.0, timeout / 3))
+                msg = w.get(lambda m: m.get_type() == "PARAM_VALUE" and self._pname(m) == name,
+                            min(1.0, max(0.0, deadline - time.monotonic())))
                 if msg is None:
                     continue
                 if paramfile.same_value(msg.param_value, value):
