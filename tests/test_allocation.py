@@ -81,7 +81,7 @@ def test_axis_limits_are_what_allocate_delivers():
     assert a.axis_limits[0] == pytest.approx(4 * 39.9 * math.cos(math.pi / 4))
 
 
-def test_seed_frame_couples_sway_and_roll_by_delta_over_sin_beta():
+def test_paper_frame_couples_sway_and_roll_by_delta_over_sin_beta():
     a = allocator(7)
     assert a.rank == 5
     assert a.coupled == (("y", "roll"),) and a.uncontrollable == ()
@@ -97,7 +97,7 @@ def test_seed_frame_couples_sway_and_roll_by_delta_over_sin_beta():
     assert np.allclose(produced(a, a.allocate(tau)), tau, atol=1e-9)
 
 
-def test_seed_frame_gives_roll_priority_over_sway():
+def test_paper_frame_gives_roll_priority_over_sway():
     a = allocator(7)
     a.allocate(np.array([0.0, 10.0, 0.0, 0.0, 0.0, 0.0]))   # pure sway is not achievable
     sway_alone = a.delivered.copy()

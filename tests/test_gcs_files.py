@@ -171,7 +171,7 @@ def test_tracking_pairs_the_axes_by_tick_time(tmp_path):
     track = plot.tracking(record.load(path))
     kept = np.setdiff1d(np.arange(500), [0, 250, 499])
     assert np.array_equal(track["t"], np.arange(0.0, 10.0, 0.02)[kept])
-    np.testing.assert_allclose(-track["error"], noise[kept], atol=1e-12)
+    np.testing.assert_allclose(track["error"], noise[kept], atol=1e-12)   # actual - reference
 
 
 def test_not_a_recording_is_refused(tmp_path):

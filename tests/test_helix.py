@@ -65,7 +65,7 @@ def test_rests_outside_its_time_span():
     assert not np.any(h.velocity(h.duration + 1.0))
 
 
-def test_seed_100m_helix_is_sane():
+def test_paper_100m_helix_is_sane():
     h = Helix.paper_eq16(speed=0.5, turns=2.0, centre_ned=(0.0, 0.0, 2.0))
     # paper eq. 16: x = 100 cos t, y = 100 sin t, |dz/dt| = 2 with t the angle
     for angle in (0.0, 1.0, 2.5, 7.0):

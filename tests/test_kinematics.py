@@ -72,7 +72,7 @@ def test_euler_at_ninety_degrees_pitch_is_finite_and_consistent():
     np.testing.assert_allclose(Rzyx(*e), rotation_from_quat(q), atol=1e-7)
 
 
-def test_seed_eq_11_special_case_of_eq_10():
+def test_paper_eq_11_special_case_of_eq_10():
     W, zG, zB = 131.6, 0.02, -0.01
     for phi, theta, psi in RNG.uniform(-1.2, 1.2, size=(30, 3)):
         g = g_restoring(W, W, [0, 0, zG], [0, 0, zB], Rzyx(phi, theta, psi))

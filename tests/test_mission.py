@@ -419,7 +419,7 @@ def test_loiter_turns_at_entry_depth_is_a_circle():
     assert P[-1] == pytest.approx([0.0, 4.0, 2.0], abs=1e-9)        # a full turn back to the entry point
 
 
-def test_seed_100m_helix_flies_as_a_mission_item():
+def test_paper_100m_helix_flies_as_a_mission_item():
     # paper eq. 16: R = 100 m, 2 m of depth per radian; one turn from 2 m to 2 + 4 pi m at 0.5 m/s
     p = params(WPNAV_SPEED=50.0, WPNAV_ACCEL=50.0, WPNAV_SPEED_DN=30.0)
     end_depth = 2.0 + 4 * math.pi

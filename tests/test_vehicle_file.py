@@ -36,7 +36,7 @@ def test_standard_bluerov2_cannot_pitch():
     np.testing.assert_allclose(T[4], 0.085 * T[0], atol=1e-12)
 
 
-def test_seed_layout_locks_sway_and_roll():
+def test_paper_layout_locks_sway_and_roll():
     v = load_vehicle("paper_5thruster")
     T = v.configuration_matrix()
     assert np.linalg.matrix_rank(T) == 5
