@@ -6,12 +6,15 @@ Item 0 is home (HOME_POSITION, GLOBAL frame); items are `gcs_tools.waypoints.Way
 from __future__ import annotations
 
 import math
+import time
 from typing import TYPE_CHECKING
 
 from gcs_tools import waypoints
 from gcs_tools.client.connection import M
 from gcs_tools.client.errors import BadInput, Refused, TimedOut
 from gcs_tools.waypoints import Waypoint
+
+RESEND_S = 1.0      # an unanswered idempotent request is sent again after this [s]
 
 if TYPE_CHECKING:
     from gcs_tools.client.connection import _Watch
@@ -62,30 +65,35 @@ class Missions:
                     f["x"], f["y"], f["z"], M.MAV_MISSION_TYPE_MISSION))
 
     def download(self, timeout: float | None = None) -> list[Waypoint]:
-        """The vehicle's stored mission (item 0 home first), each item asked for up to 3 times."""
+        """The vehicle's stored mission (item 0 home first). MISSION_REQUEST_LIST and each MISSION_REQUEST_INT
+        are idempotent, so each is resent every second until answered, within one overall timeout [s] (three
+        tries of timeout/3 each, before, lost an item 0.7 % of the time at 10 % loss each way)."""
         timeout = self.vehicle._timeout(timeout)
+        deadline = time.monotonic() + timeout
+
+        def wait_s() -> float:
+            return min(RESEND_S, max(0.0, deadline - time.monotonic()))
+
         with self.vehicle._watch("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK") as w:
             count = None
-            for _ in range(3):
+            while count is None and time.monotonic() < deadline:
                 self.vehicle._send(lambda mav: mav.mission_request_list_send(
                     self.vehicle.target_system, self.vehicle.target_component, M.MAV_MISSION_TYPE_MISSION))
-                msg = w.get(lambda m: m.get_type() == "MISSION_COUNT", timeout / 3)
+                msg = w.get(lambda m: m.get_type() == "MISSION_COUNT", wait_s())
                 if msg is not None:
                     count = msg.count
-                    break
             if count is None:
                 raise TimedOut(f"mission download: no MISSION_COUNT within {timeout:g} s")
             items = []
             for seq in range(count):
-                for _ in range(3):
+                msg = None
+                while msg is None and time.monotonic() < deadline:
                     self.vehicle._send(lambda mav: mav.mission_request_int_send(
                         self.vehicle.target_system, self.vehicle.target_component, seq, M.MAV_MISSION_TYPE_MISSION))
-                    msg = w.get(lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq == seq, timeout / 3)
-                    if msg is not None:
-                        items.append(waypoints.from_message(msg))
-                        break
-                else:
-                    raise TimedOut(f"mission download: item {seq} not received")
+                    msg = w.get(lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq == seq, wait_s())
+                if msg is None:
+                    raise TimedOut(f"mission download: item {seq} of {count} not received within {timeout:g} s")
+                items.append(waypoints.from_message(msg))
             self.vehicle._send(lambda mav: mav.mission_ack_send(
                 self.vehicle.target_system, self.vehicle.target_component,
                 M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION))
