@@ -38,7 +38,9 @@ def test_the_full_parameter_list_arrives_complete_and_correct_through_loss_delay
              if not name.startswith("STAT_")                    # boot count and run time: counters
              and value != pytest.approx(float(np.float32(expected[name])), rel=1e-6, abs=1e-6)}
     assert not wrong
-    assert relay.counts["dropped"] > 0 and relay.counts["duplicated"] > 0
+    # The fetch really crossed a lossy link (duplicates are seeded too, but how many datagrams a fetch takes depends
+    # on how the vehicle batches its frames, so a short fetch may meet none).
+    assert relay.counts["dropped"] > 0
 
 
 

@@ -78,9 +78,11 @@ class Params:
         deadline = time.monotonic() + timeout
         by_index: dict[int, tuple[str, float, int]] = {}
         count = None
+        def request_list(mav):
+            mav.param_request_list_send(self.vehicle.target_system, self.vehicle.target_component)
+
         with self.vehicle._watch("PARAM_VALUE") as w:
-            self.vehicle._send(lambda mav: mav.param_request_list_send(self.vehicle.target_system,
-                                                                       self.vehicle.target_component))
+            self.vehicle._send(request_list)
             while count is None or len(by_index) < count:
                 msg = w.get(lambda m: True, min(0.5, max(0.0, deadline - time.monotonic())))
                 if msg is not None:
@@ -91,6 +93,8 @@ class Params:
                 if time.monotonic() >= deadline:
                     have = len(by_index)
                     raise TimedOut(f"param list: {have} of {count or '?'} parameters within {timeout:g} s")
+                if count is None:          # the request or every answer so far was lost: ask again (as MAVProxy)
+                    self.vehicle._send(request_list)
                 for i in sorted(set(range(count or 0)) - set(by_index))[:32]:    # ask for what went missing
                     self.vehicle._send(lambda mav, i=i: mav.param_request_read_send(
                         self.vehicle.target_system, self.vehicle.target_component, b"", i))
