@@ -41,7 +41,7 @@ def connect_lines(urls: Sequence[str], sysid: int, zenoh_listen: Sequence[str] |
         lines.append("Zenoh telemetry off (--no-zenoh)")
     else:
         lines.append(f"Zenoh telemetry rov/{sysid}/** on {', '.join(zenoh_listen)}: "
-                     f"rov-gcs record run.npz --zenoh {zenoh_listen[0]}")
+                     f"rov-gcs record run.mcap --zenoh {zenoh_listen[0]}")
     return lines
 
 
