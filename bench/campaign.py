@@ -2,7 +2,7 @@
 efficiency), the engine's overhead per run against calling the experiment in this process, and a projection of
 the wall time of 1,000 and 100,000 helix runs on 1, 10 and 100 machines of this size.
 
-    .venv/bin/python bench/campaign.py [--repeats 3] [--helix-runs 8] [--step-runs 16]
+    .venv/bin/python bench/campaign.py [--repeats 3] [--helix-runs 16] [--step-runs 48]
 
 Each figure is the minimum over the repeats (the machine is shared: the minimum is the least disturbed). The
 clusters are started and warmed (one run per worker) before the clock starts: these are steady-state rates.
@@ -64,18 +64,52 @@ def _noop(x):
 
 
 def _noop_s(engine: Engine, n: int) -> float:
-    """Seconds per task of n no-op tasks through the engine (submit, run, result): its own cost per run."""
+    """Seconds per task of n no-op tasks through the engine, one per task (submit, run, result): its own cost
+    per task."""
     t = time.perf_counter()
-    for _ in engine.map_unordered(_noop, list(range(n)), keys=[f"noop-{time.time_ns()}-{i}" for i in range(n)]):
+    for _ in engine.map_unordered(_noop, list(range(n)), keys=[f"noop-{time.time_ns()}-{i}" for i in range(n)],
+                                  max_batch=1):
         pass
     return (time.perf_counter() - t) / n
+
+
+def _busy(ms: float) -> float:
+    """A synthetic run: ms of one core's time."""
+    end = time.perf_counter() + ms / 1000
+    while time.perf_counter() < end:
+        pass
+    return ms
+
+
+def batching(engine: Engine, repeats: int) -> list[str]:
+    """The engine's efficiency on short synthetic runs with one run per task against its batches (the lines of
+    a table)."""
+    lines = [f"\nshort runs on {engine.nthreads()} workers, batches of about {Engine.TASK_S} s (efficiency = the "
+             "runs' own CPU time / (workers x wall time); minimum wall of the repeats):",
+             "\n| run | runs | one run per task | batched |", "|---|---|---|---|"]
+    for ms in (5, 20, 90):
+        n = int(6000 / ms)
+        cells = []
+        for max_batch in (1, Engine.MAX_BATCH):
+            wall = min(_timed(engine, [ms] * n, max_batch) for _ in range(repeats))
+            cells.append(f"{100 * n * ms / 1000 / (engine.nthreads() * wall):.0f} %")
+        lines.append(f"| {ms} ms | {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _timed(engine: Engine, items, max_batch: int) -> float:
+    t = time.perf_counter()
+    for _ in engine.map_unordered(_busy, items, keys=[f"busy-{time.time_ns()}-{i}" for i in range(len(items))],
+                                  max_batch=max_batch):
+        pass
+    return time.perf_counter() - t
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--helix-runs", type=int, default=8)
-    ap.add_argument("--step-runs", type=int, default=16)
+    ap.add_argument("--helix-runs", type=int, default=16)
+    ap.add_argument("--step-runs", type=int, default=48)
     a = ap.parse_args()
     cases = {"helix": spec.parse(HELIX.format(n=a.helix_runs, turns=0.1)).runs(),
              "step": spec.parse(STEP.format(n=a.step_runs)).runs()}
@@ -93,6 +127,7 @@ def main() -> None:
                 wall[name, 1].append(on_engine(one, jobs))
                 wall[name, 2].append(on_engine(two, jobs))
         noop = min(_noop_s(one, 200) for _ in range(a.repeats))
+        short = batching(two, a.repeats)
     per_run = {k: min(v) for k, v in per_run.items()}
     wall = {k: min(v) for k, v in wall.items()}
     print("\n| campaign | runs | direct s/run | 1 worker runs/min | 2 workers runs/min | scaling efficiency | "
@@ -120,6 +155,7 @@ def main() -> None:
         for eff in (measured, 1.0):
             cells = [_duration(n * run_s / (cores * m * eff)) for m in (1, 10, 100)]
             print(f"| {n:,} | {100 * eff:.0f} % | " + " | ".join(cells) + " |")
+    print("\n".join(short))
 
 
 def _duration(s: float) -> str:

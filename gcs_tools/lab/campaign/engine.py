@@ -35,6 +35,9 @@ class Engine:
     workers is ignored: the cluster has its own); dashboard: serve the Dask dashboard on 127.0.0.1 (a free
     port, printed) for the local cluster."""
 
+    TASK_S = 0.5        # target worker time of one batch of short runs, s (map_unordered)
+    MAX_BATCH = 64      # runs in one task at most
+
     def __init__(self, workers: int | None = None, scheduler: str | None = None, dashboard: bool = False) -> None:
         if workers is not None and (not isinstance(workers, int) or workers < 1):
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
@@ -83,33 +86,74 @@ class Engine:
         return max(1, sum(self.client.nthreads().values()))
 
     def map_unordered(self, fn: Callable, items: Sequence, keys: Iterable[str] | None = None,
-                      window: int | None = None) -> Iterator[tuple[int, bool, object]]:
+                      window: int | None = None, max_batch: int | None = None) -> Iterator[tuple[int, bool, object]]:
         """fn(item) for every item on the cluster; yields (index, True, result) or (index, False, exception)
-        as each finishes (any order). At most `window` runs are in flight (default 8 per worker thread), so
-        a campaign of 100,000 runs does not hold 100,000 futures; keys name the tasks (default fn-index)."""
+        as each finishes (any order). At most `window` tasks are in flight (default 3 per worker thread: one running, the next ones queued), so
+        a campaign of 100,000 runs does not hold 100,000 futures; keys name the tasks (default fn-index).
+
+        Short runs go in batches: Dask's own cost is about a millisecond or more per task (its best practices ask
+        for tasks of 100 ms or longer), which is 5 % of a 90 ms step run. So, as joblib's batch_size="auto" does,
+        the batch grows until a task takes about TASK_S on its worker, measured on the tasks done so far; never
+        so large that the other workers would go idle at the end (at most a half of the remaining share of each
+        worker; max_batch, default MAX_BATCH, caps it, 1 for one run per task). A batch that dies with its worker
+        is rescheduled whole, so every item still comes back once."""
         from distributed import as_completed
         keys = list(keys) if keys is not None else [f"{getattr(fn, '__name__', 'run')}-{i}" for i in range(len(items))]
-        window = window or max(16, 8 * self.nthreads())
-        pending = iter(range(len(items)))
-        index_of = {}
+        workers = self.nthreads()
+        window = window or max(4, 3 * workers)
+        next_item = 0
+        max_batch = max_batch or self.MAX_BATCH
+        batch_of: dict[str, list[int]] = {}
+        ran_s = ran_items = 0.0
 
-        def submit(i):
-            fut = self.client.submit(fn, items[i], key=keys[i], pure=False)
-            index_of[fut.key] = i
+        def batch_size() -> int:
+            if not ran_items:
+                return 1
+            per_item = max(ran_s / ran_items, 1e-6)
+            by_time = int(self.TASK_S / per_item)
+            by_share = (len(items) - next_item) // (2 * workers)
+            return max(1, min(by_time, by_share, max_batch))
+
+        def submit():
+            nonlocal next_item
+            batch = list(range(next_item, min(next_item + batch_size(), len(items))))
+            next_item += len(batch)
+            key = keys[batch[0]] if len(batch) == 1 else f"{keys[batch[0]]}+{len(batch) - 1}"
+            fut = self.client.submit(_run_batch, fn, [items[i] for i in batch], key=key, pure=False)
+            batch_of[fut.key] = batch
             return fut
 
-        first = [submit(i) for _, i in zip(range(window), pending)]
-        ac = as_completed(first)
+        ac = as_completed()
+        while next_item < len(items) and len(batch_of) < window:
+            ac.add(submit())
         for fut in ac:
-            i = index_of.pop(fut.key)
+            batch = batch_of.pop(fut.key)
             if fut.status == "finished":
-                yield i, True, fut.result()
-            else:
-                yield i, False, fut.exception()
+                elapsed_s, outcomes = fut.result()
+                ran_s, ran_items = ran_s + elapsed_s, ran_items + len(batch)
+                for i, (ok, value) in zip(batch, outcomes):
+                    yield i, ok, value
+            else:                                   # the task itself failed (e.g. KilledWorker): all its items
+                exc = fut.exception()
+                for i in batch:
+                    yield i, False, exc
             fut.release()
-            nxt = next(pending, None)
-            if nxt is not None:
-                ac.add(submit(nxt))
+            while next_item < len(items) and len(batch_of) < window:
+                ac.add(submit())
+
+
+def _run_batch(fn: Callable, batch: list) -> tuple[float, list[tuple[bool, object]]]:
+    """Runs fn on each item of one task, in order, on a worker; an item that raises does not stop the others.
+    Returns the worker time the batch took (s) and (ok, result or exception) per item."""
+    import time
+    start = time.perf_counter()
+    outcomes: list[tuple[bool, object]] = []
+    for item in batch:
+        try:
+            outcomes.append((True, fn(item)))
+        except Exception as exc:            # noqa: BLE001 - handed back to the caller, as a failed future is
+            outcomes.append((False, exc))
+    return time.perf_counter() - start, outcomes
 
 
 def run_all(fn: Callable, jobs: Sequence, workers: int = 1, progress: Callable[[int], None] | None = None,
