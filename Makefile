@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 ARGS   ?=
 
-.PHONY: run test bench install clean
+.PHONY: run test bench soak kill9 install clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -25,8 +25,15 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
+# soak.py (24 simulated hours, ~40 min) and kill9.py (100 kill -9s) are long runs of their own: make soak, make kill9
 bench: $(STAMP)
-	@for f in bench/*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
+	@for f in $(filter-out bench/soak.py bench/kill9.py,$(wildcard bench/*.py)); do echo "== $$f"; $(PY) $$f || exit 1; done
+
+soak: $(STAMP)
+	$(PY) bench/soak.py
+
+kill9: $(STAMP)
+	$(PY) bench/kill9.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -21,6 +21,7 @@ from autopilot.estimator import Estimator
 from autopilot.failsafe import Action, Failsafes, Inputs
 from autopilot.geo import GeoOrigin
 from autopilot.mission import Mission, MissionRunner
+from autopilot.mission.storage import MissionStore
 from autopilot.modes import MODE_CLASSES, GuidedTargets, ModeContext, mode_class
 from autopilot.rotations import euler_from_quat
 from autopilot.modes.base import wrap_pi
@@ -62,7 +63,9 @@ class Autopilot:
         self.estimator = Estimator(params)
         self.allocator = Allocator(params)
         self.controller = Controller(params, self.allocator)
-        self.mission = Mission(self.origin)
+        store = getattr(params, "store", None)
+        # the mission lives beside the parameters (ArduPilot keeps both in its storage): kept across reboots
+        self.mission = Mission(self.origin, MissionStore(store.directory) if store is not None else None)
         self.runner = MissionRunner(self.mission, params, self.origin)
         self.failsafes = Failsafes(params)
         self.guided = GuidedTargets()
@@ -95,9 +98,10 @@ class Autopilot:
                                  gcs_seen=False, gcs_silent_s=math.inf, last_pilot_t=-math.inf, last_pressure_t=0.0,
                                  ekf_healthy=False, horiz_pos_ok=False, depth_ok=False, leak=False,
                                  battery_v=math.nan, battery_used_mah=0.0)
-        store = getattr(params, "store", None)
         for message in (store.messages if store is not None else ()):
             self.event(message, severity=4, kind="params")     # e.g. a corrupt store moved aside
+        for message in (self.mission.store.messages if self.mission.store is not None else ()):
+            self.event(message, severity=4, kind="mission")
 
     # ----- inputs -------------------------------------------------------------------------------
     def handle_sample(self, sample: hal.SensorSample) -> None:

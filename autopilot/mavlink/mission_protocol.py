@@ -113,8 +113,7 @@ class MissionProtocol:
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_NO_SPACE)]
         if msg.count == 0:
             self._reset_upload()
-            mission.clear()
-            return [self._ack(peer, gcs, mavlink.MAV_MISSION_ACCEPTED)]
+            return self._clear(peer, gcs, mission)
         self._reset_upload()
         self.uploading_peer = peer
         self._count = msg.count
@@ -190,7 +189,14 @@ class MissionProtocol:
         mission_type = getattr(msg, "mission_type", MISSION)
         if mission_type != MISSION:
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_ACCEPTED, mission_type)]
-        mission.clear()
+        return self._clear(peer, gcs, mission)
+
+    def _clear(self, peer, gcs, mission) -> list:
+        try:
+            mission.clear()
+        except ValueError as exc:            # the store refused the write: nothing changed
+            self.texts.append((peer, mavlink.MAV_SEVERITY_WARNING, f"Mission clear refused: {exc}"))
+            return [self._ack(peer, gcs, mavlink.MAV_MISSION_ERROR)]
         return [self._ack(peer, gcs, mavlink.MAV_MISSION_ACCEPTED)]
 
     def handle_set_current(self, peer, msg, mission) -> list:

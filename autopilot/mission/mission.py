@@ -18,6 +18,10 @@ for MISSION_ACK; on error nothing changes. Checks:
   CONDITION_YAW angle within 0..360, direction -1/0/1, relative 0/1; DO_CHANGE_SPEED type 0..3 and
   speed > 0 or -1 (no change) / -2 (default); NAV_DELAY by time of day (param1 -1) is not supported.
 Item 0 (home) is checked for shape and finiteness only: ground stations send whatever home they know.
+
+With a `MissionStore` (the vehicle's store directory) the mission is loaded at boot and every change of the
+item list is written atomically before it takes effect (storage.py); `current` is not stored (ArduPilot
+starts a stored mission from item 1 too).
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.geo import GeoOrigin
 from autopilot.mission.items import (GLOBAL_FRAMES, LOCATION_COMMANDS, MISSION_TYPE_MISSION, NAV_COMMANDS,
                                      RELATIVE_FRAMES, MavCmd, MavFrame, MissionItem)
+from autopilot.mission.storage import MissionStore
 
 _COMMANDS = frozenset(int(c) for c in MavCmd)
 _FRAMES = frozenset(int(f) for f in MavFrame)
@@ -76,12 +81,33 @@ class Mission:
     revision (int, counts changes of the item list only).
     """
 
-    def __init__(self, origin: GeoOrigin | None = None) -> None:
+    def __init__(self, origin: GeoOrigin | None = None, store: MissionStore | None = None) -> None:
         self.origin = origin
+        self.store = store
         self.items: tuple[MissionItem, ...] = ()
         self.current = 0
         self.changed = 0
         self.revision = 0
+        if store is not None:
+            self._load(store)
+
+    def _load(self, store: MissionStore) -> None:
+        items = store.load()
+        problems = self.problems(items)
+        if problems:
+            store.set_aside("holds a mission the checks refuse: " + "; ".join(r for r, _ in problems[:3]))
+            return
+        self.items = items
+        self.current = 1 if len(items) > 1 else 0
+
+    def _save(self, items: tuple[MissionItem, ...]) -> None:
+        """Store items before they take effect: once a MISSION_ACK says accepted, a crash cannot lose them."""
+        if self.store is None:
+            return
+        try:
+            self.store.save(items)
+        except OSError as e:
+            raise MissionError(f"mission store write failed ({e.strerror or e}); mission unchanged") from None
 
     def __len__(self) -> int:
         return len(self.items)
@@ -217,13 +243,15 @@ class Mission:
         problems = self.problems(items)
         if problems:
             raise MissionError("; ".join(reason for reason, _ in problems), problems[0][1])
+        self._save(items)
         self.items = items
         self.current = 1 if len(items) > 1 else 0
         self.revision += 1
         self.changed += 1
 
     def clear(self) -> None:
-        """Remove every item (MISSION_CLEAR_ALL)."""
+        """Remove every item (MISSION_CLEAR_ALL); MissionError (nothing changes) if the store refuses."""
+        self._save(())
         self.items = ()
         self.current = 0
         self.revision += 1

@@ -56,11 +56,31 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         except OSError:
             pass
         raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
+    fsync_directory(path.parent)
+
+
+def fsync_directory(directory: Path) -> None:
+    """Make a rename or removal in directory durable (POSIX: fsync of the directory itself)."""
+    dir_fd = os.open(directory, os.O_RDONLY)
     try:
         os.fsync(dir_fd)
     finally:
         os.close(dir_fd)
+
+
+def move_aside(path: Path) -> str:
+    """Rename an unreadable store file to NAME.corrupt-<time> (kept for a post-mortem); says what happened."""
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    target = path.with_name(f"{path.name}.corrupt-{stamp}")
+    n = 1
+    while target.exists():
+        target = path.with_name(f"{path.name}.corrupt-{stamp}-{n}")
+        n += 1
+    try:
+        os.replace(path, target)
+    except OSError as e:
+        return f"could not be moved aside ({e.strerror or e})"
+    return f"moved to {target.name}"
 
 
 # Directory locks held by this process: real path -> [descriptor, number of open ParamStores].
@@ -162,11 +182,7 @@ class ParamStore:
             self.path.unlink()
         except FileNotFoundError:
             pass
-        dir_fd = os.open(self.directory, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)          # the removal itself is durable, as a write's rename is
-        finally:
-            os.close(dir_fd)
+        fsync_directory(self.directory)      # the removal itself is durable, as a write's rename is
         log.info("%s: wiped (every parameter at its default)", self.path)
         self.messages.append("Param store wiped: defaults")
 
@@ -176,18 +192,7 @@ class ParamStore:
         atomic_write_text(self.path, text)
 
     def _set_aside(self, why: str) -> None:
-        stamp = time.strftime("%Y%m%dT%H%M%S")
-        target = self.path.with_name(f"{STORE_FILE}.corrupt-{stamp}")
-        n = 1
-        while target.exists():
-            target = self.path.with_name(f"{STORE_FILE}.corrupt-{stamp}-{n}")
-            n += 1
-        try:
-            os.replace(self.path, target)
-            kept = f"moved to {target.name}"
-        except OSError as e:
-            kept = f"could not be moved aside ({e.strerror or e})"
-        self._report("Param store corrupt, defaults used", f"{why}; {kept}; starting on defaults")
+        self._report("Param store corrupt, defaults used", f"{why}; {move_aside(self.path)}; starting on defaults")
 
     def _remove_stale_temp_files(self) -> None:
         # Left by a writer killed between mkstemp and os.replace: never a valid store, only litter.

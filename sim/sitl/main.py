@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vehicle", default="bluerov2_heavy", help="vehicle name in sim/vehicles/ or a TOML path")
     p.add_argument("--params", type=Path, help=".parm or .params file loaded at boot")
     p.add_argument("--store", type=Path, default=None,
-                   help="parameter store directory (default: ~/.local/share/rov-sitl/sysid-N)")
+                   help="store directory: parameters and the uploaded mission (default: ~/.local/share/rov-sitl/sysid-N)")
     p.add_argument("--seed", type=int, default=0, help="random seed for every noise source")
     p.add_argument("--current", type=lambda s: _floats(s, 3, "--current"), default=(0.0, 0.0, 0.0),
                    metavar="N,E,D", help="water current, NED m/s")
@@ -70,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "zenoh tcp port 7447+N, the store of its sysid (default 0)")
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (sets MAV_SYSID; default instance+1)")
     p.add_argument("-w", "--wipe", action="store_true",
-                   help="wipe the parameter store first: every parameter at its default (ArduPilot SITL -w)")
+                   help="wipe the store first: every parameter at its default, no mission (ArduPilot SITL -w)")
     p.add_argument("--speedup", type=_speedup, default=1.0, help="simulated seconds per wall second, or 'max'")
     p.add_argument("--duration", type=float, default=math.inf, help="stop after this many simulated seconds")
     p.add_argument("--mavlink", action="append", default=None, metavar="URL",

@@ -24,6 +24,7 @@ import numpy as np
 
 from autopilot import hal
 from autopilot.autopilot import Autopilot, Result
+from autopilot.mission.storage import MissionStore
 from autopilot.params import Params, registry
 from sim import Plant, VehicleModel, load_vehicle
 from sim.kinematics import quat_from_euler
@@ -120,6 +121,8 @@ class SimulatedVehicle:
         if old is not None:
             old.close()
         self.params = Params(definitions=sitl_definitions(self.model.name), store=self.store, wipe=self._wipe)
+        if self._wipe and self.store is not None:
+            MissionStore(self.store).wipe()        # -w wipes the stored mission too (ArduPilot SITL's storage)
         self._wipe = False
         if self.param_file is not None:
             self.param_load = self.params.load_file(self.param_file)
