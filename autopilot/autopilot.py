@@ -17,6 +17,7 @@ from autopilot import hal
 from autopilot.control.allocation import Allocator
 from autopilot.control.controller import Controller
 from autopilot.control.setpoint import Setpoint
+from autopilot.depth_limits import FLOOR_READING_MAX_AGE_S, DepthLimits
 from autopilot.estimator import Estimator
 from autopilot.failsafe import Action, Failsafes, Inputs
 from autopilot.geo import GeoOrigin
@@ -31,7 +32,6 @@ from autopilot.modes.surface import Surface
 MAV_STATE_BOOT, MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 1, 3, 4, 5
 MAX_GUIDED_SPEED = 5.0      # m/s: faster velocity targets are refused, not clamped
 MAX_TARGET_DISTANCE = 1e6   # m from the origin
-FLOOR_READING_MAX_AGE_S = 2.0   # a DVL altitude older than this no longer tells where the floor is
 EVENT_BACKLOG = 512
 
 
@@ -64,8 +64,12 @@ class Autopilot:
         self.allocator = Allocator(params)
         self.controller = Controller(params, self.allocator)
         store = getattr(params, "store", None)
+        self.t = 0.0
+        self.last_samples: dict[str, hal.SensorSample] = {}   # latest of each kind (RAW_IMU, SCALED_PRESSURE2)
+        self.limits = DepthLimits(params, self.seafloor_depth)    # the stored mission loads under its checks
         # the mission lives beside the parameters (ArduPilot keeps both in its storage): kept across reboots
-        self.mission = Mission(self.origin, MissionStore(store.directory) if store is not None else None)
+        self.mission = Mission(self.origin, MissionStore(store.directory) if store is not None else None,
+                               depth_check=self.limits.deep_reason)
         self.runner = MissionRunner(self.mission, params, self.origin)
         self.failsafes = Failsafes(params)
         self.guided = GuidedTargets()
@@ -73,13 +77,11 @@ class Autopilot:
         self.mode = self._modes[19]          # ArduSub boots in MANUAL
         self.armed = False
         self.booted = False
-        self.t = 0.0
         self._last_update_t = math.nan
         self.pilot = hal.PilotInput(t=-math.inf)
         self._centred = self.pilot               # the centred sticks that stand in for stale ones
         self.last_gcs_t = -math.inf
         self._last_gcs_clock = -math.inf         # the same instant on gcs_clock
-        self.last_samples: dict[str, hal.SensorSample] = {}   # latest of each kind (RAW_IMU, SCALED_PRESSURE2)
         self.battery = hal.BatterySample(t=-math.inf, voltage_v=math.nan, current_a=0.0, consumed_ah=0.0)
         self.leak = False
         self.yaw_override: tuple[float, float] | None = None
@@ -93,7 +95,7 @@ class Autopilot:
         # One ModeContext and one failsafe Inputs serve every control tick, refreshed in place: building them
         # afresh cost ~2 us a tick (dataclass __init__ with 8 and 13 fields). Neither is kept past its tick.
         self._tick_ctx = ModeContext(t=0.0, dt=0.0, estimate=None, pilot=self.pilot, params=params,
-                                     guided=self.guided, mission=self.runner)
+                                     guided=self.guided, mission=self.runner, limits=self.limits)
         self._fs_inputs = Inputs(t=0.0, armed=False, mode_needs_depth=False, mode_needs_position=False,
                                  gcs_seen=False, gcs_silent_s=math.inf, last_pilot_t=-math.inf, last_pressure_t=0.0,
                                  ekf_healthy=False, horiz_pos_ok=False, depth_ok=False, leak=False,
@@ -153,6 +155,9 @@ class Autopilot:
             self.event("Surfaced: holding depth", severity=6, kind="mode")
             self._set_mode_now("ALT_HOLD", ctx)
         setpoint = self.mode.update(ctx)
+        note = self.limits.after_tick(setpoint.position_ned[2], ctx.depth_limit)
+        if note:
+            self.event(note, severity=4, kind="depth_limit")     # once per breach, as a fence (depth_limits.py)
         self._mission_events()
         self.last_setpoint = setpoint
         if self.armed:
@@ -174,10 +179,11 @@ class Autopilot:
             pilot = self._centred
         if into is None:
             return ModeContext(t=t, dt=dt, estimate=self.estimator.estimate, pilot=pilot, params=self.params,
-                               guided=self.guided, mission=self.runner, yaw_override=self.yaw_override)
-        # guided, mission and params are the same objects for the autopilot's whole life (set in __init__).
+                               guided=self.guided, mission=self.runner, yaw_override=self.yaw_override,
+                               depth_limit=self.limits.deepest(), limits=self.limits)
+        # guided, mission, params and limits are the same objects for the autopilot's whole life (__init__).
         into.t, into.dt, into.estimate, into.pilot = t, dt, self.estimator.estimate, pilot
-        into.yaw_override = self.yaw_override
+        into.yaw_override, into.depth_limit = self.yaw_override, self.limits.deepest()
         return into
 
     def _failsafe_inputs(self, t: float) -> Inputs:
@@ -286,6 +292,7 @@ class Autopilot:
             self.yaw_override = None
             self.guided.kind = ""
         self.mode = mode
+        self.limits.rearm()
         mode.enter(ctx)
         self.controller.reset(ctx.estimate)      # bumpless transfer
 
@@ -325,18 +332,8 @@ class Autopilot:
 
     def depth_target_check(self, z: float) -> str:
         """Why a target depth z [m, NED down] is refused ("" when it is not): above the surface (SURFACE_DEPTH),
-        deeper than NAV_DEPTH_MAX, or closer than NAV_FLOOR_MARGIN to the floor the DVL sees."""
-        if z < -self.params["SURFACE_DEPTH"] / 100.0 - 1e-6:
-            return "target depth is above the surface"
-        limit = self.params["NAV_DEPTH_MAX"]
-        if limit > 0 and z > limit + 1e-6:
-            return f"target depth {z:.1f} m is below NAV_DEPTH_MAX {limit:g} m"
-        floor = self.seafloor_depth()
-        margin = self.params["NAV_FLOOR_MARGIN"]
-        if z > floor - margin + 1e-6:
-            return (f"target depth {z:.1f} m is below the sea floor at {floor:.1f} m less "
-                    f"NAV_FLOOR_MARGIN {margin:g} m (DVL)")
-        return ""
+        deeper than NAV_DEPTH_MAX, or closer than NAV_FLOOR_MARGIN to the floor the DVL sees (depth_limits.py)."""
+        return self.limits.target_reason(z)
 
     def seafloor_depth(self) -> float:
         """Depth of the sea floor below the vehicle [m]: estimated depth + the DVL's altitude, from a reading

@@ -120,7 +120,7 @@ def main() -> None:
     # Updates: readings equal to the filter's own prediction, so each passes its gate and is fused
     # (a rejected reading costs far less and would flatter the figure). Each call starts from the
     # same covariance, so it sees the filter it would see in flight.
-    P0 = est._kf.P.copy()
+    P0 = est._P.copy()
     R = est._R_nb
     readings = {
         "depth": (est.fuse_depth, (est.t, float(est._p[2]))),
@@ -135,7 +135,7 @@ def main() -> None:
         for _ in range(5):
             tot = 0.0
             for _ in range(n):
-                est._kf.P = P0.copy()
+                est._P = P0.copy()
                 t1 = time.perf_counter()
                 fused = fn(*a)
                 tot += time.perf_counter() - t1

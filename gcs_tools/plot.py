@@ -2,7 +2,8 @@
 
 - trajectory.png: 3-D path against the reference (paper Fig. 9)
 - errors.png:     per-axis position errors in time and their histograms (paper Fig. 10)
-- attitude.png:   roll, pitch, yaw and depth: set-point against response, over the whole recording
+- attitude.png:   roll, pitch, yaw and depth: set-point against response, over the whole recording (angles
+                  unwrapped: a turn through +-180 deg is drawn continuous, gcs_tools/angles.py)
 - thrusters.png:  each thruster's command u in [-1, 1]
 - tracking.json:  the tracking figures (RMS, std, max, mean of the error per axis) the plots show
 
@@ -26,6 +27,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
+from gcs_tools.angles import unwrap, unwrap_beside
 from gcs_tools.lab.metrics import ERROR_SIGN, tracking_error, tracking_stats
 from gcs_tools.record import Recording
 
@@ -228,14 +230,19 @@ def fig_errors(track: dict, marks: list[dict] = (), bins: int = 40) -> Figure:
 
 def fig_attitude(rec: Recording, marks: list[dict] = (), segment: tuple[float, float] | None = None) -> Figure:
     """Roll, pitch, yaw [deg] and depth [m]: set-point against measurement over the whole recording, with the
-    timeline's marks (mode changes, arming, failsafes, warnings) and the tracking segment shaded."""
+    timeline's marks (mode changes, arming, failsafes, warnings) and the tracking segment shaded. Angles are
+    unwrapped (continuous through +-180 deg) and each set-point drawn on the turn nearest the estimate, so the
+    gap between the curves is the wrapped error."""
     fig = Figure(figsize=(10, 9.5), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
     for ax, dof in zip(axes[:3], ("roll", "pitch", "yaw")):
         loop = rec[f"control/{dof}"]
-        ax.plot(loop["t"], np.degrees(loop["setpoint"]), "--", color="tab:red", label="set-point")
-        ax.plot(loop["t"], np.degrees(loop["measurement"]), color="tab:blue", label="EKF estimate")
-        ax.set_ylabel(f"{dof} [deg]")
+        order = np.argsort(loop["t"], kind="stable")          # unwrapping needs time order
+        t, measured = loop["t"][order], unwrap(loop["measurement"][order])
+        ax.plot(t, np.degrees(unwrap_beside(loop["setpoint"][order], measured)), "--", color="tab:red",
+                label="set-point")
+        ax.plot(t, np.degrees(measured), color="tab:blue", label="EKF estimate")
+        ax.set_ylabel(f"{dof} [deg, unwrapped]")
         ax.legend(loc="upper right", fontsize="small")
         ax.grid(alpha=0.3)
     z = rec["control/z"]

@@ -4,8 +4,9 @@ back as arrays, and its figures: what a ground station recorded, for `rov-gcs pl
 A tlog holds what the vehicle sent over MAVLink, not the simulator's truth: ATTITUDE (roll, pitch, yaw
 [rad]), LOCAL_POSITION_NED (the EKF position [m NED]), POSITION_TARGET_LOCAL_NED (the position set-point
 [m NED]), HEARTBEAT (mode, armed) and STATUSTEXT (events). Times are the vehicle's clock (time_boot_ms) [s],
-so a run at --speedup 10 plots in vehicle seconds. Tracking figures are set-point minus estimate, over the
-AUTO samples when there are any (as plot.tracking), else over every sample with a set-point.
+so a run at --speedup 10 plots in vehicle seconds. Tracking figures are the project's one error, estimate minus
+set-point (actual - reference, gcs_tools/lab/metrics.py), over the AUTO samples when there are any (as
+plot.tracking), else over every sample with a set-point.
 """
 from __future__ import annotations
 
@@ -16,6 +17,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from gcs_tools.angles import unwrap
+from gcs_tools.lab.metrics import ERROR_SIGN, tracking_error
 
 os.environ.setdefault("MAVLINK20", "1")      # before pymavlink loads its dialect (as gcs_tools.client)
 from pymavlink import mavutil  # noqa: E402
@@ -77,8 +81,8 @@ def read(path: str | Path, sysid: int | None = None) -> dict[str, np.ndarray]:
 
 
 def tracking(log: dict) -> dict:
-    """Set-point minus estimate [m NED] at each POSITION_TARGET_LOCAL_NED sample (the estimate interpolated
-    to its time), over AUTO samples when there are any: {'t', 'error' (n, 3), 'modes'}."""
+    """Estimate minus set-point (actual - reference) [m NED] at each POSITION_TARGET_LOCAL_NED sample (the
+    estimate interpolated to its time), over AUTO samples when there are any: {'t', 'error' (n, 3), 'modes'}."""
     target, pos = log["target"], log["position"]
     if len(target) == 0 or len(pos) < 2:
         raise TlogError("the log holds no position set-points (POSITION_TARGET_LOCAL_NED): nothing to track")
@@ -92,14 +96,14 @@ def tracking(log: dict) -> dict:
         auto = (i >= 0) & (m[np.clip(i, 0, None), 1] == AUTO)
         if np.any(inside & auto):
             inside, modes = inside & auto, "auto"
-    return {"t": t[inside], "error": target[inside, 1:] - estimate[inside], "modes": modes}
+    return {"t": t[inside], "error": tracking_error(estimate[inside], target[inside, 1:]), "modes": modes}
 
 
 def figures_of_merit(track: dict) -> dict:
     e = track["error"]
     if len(e) == 0:
         raise TlogError("the log's set-points do not overlap its positions: nothing to track")
-    out = {"source": "tlog estimate", "modes": track["modes"], "samples": int(len(e)),
+    out = {"source": "tlog estimate", "modes": track["modes"], "error_sign": ERROR_SIGN, "samples": int(len(e)),
            "duration_s": float(track["t"][-1] - track["t"][0]), "rms_3d_m": float(np.sqrt(np.mean(np.sum(e**2, 1))))}
     for i, a in enumerate("xyz"):
         out[f"rms_{a}_m"] = float(np.sqrt(np.mean(e[:, i] ** 2)))
@@ -122,13 +126,14 @@ def _mode_changes(ax, log: dict) -> None:
 
 
 def fig_attitude(log: dict) -> Figure:
-    """Roll, pitch, yaw [deg] against the vehicle's clock, with mode changes and arming marked."""
+    """Roll, pitch, yaw [deg] against the vehicle's clock, with mode changes and arming marked; unwrapped, so a
+    turn through +-180 deg is drawn continuous (gcs_tools/angles.py)."""
     fig = Figure(figsize=(10, 7), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
     a = log["attitude"]
     for ax, i, name in zip(axes, (1, 2, 3), ("roll", "pitch", "yaw")):
-        ax.plot(a[:, 0], np.degrees(a[:, i]), color="tab:blue", label="estimate (ATTITUDE)")
-        ax.set_ylabel(f"{name} [deg]")
+        ax.plot(a[:, 0], np.degrees(unwrap(a[:, i])), color="tab:blue", label="estimate (ATTITUDE)")
+        ax.set_ylabel(f"{name} [deg, unwrapped]")
         _mode_changes(ax, log)
     axes[0].legend(loc="upper right")
     axes[0].set_title(f"Attitude of vehicle {log['sysid']} (from the tlog; green line armed, red disarmed)")

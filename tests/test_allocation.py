@@ -138,3 +138,16 @@ def test_bad_input_is_refused():
     assert np.array_equal(a.delivered, before)
     with pytest.raises(ValueError, match="FRAME_CONFIG"):
         Allocator({"FRAME_CONFIG": 3})
+
+
+@pytest.mark.parametrize("config", [1, 2, 7])
+def test_the_constraints_are_scipys_left_null_space(config):
+    """The left null space is taken from the allocator's own SVD of B (scipy stays out of the vehicle's
+    start-up); it is scipy.linalg.null_space(B^T), row-reduced the same way."""
+    import scipy.linalg
+    from autopilot.control.allocation import _RANK_TOL, _tidy_rows
+    a = allocator(config)
+    reference = _tidy_rows(scipy.linalg.null_space(a.B.T, rcond=_RANK_TOL).T)
+    assert a.constraints.shape == reference.shape == (6 - a.rank, 6)
+    assert np.allclose(a.constraints, reference, atol=1e-12)
+    assert np.allclose(a.constraints @ a.B, 0.0, atol=1e-12)

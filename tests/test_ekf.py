@@ -10,7 +10,8 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from tests.ekf_truth import Manoeuvre, SensorSet, default_params, fly, make_samples
 from autopilot.estimator import Estimate, Estimator
-from autopilot.estimator.kernels import gated_update, inject_error
+from autopilot.estimator import ekf
+from autopilot.estimator.kernels import condition_P, gated_update, inject_error
 from autopilot import rotations as qt
 from autopilot.estimator.params import PARAMS
 from autopilot.hal import BatterySample, DvlSample, ImuSample, LeakSample, MagSample, PositionFix, PressureSample
@@ -81,7 +82,7 @@ def test_bias_estimates_converge(flight):
 
 def test_covariance_symmetric_positive_definite_and_estimate_consistent(flight):
     est, fl = flight
-    P = est._kf.P
+    P = est._P
     assert np.allclose(P, P.T, atol=1e-15)
     assert np.linalg.eigvalsh(P).min() > 0.0
     e = est.estimate
@@ -132,7 +133,7 @@ def test_bad_input_raises_and_changes_nothing(flight):
     for _, s in make_samples(MAN, 5.0, SENSORS, seed=3):
         est.handle(s)
     before = est.estimate
-    P = est._kf.P.copy()
+    P = est._P.copy()
     pending = {k: id(v) for k, v in est._pending.items()}
     bad = [ImuSample(t=5.01, gyro=np.array([np.nan, 0.0, 0.0]), accel=np.zeros(3), dt=0.005),
            ImuSample(t=5.01, gyro=np.zeros(3), accel=np.zeros(3), dt=0.0),
@@ -147,7 +148,7 @@ def test_bad_input_raises_and_changes_nothing(flight):
         est.handle("not a sample")
     est.handle(BatterySample(t=5.01, voltage_v=15.0, current_a=3.0, consumed_ah=0.1))
     est.handle(LeakSample(t=5.01, leak=False))
-    assert est.estimate is before and np.array_equal(est._kf.P, P)
+    assert est.estimate is before and np.array_equal(est._P, P)
     assert {k: id(v) for k, v in est._pending.items()} == pending
 
 
@@ -198,6 +199,30 @@ def test_a_wild_reading_is_rejected_and_counted(kind, flight):
     assert np.abs(fl.position[m] - ref_at["position"]).max() < 0.05
     assert np.abs(fl.velocity[m] - ref_at["velocity"]).max() < 0.01
     assert np.degrees(np.abs(fl.attitude_error[m]).max()) < 0.5
+
+
+def test_the_covariance_prediction_is_filterpys_ekf_predict():
+    """P = F P F^T + Q in ekf.py against filterpy's ExtendedKalmanFilter.predict with the same F and Q (the
+    ones the strapdown kernel wrote for that prediction), over the predictions of a manoeuvre, each followed
+    by the same conditioning."""
+    est = Estimator(default_params(SENSORS))
+    compared = 0
+    for k, (_, s) in enumerate(make_samples(MAN, 6.0, SENSORS, seed=2)):
+        if not (est.aligned and type(s) is ImuSample and est._dt_acc + s.dt >= est._predict_dt - 1e-9):
+            est.handle(s)
+            continue
+        nothing_to_fuse = not est._pending         # then P after the prediction is the prediction's alone
+        P0 = est._P.copy()
+        est.handle(s)                              # this sample completes the interval: the filter predicts
+        kf = ExtendedKalmanFilter(15, 1)
+        kf.x, kf.P, kf.F, kf.Q = np.zeros(15), P0, est._F.copy(), est._Q.copy()
+        kf.predict()
+        condition_P(kf.P, ekf._VAR_MIN, ekf._VAR_MAX, True)
+        if nothing_to_fuse:
+            assert not np.allclose(P0, est._P)
+            assert np.allclose(est._P, kf.P, rtol=1e-12, atol=1e-15), k
+            compared += 1
+    assert compared > 50
 
 
 @pytest.mark.parametrize("m", [1, 2, 3])

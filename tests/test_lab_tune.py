@@ -1,12 +1,16 @@
 """rov-lab tune: gains that meet the paper's targets on the linear model, and the committed tuning on the plant."""
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from gcs_tools import paramfile
+from gcs_tools.lab.cli import main
 from gcs_tools.lab.paper import TARGETS
 from gcs_tools.lab.steps import step_run
 from gcs_tools.lab.tune import margins, tune
@@ -71,3 +75,24 @@ def test_margins_match_the_closed_forms(num, den, wc):
     assert wc * 0.974 <= got_wc <= wc
     assert got_pm == pytest.approx(pm, abs=1.5)
     assert (got_pm < 0) == (pm < 0)
+
+
+def test_tune_from_a_base_file_flies_and_writes_the_base_with_the_tuned_gains(tmp_path):
+    """`rov-lab tune --params BASE`: the .parm written is BASE with the tuned gains in place of its values, and
+    the verification flies it. BASE limits the depth loop to 0.3 m/s (the default is 0.8 m/s), a limit no
+    tuned gain lifts: over the built-in defaults the 1 m depth step would rise in about 1.3 s."""
+    base = tmp_path / "slow_z.parm"
+    base.write_text("CTL_VELZ_MAX 0.3\nPSC_POSZ_P 0.5\n")
+    out, js = tmp_path / "tune", tmp_path / "tune.json"
+    assert main(["tune", "--params", str(base), "--out", str(out), "--json", str(js), "--workers", "2",
+                 "--quiet"]) == 0
+    parm = out / "tuned_bluerov2_heavy.parm"
+    data = json.loads(js.read_text())
+    entries = {e.name: e.value for e in paramfile.read(parm)}
+    assert entries["CTL_VELZ_MAX"] == 0.3                                      # BASE's entry kept
+    assert entries["PSC_POSZ_P"] == data["gains"]["z"]["PSC_POSZ_P"] != 0.5    # BASE's gain replaced by the tuned
+    assert set(data["gains"]["roll"]) <= set(entries)                          # the other tuned gains added
+    assert data["params"]["sha256"] == hashlib.sha256(parm.read_bytes()).hexdigest()
+    assert data["base_params"]["file"] == str(base)
+    # The verification's depth step flew the 0.3 m/s limit: 10-90 % of 1 m takes at least 0.8 m / 0.3 m/s.
+    assert data["nonlinear"]["z"]["rise_time_s"] >= 0.95 * 0.8 / 0.3, data["nonlinear"]["z"]

@@ -122,3 +122,56 @@ def test_a_mavlink_position_target_below_the_floor_is_refused_with_the_reason():
             assert any("sea floor" in t for t in texts), texts
         with rv.lock:
             assert rv.vehicle.autopilot.guided.kind != "position" or rv.vehicle.autopilot.guided.position_ned[2] < 60
+
+
+def _descend(v, seconds: float, every_tick) -> float:
+    """Run `seconds` calling every_tick(v) each control tick; the deepest true depth [m]."""
+    deepest = [0.0]
+
+    def hook(vehicle):
+        every_tick(vehicle)
+        deepest[0] = max(deepest[0], float(vehicle.truth.eta[2]))
+    v.control_hooks.append(hook)
+    try:
+        v.run(seconds)
+    finally:
+        v.control_hooks.remove(hook)
+    return deepest[0]
+
+
+@pytest.mark.parametrize("mode", ["ALT_HOLD", "POSHOLD"])
+def test_the_pilots_descent_stops_at_the_depth_limit_in_the_depth_modes(mode):
+    v = aligned_vehicle(depth=2.0)
+    v.params["NAV_DEPTH_MAX"] = 4.0
+    arm_in(v, mode)
+    v.autopilot.drain_events()
+    deepest = _descend(v, 15.0, lambda veh: veh.set_pilot(z=1.0))     # stick full down
+    target = v.autopilot.last_setpoint.position_ned[2]
+    assert target == pytest.approx(4.0) and deepest < 4.2 and v.truth.eta[2] > 3.8
+    texts = [e.text for e in v.autopilot.drain_events() if e.kind == "depth_limit"]
+    assert texts == ["Depth limit: descent stopped at 4.0 m (NAV_DEPTH_MAX 4 m)"]
+    # the climb is free
+    _descend(v, 2.0, lambda veh: veh.set_pilot(z=-0.5))
+    assert v.autopilot.last_setpoint.position_ned[2] < 3.0
+
+
+def test_with_pilot_speed_dn_0_the_pilot_descends_at_pilot_speed_up():
+    """ArduSub's get_pilot_speed_dn: PILOT_SPEED_DN 0 (the default) means PILOT_SPEED_UP."""
+    v = aligned_vehicle(depth=2.0)
+    v.params["PILOT_SPEED_UP"] = 50.0                               # 0.5 m/s
+    assert v.params["PILOT_SPEED_DN"] == 0.0
+    arm_in(v, "ALT_HOLD")
+    start = float(v.estimate.position_ned[2])            # ALT_HOLD holds the depth it entered at
+    _descend(v, 2.0, lambda veh: veh.set_pilot(z=1.0))
+    assert v.autopilot.last_setpoint.position_ned[2] - start == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_guided_attitude_targets_descent_stops_above_the_sea_floor():
+    v = aligned_vehicle(depth=3.0, seafloor_depth=8.0)
+    arm_in(v, "GUIDED")
+    floor = v.autopilot.seafloor_depth()
+    deepest = _descend(v, 20.0, lambda veh: veh.set_target(attitude=(0.0, 0.0, 0.0), thrust=0.2))
+    assert v.autopilot.guided.kind == "attitude"
+    assert v.autopilot.last_setpoint.position_ned[2] <= floor - 1.0 + 0.05 and deepest < floor - 0.7
+    texts = [e.text for e in v.autopilot.drain_events() if e.kind == "depth_limit"]
+    assert len(texts) == 1 and "sea floor" in texts[0]

@@ -22,7 +22,6 @@ import math
 
 import numba
 import numpy as np
-import scipy.linalg
 
 from autopilot.control.frames import Frame, frame as nominal_frame
 
@@ -129,9 +128,9 @@ class Allocator:
         self._inv_fwd, self._inv_rev = 1.0 / self._fwd, -1.0 / self._rev
 
         # Range and left null space of B: what wrenches are reachable at all.
-        U, sv, _ = np.linalg.svd(B)
+        U, sv, _ = np.linalg.svd(B)                                    # U: (6, 6), the full left basis
         self.rank = int(np.sum(sv > _RANK_TOL * max(1.0, sv[0])))
-        null = scipy.linalg.null_space(B.T, rcond=_RANK_TOL)           # (6, 6 - rank)
+        null = U[:, self.rank:]     # left null space (6, 6 - rank): scipy.linalg.null_space(B.T) from this SVD
         self.constraints = _tidy_rows(null.T)
         reach = np.sum(U[:, :self.rank] ** 2, axis=1)                  # |projection of e_k on range(B)|^2
         self.uncontrollable = tuple(DOF_NAMES[k] for k in range(6) if reach[k] < 1e-9)

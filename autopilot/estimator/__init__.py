@@ -1,4 +1,5 @@
-"""State estimation: an EKF (filterpy) fusing IMU, depth, DVL, acoustic fixes and compass heading.
+"""State estimation: an EKF fusing IMU, depth, DVL, acoustic fixes and compass heading
+(filterpy's prediction and update, held equal to filterpy by tests/test_ekf.py).
 
 `Estimator(params)` consumes HAL samples through `handle(sample)` and offers `estimate -> Estimate`.
 """

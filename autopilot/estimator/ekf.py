@@ -1,8 +1,8 @@
-"""The navigation filter: a 15-state error-state EKF on filterpy, in the manner of ArduPilot's EKF3.
+"""The navigation filter: a 15-state error-state EKF in the manner of ArduPilot's EKF3.
 
 Nominal state (kept outside the filter): position p and velocity v (NED) [m, m/s], attitude
 quaternion q (body FRD -> NED), gyro bias b_g [rad/s] and accelerometer bias b_a [m/s^2] (body).
-Error state (filterpy's x and P, 15 elements):
+Error state (x and its covariance P, 15 elements):
     0:3 dp, 3:6 dv, 6:9 dtheta (attitude error about the NED axes: R_true = (I + S(dtheta)) R),
     9:12 db_g, 12:15 db_a.
 Why an error state: the attitude error is a minimal 3-vector, so P has no singular quaternion-norm
@@ -15,7 +15,12 @@ coning/sculling terms (as EKF3 does when it down-samples the IMU), and the filte
 EK_PREDICT_HZ. Updates, each gated (EKF3 test ratio = innovation^2 / (gate^2 * innovation variance)):
 depth from pressure, DVL body velocity, delayed acoustic position fixes (north, east), and a
 magnetometer heading (EKF3's yaw fusion); their measurement models are fusion.py. The update is
-filterpy's (Joseph form), compiled with the gate and the injection into one kernel (kernels.gated_update).
+filterpy's ExtendedKalmanFilter.update (Joseph form), compiled with the gate and the injection into one kernel
+(kernels.gated_update); P's prediction is filterpy's ExtendedKalmanFilter.predict, P = F P F^T + Q, with the
+state prediction left out (x is always zero: each correction goes straight into the nominal state). Both are
+held equal to filterpy by tests/test_ekf.py. The vehicle does not import filterpy: its package __init__ loads
+every filter and filterpy.stats, and so scipy.stats, a third of rov-vehicle's start-up (bench/startup.py), for
+one matrix product a prediction.
 A measurement waits for the next prediction and is fused against the state at that time (EKF3 likewise
 fuses the buffered sample nearest its fusion horizon); as in EKF3 (sensorIntervalMin_ms) a sensor is sampled
 at most every EK_*_INTV seconds (depth and compass 0.1 s by default: a 50 Hz compass costs 10 updates a
@@ -33,7 +38,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 from autopilot.estimator.estimate import Estimate
 from autopilot.estimator.fusion import MeasurementFusion
@@ -78,15 +82,6 @@ def _all_finite(a: np.ndarray) -> bool:
     return all(map(math.isfinite, a.tolist()))
 
 
-class _ErrorStateEKF(ExtendedKalmanFilter):
-    """filterpy's EKF for P's prediction, with the state prediction left out: the error state x is always zero
-    (each update's correction goes straight into the nominal state, kernels.gated_update), so filterpy's
-    x = F x + B u would only compute zeros, two numpy products per prediction."""
-
-    def predict_x(self, u=0) -> None:
-        pass
-
-
 class _Gate:
     """Bookkeeping for one aiding sensor: last test ratio, rejections, last fusion and the rejection streak."""
 
@@ -111,10 +106,10 @@ class Estimator(MeasurementFusion):
 
     def __init__(self, params) -> None:
         self._params = params
-        self._kf = _ErrorStateEKF(dim_x=N_STATES, dim_z=1)
         self._F = np.eye(N_STATES)          # its dt, -S(R f dt) and -R dt blocks are rewritten every prediction
         self._Q = np.zeros((N_STATES, N_STATES))
-        self._kf.F, self._kf.Q = self._F, self._Q    # filterpy reads them at each predict; kernels fill them
+        self._FP = np.empty((N_STATES, N_STATES))   # F P, the prediction's scratch
+        self._P = np.eye(N_STATES)          # the error state's covariance (updated in place by the kernels)
         self._R_nb = np.eye(3)          # rotation body -> NED of the nominal attitude
         self._H_depth = np.zeros((1, N_STATES))
         self._H_depth[0, 2] = 1.0
@@ -178,8 +173,7 @@ class Estimator(MeasurementFusion):
         self._q = (1.0, 0.0, 0.0, 0.0)
         rotation_from_quat(self._q, self._R_nb)
         self._disp = np.zeros(3)        # displacement integrated by the predictions alone (fix history)
-        self._kf.x = np.zeros(N_STATES)
-        self._kf.P = np.eye(N_STATES)
+        self._P = np.eye(N_STATES)
         self._gyro = np.zeros(3)        # latest raw gyro, for omega_body
         self._clear_delta()
         self._align_f = [0.0, 0.0, 0.0, 0.0]   # summed specific force * dt, and the time summed
@@ -304,16 +298,15 @@ class Estimator(MeasurementFusion):
         p_var = self._pos_nse ** 2   # the boot place is the origin, known to the fix noise
         std = np.array([math.sqrt(p_var)] * 2 + [_INIT_DEPTH_STD] + [_INIT_VEL_STD] * 3
                        + [_INIT_TILT_STD] * 2 + [yaw_std] + [_INIT_GBIAS_STD] * 3 + [_INIT_ABIAS_STD] * 3)
-        self._kf.P = np.diag(std * std)
-        self._kf.x = np.zeros(N_STATES)
+        self._P = np.diag(std * std)
         depth = self._pending.pop("depth", None)
         if depth is not None:
             self._p[2] = depth[1]
-            self._kf.P[2, 2] = self._r_depth[0, 0]
+            self._P[2, 2] = self._r_depth[0, 0]
         fix = self._pending.pop("position", None)
         if fix is not None:
             self._p[0:2] = fix[1][0:2]
-            self._kf.P[0, 0] = self._kf.P[1, 1] = max(fix[2], self._pos_nse) ** 2
+            self._P[0, 0] = self._P[1, 1] = max(fix[2], self._pos_nse) ** 2
         self._pending.pop("mag", None)
         self.aligned = True
         self._clear_delta()
@@ -335,14 +328,17 @@ class Estimator(MeasurementFusion):
 
     # ----------------------------------------------------------------- prediction
     def _predict(self) -> None:
-        # The nominal strapdown step, F and Q in one numba kernel (kernels.py); P's prediction is filterpy's.
+        # The nominal strapdown step, F and Q in one numba kernel (kernels.py); then P = F P F^T + Q, as
+        # filterpy's ExtendedKalmanFilter.predict (held equal to it by tests/test_ekf.py).
         dax, day, daz = self._da
         dvx, dvy, dvz = self._dv
         qw, qx, qy, qz = self._q
         self._q = predict_nominal(self._nom, self._R_nb, self._disp, self._F, self._Q, self._q_rate,
                                   qw, qx, qy, qz, dax, day, daz, dvx, dvy, dvz, self._dt_acc)
-        self._kf.predict()
-        condition_P(self._kf.P, _VAR_MIN, _VAR_MAX, True)
+        np.matmul(self._F, self._P, out=self._FP)
+        np.matmul(self._FP, self._F.T, out=self._P)
+        self._P += self._Q
+        condition_P(self._P, _VAR_MIN, _VAR_MAX, True)
         self.t = self._t_imu
         self._clear_delta()
         self._record_history()
@@ -371,7 +367,7 @@ class Estimator(MeasurementFusion):
         fused."""
         gate = self._gates[kind]
         qw, qx, qy, qz = self._q
-        ratio, qw, qx, qy, qz = gated_update(self._nom, self._kf.P, self._R_nb, H, R, innovation,
+        ratio, qw, qx, qy, qz = gated_update(self._nom, self._P, self._R_nb, H, R, innovation,
                                              self._gate2[kind], _VAR_MIN, _VAR_MAX, qw, qx, qy, qz)
         gate.ratio = ratio
         self._estimate = None
@@ -389,7 +385,7 @@ class Estimator(MeasurementFusion):
 
     def _reset_states(self, idx, variances) -> None:
         """After a sensor has been refused for too long: trust it (EKF3 resets to GPS / baro the same way)."""
-        P = self._kf.P
+        P = self._P
         P[idx, :] = 0.0
         P[:, idx] = 0.0
         P[idx, idx] = variances
@@ -421,7 +417,7 @@ class Estimator(MeasurementFusion):
         # arrays one by one cost about three times as much, 50 times a second); what a control tick does not
         # read (body velocity, biases, sigmas, counts) the Estimate derives on access. Each snapshot owns its
         # data (the buffers are new), and the slices do not overlap.
-        std = np.sqrt(self._kf.P.ravel()[::N_STATES + 1])
+        std = np.sqrt(self._P.ravel()[::N_STATES + 1])
         s = std.tolist()
         px, py, pz, vx, vy, vz, _, _, _, bgx, bgy, bgz, bax, bay, baz = self._nom.tolist()
         gx, gy, gz = self._gyro.tolist()

@@ -1,6 +1,6 @@
 """Numeric kernels of the EKF (numba, cache=True): the nominal state's strapdown step, the error state's
 transition F and noise Q, the gated measurement update with the injection of its error, and the conditioning
-of P. filterpy computes P's prediction (F P F^T + Q) between them. The update is filterpy's
+of P. ekf.py computes P's prediction (F P F^T + Q, filterpy's predict) between them. The update is filterpy's
 ExtendedKalmanFilter.update (Joseph form) compiled, held equal to it by tests/test_ekf.py: as a dozen numpy
 calls and scipy's inverse it cost ~35 us a fusion, 25 fusions a simulated second; compiled, ~5 us.
 

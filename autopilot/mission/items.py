@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import IntEnum
 
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import ardupilotmega as mavlink   # the one dialect the vehicle loads (the endpoint speaks it)
 
 
 class MavCmd(IntEnum):

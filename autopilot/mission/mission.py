@@ -14,6 +14,9 @@ for MISSION_ACK; on error nothing changes. Checks:
 - latitude / longitude in range for global frames;
 - nothing above the surface: relative frames z <= 0, absolute frames z <= the origin's altitude
   (the surface; 0 m above MSL when no origin is known), LOCAL_NED z >= 0 (down);
+- nothing deeper than the vehicle's depth limits (`depth_check`, the autopilot's NAV_DEPTH_MAX and
+  NAV_FLOOR_MARGIN above the sea floor the DVL sees; autopilot/depth_limits.py), MAV_MISSION_INVALID_PARAM7 as
+  ArduPilot answers an altitude it cannot fly; NAV_LAND (it surfaces) and DO_SET_HOME are not targets;
 - per command: hold time, radius, turns, delays >= 0 (turns, radius of NAV_LOITER_TURNS non-zero),
   CONDITION_YAW angle within 0..360, direction -1/0/1, relative 0/1; DO_CHANGE_SPEED type 0..3 and
   speed > 0 or -1 (no change) / -2 (default); NAV_DELAY by time of day (param1 -1) is not supported.
@@ -28,7 +31,7 @@ from __future__ import annotations
 import math
 from typing import Iterable, Sequence
 
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import ardupilotmega as mavlink   # the one dialect the vehicle loads (the endpoint speaks it)
 
 from autopilot.geo import GeoOrigin
 from autopilot.mission.items import (GLOBAL_FRAMES, LOCATION_COMMANDS, MISSION_TYPE_MISSION, NAV_COMMANDS,
@@ -75,15 +78,19 @@ def _has_place(item: MissionItem) -> bool:
 
 
 class Mission:
-    """The stored mission. origin: the home origin (its altitude is the surface), or None.
+    """The stored mission. origin: the home origin (its altitude is the surface), or None. store: where it is
+    kept (None: in memory only). depth_check: callable (depth [m down], what) -> why the depth is beyond the
+    vehicle's limits ("" when it is not), or None.
 
     Attributes: items (tuple of MissionItem), current (int), changed (int, counts every change),
     revision (int, counts changes of the item list only).
     """
 
-    def __init__(self, origin: GeoOrigin | None = None, store: MissionStore | None = None) -> None:
+    def __init__(self, origin: GeoOrigin | None = None, store: MissionStore | None = None,
+                 depth_check=None) -> None:
         self.origin = origin
         self.store = store
+        self.depth_check = depth_check     # before the stored mission loads: it is checked as an upload is
         self.items: tuple[MissionItem, ...] = ()
         self.current = 0
         self.changed = 0
@@ -181,7 +188,19 @@ class Mission:
         elif frame == MavFrame.LOCAL_NED and item.z < 0.0:
             out.append((f"item {n}: down {item.z} m is above the surface (LOCAL_NED z is down, >= 0)",
                         mavlink.MAV_MISSION_INVALID_PARAM7))
+        if not out and self.depth_check is not None and item.command not in (MavCmd.NAV_LAND, MavCmd.DO_SET_HOME):
+            reason = self.depth_check(self._depth(item), "depth")
+            if reason:
+                out.append((f"item {n}: {reason}", mavlink.MAV_MISSION_INVALID_PARAM7))
         return out
+
+    def _depth(self, item: MissionItem) -> float:
+        """The depth [m down] of a place-holding item (its frame's z; see items.py)."""
+        if item.frame == MavFrame.LOCAL_NED:
+            return float(item.z)
+        if item.frame in RELATIVE_FRAMES:
+            return -float(item.z)
+        return (self.origin.alt_m if self.origin is not None else 0.0) - float(item.z)
 
     @staticmethod
     def _param_problems(cmd: MavCmd, item: MissionItem) -> list[tuple[str, int]]:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.control.setpoint import Setpoint
+from autopilot.depth_limits import stop_descent
 from autopilot.rotations import wrap_pi  # noqa: F401 - the modes' angle wrap, imported from here
 from autopilot.hal import PilotInput
 
@@ -46,6 +47,8 @@ class ModeContext:
     guided: GuidedTargets
     mission: object        # the MissionRunner
     yaw_override: tuple | None = None   # CONDITION_YAW: (yaw rad, rate rad/s) or None
+    depth_limit: float = math.inf       # the deepest a held depth may move to this tick [m down] (depth_limits.py)
+    limits: object = None               # the autopilot's DepthLimits, told when a descent is stopped
 
 
 class Mode:
@@ -113,7 +116,8 @@ class HeadingHold:
 class DepthHold:
     """ALT_HOLD's vertical behaviour: the z stick commands a climb/descent rate; centred, the depth is held.
 
-    Rates come from PILOT_SPEED_UP / PILOT_SPEED_DN [cm/s]; the target never rises above SURFACE_DEPTH [cm].
+    Rates come from PILOT_SPEED_UP / PILOT_SPEED_DN [cm/s]; the target never rises above SURFACE_DEPTH [cm] and
+    never descends past the depth limit (ctx.depth_limit: NAV_DEPTH_MAX, NAV_FLOOR_MARGIN; depth_limits.py).
     """
 
     def __init__(self) -> None:
@@ -127,13 +131,20 @@ class DepthHold:
         if math.isnan(self.z):
             self.z = ctx.estimate.position_ned[2]
         s = deadzone(stick_z)
-        speed = ctx.params["PILOT_SPEED_DN"] if s > 0 else ctx.params["PILOT_SPEED_UP"]
+        speed = pilot_speed_dn(ctx.params) if s > 0 else ctx.params["PILOT_SPEED_UP"]
         w = s * speed / 100.0
         surface_z = -ctx.params["SURFACE_DEPTH"] / 100.0   # SURFACE_DEPTH is negative cm
-        self.z = max(self.z + w * ctx.dt, surface_z)
-        if self.z <= surface_z and w < 0.0:
+        z = max(self.z + w * ctx.dt, surface_z)
+        if z <= surface_z and w < 0.0:
             w = 0.0
+        self.z, w = stop_descent(ctx, self.z, z, w)
         return self.z, w
+
+
+def pilot_speed_dn(params) -> float:
+    """The pilot's largest descent rate [cm/s]: PILOT_SPEED_DN, or PILOT_SPEED_UP when it is 0 (ArduSub's
+    Sub::get_pilot_speed_dn)."""
+    return params["PILOT_SPEED_DN"] or params["PILOT_SPEED_UP"]
 
 
 def pilot_manual(ctx: ModeContext, axes: str) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 Timeouts as ArduSub (ArduSub/mode_guided.cpp): a velocity-only target stops (holds where it is) after
 3 s without a new one; an attitude target reverts to level with the depth held after 1 s. Without any
-target the vehicle holds the position and heading it had when GUIDED started.
+target the vehicle holds the position and heading it had when GUIDED started. A descent at a velocity (or an
+attitude target's thrust) stops at the depth limit (depth_limits.py), as ALT_HOLD's stick does.
 """
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ import math
 import numpy as np
 
 from autopilot.control.setpoint import Setpoint
-from autopilot.modes.base import HeadingHold, Mode, ModeContext, wrap_pi
+from autopilot.depth_limits import stop_descent
+from autopilot.modes.base import HeadingHold, Mode, ModeContext, pilot_speed_dn, wrap_pi
 
 VELOCITY_TIMEOUT_S = 3.0
 ATTITUDE_TIMEOUT_S = 1.0
@@ -38,7 +40,9 @@ class Guided(Mode):
             return self._position(ctx, g.position_ned, g.velocity_ned, g.yaw, g.yaw_rate)
         if g.kind == "velocity" and age <= VELOCITY_TIMEOUT_S:
             v = np.nan_to_num(g.velocity_ned)
-            self.hold = self.hold + v * ctx.dt
+            hold = self.hold + v * ctx.dt
+            hold[2], v[2] = stop_descent(ctx, self.hold[2], hold[2], v[2])
+            self.hold = hold
             return self._position(ctx, self.hold, v, g.yaw, g.yaw_rate)
         if g.kind == "attitude" and age <= ATTITUDE_TIMEOUT_S:
             return self._attitude(ctx)
@@ -67,10 +71,10 @@ class Guided(Mode):
         g = ctx.guided
         # thrust 0.5 holds depth; above climbs, below descends, at up to PILOT_SPEED_UP/DN (ArduSub convention).
         climb = (g.thrust - 0.5) * 2.0
-        speed = ctx.params["PILOT_SPEED_UP"] if climb > 0 else ctx.params["PILOT_SPEED_DN"]
+        speed = ctx.params["PILOT_SPEED_UP"] if climb > 0 else pilot_speed_dn(ctx.params)
         w = -climb * speed / 100.0
         surface_z = -ctx.params["SURFACE_DEPTH"] / 100.0
-        self.hold[2] = max(surface_z, self.hold[2] + w * ctx.dt)
+        self.hold[2], w = stop_descent(ctx, self.hold[2], max(surface_z, self.hold[2] + w * ctx.dt), w)
         self.hold[:2] = ctx.estimate.position_ned[:2]
         self.heading.reset(g.attitude[2])
         rates = np.nan_to_num(g.body_rates)

@@ -116,18 +116,22 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef(name="WPNAV_ACCEL", type=REAL32, default=50.0, min=50.0, max=500.0, units="cm/s/s",
              description="Horizontal acceleration of the mission reference (ArduPilot default 100; its minimum 50 is "
                          "ours too)."),
-    # --- depth limits of targets. ArduSub refuses a GUIDED destination outside its fence (mode_guided.cpp
-    #     guided_set_destination -> AC_Fence check_location_within_fence, FENCE_ALT_MIN the deepest) and has
-    #     no sea floor parameter; ours are two plain limits, checked where a target is set, not a fence
-    #     with breach actions: the enclosure's rating, and a margin above the floor the DVL sees. ---
+    # --- depth limits (autopilot/depth_limits.py). ArduSub refuses a GUIDED destination outside its fence
+    #     (mode_guided.cpp guided_set_destination -> AC_Fence check_location_within_fence, FENCE_ALT_MIN the
+    #     deepest) and has no sea floor parameter; ours are two plain limits with one action, as a fence that
+    #     only stops: targets beyond them are refused, descents at a rate stop at them (announced once),
+    #     mission items beyond them are refused at upload. The enclosure's rating, and a margin above the
+    #     floor the DVL sees. ---
     ParamDef(name="NAV_DEPTH_MAX", type=REAL32, default=100.0, min=0.0, max=1000.0, units="m",
-             description="Deepest depth target GUIDED and ALT_HOLD accept (the BlueROV2's 100 m depth rating); deeper "
-                         "ones are refused with the reason, as ArduSub refuses destinations outside FENCE_ALT_MIN. "
-                         "0: no limit."),
+             description="Deepest depth the vehicle is sent to (the BlueROV2's 100 m depth rating): deeper GUIDED and "
+                         "ALT_HOLD depth targets and mission items are refused with the reason (mission: MISSION_ACK "
+                         "INVALID_PARAM7), as ArduSub refuses destinations outside FENCE_ALT_MIN; a descent at a "
+                         "rate (pilot climb stick in ALT_HOLD/POSHOLD, GUIDED velocity or attitude thrust) stops "
+                         "here with one STATUSTEXT. 0: no limit."),
     ParamDef(name="NAV_FLOOR_MARGIN", type=REAL32, default=1.0, min=0.0, max=20.0, units="m",
-             description="Depth targets must stay this far above the sea floor the DVL sees (estimated depth + DVL "
-                         "altitude, from a reading under 2 s old); deeper ones are refused. Without a DVL altitude "
-                         "only NAV_DEPTH_MAX applies."),
+             description="Targets, descents and mission items stay this far above the sea floor the DVL sees "
+                         "(estimated depth + DVL altitude, from a reading under 2 s old), as for NAV_DEPTH_MAX. "
+                         "Without a DVL altitude only NAV_DEPTH_MAX applies."),
     # --- pilot (ArduSub Parameters.cpp, config.h PILOT_VELZ_MAX 500, PILOT_SPEED_DEFAULT 200) ---
     ParamDef(name="PILOT_SPEED_UP", type=REAL32, default=500.0, min=20.0, max=500.0, units="cm/s",
              description="Largest climbing speed the pilot may command in depth-holding modes."),

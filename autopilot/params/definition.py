@@ -16,7 +16,7 @@ from enum import IntEnum
 from numbers import Real
 from typing import Mapping
 
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import ardupilotmega as mavlink   # the one dialect the vehicle loads (the endpoint speaks it)
 
 # ArduPilot names: upper case letters, digits and underscores, at most 16 characters
 # (MAVLink PARAM_VALUE.param_id is char[16], not NUL-terminated when full).

@@ -22,6 +22,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from gcs_tools.angles import angle_error, unwrap
 from gcs_tools.lab.metrics import step_info
 from gcs_tools.lab.remote import RemoteVehicle
 from gcs_tools.lab.report import Report, write_json
@@ -31,10 +32,6 @@ STEPS = {"z": 1.0, "yaw": math.radians(10.0), "x": 1.0}
 WAYPOINTS_PER_TURN = 24
 M_PER_DEG = 111318.84502145034          # ArduPilot's metres per degree of latitude
 SERIES_HZ = 10.0                        # time series kept in the JSON, per simulated second
-
-
-def _wrap(a):
-    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
 
 
 def prepare(r: RemoteVehicle, depth: float = DEPTH_M) -> dict:
@@ -78,7 +75,7 @@ def fly_steps(r: RemoteVehicle) -> dict:
     r.run_for(HOLD_S, every=lambda: r.send_position_target(*hold, yaw=yaw0))
     psi0 = float(r.truth.latest()[1][5])
     t, rows = _record(r, STEP_S, lambda: r.send_position_target(*hold, yaw=yaw0 + STEPS["yaw"]))
-    psi = psi0 + np.unwrap(_wrap(rows[:, 5] - psi0))
+    psi = psi0 + unwrap(angle_error(rows[:, 5], psi0))
     out["yaw"] = _score(t, np.degrees(psi), math.degrees(psi0), math.degrees(psi0 + STEPS["yaw"]))
     x0 = float(r.truth.latest()[1][0])
     goal = [hold[0] + STEPS["x"], hold[1], hold[2]]

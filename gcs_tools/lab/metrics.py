@@ -33,7 +33,8 @@ DEFINITIONS = (f"Metrics (gcs_tools/lab/metrics.py): rise 10-90 % of the step; s
                f"SettlingTimeThreshold {SETTLE_PCT / 100:g}; inf = not settled); overshoot = peak beyond the "
                f"target in % of the step; peak time only when the response passes the target and turns back "
                f"(else N/A); steady error = |mean of the last {TAIL_S:g} s - target| in % of the step; tracking "
-               f"error = {ERROR_SIGN} [m, NED].")
+               f"error = {ERROR_SIGN} [m, NED]; angle errors the short way round (179 vs -179 deg: 2 deg), "
+               f"yaw unwrapped from its start.")
 
 
 @dataclass(frozen=True)

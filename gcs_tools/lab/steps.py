@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from gcs_tools.angles import angle_error, unwrap
 from gcs_tools.lab.metrics import SETTLE_PCT, step_info
 from gcs_tools.lab.report import Report, param_set, run_all, step_band, write_json
 from gcs_tools.lab.paper import DOFS, FIG8A_OVERSHOOT_PCT, FIG8A_STEP_DEG, FIG8B_DIFF_PCT, TABLE3, TARGETS, fmt
@@ -56,13 +57,15 @@ def step_run(job: dict) -> dict:
     for d in steps:
         k = DOFS.index(d)
         y = rec["fb" if on_feedback else "eta"][:, k]
-        if k == 5:
-            y = initial[5] + np.unwrap(y - initial[5])
+        if k == 5:                                    # yaw: continuous through +-180 deg from where it started
+            y = initial[5] + unwrap(angle_error(y, initial[5]))
         infos[d] = step_info(t, y, initial[k], start[k] + delta[k],
                              settle_pct=job.get("settle_pct", SETTLE_PCT)).as_dict()
         ys[d] = (y - initial[k]) / (start[k] + delta[k] - initial[k])
     first = next(iter(steps))
-    truth_error = {d: float(rec["eta"][-1, DOFS.index(d)] - (start + delta)[DOFS.index(d)]) for d in steps}
+    end_error = rec["eta"][-1] - (start + delta)
+    end_error[3:] = angle_error(rec["eta"][-1, 3:], (start + delta)[3:])      # angles: the short way round
+    truth_error = {d: float(end_error[DOFS.index(d)]) for d in steps}
     return {"t": t, "y": ys[first], "ys": ys, "info": infos[first], "infos": infos, "truth_error": truth_error}
 
 

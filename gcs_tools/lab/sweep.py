@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from gcs_tools.angles import angle_error
 from gcs_tools.lab.report import Report, param_set, run_all, write_json
 from gcs_tools.lab.paper import ANGLES, DOFS, TABLE4, fmt
 from gcs_tools.lab.steps import step_run
@@ -38,8 +39,8 @@ class _Settled:
             sp = v.setpoint
             self.target = float(sp.position_ned[self.k] if self.k < 3 else sp.attitude[self.k - 3])
         e = v.plant.eta[self.k] - self.target
-        if self.k == 5:
-            e = (e + math.pi) % (2 * math.pi) - math.pi
+        if self.k >= 3:                              # an angle: the short way round (179 vs -179 deg is 2 deg)
+            e = float(angle_error(v.plant.eta[self.k], self.target))
         if abs(e) > self.band:
             self.inside_since = None
             return False

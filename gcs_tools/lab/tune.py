@@ -16,7 +16,9 @@ Method (least effort that meets the specs with a margin, at pidtune's phase marg
   for 60 deg). So the result is close to pidtune's design philosophy with the crossover chosen by the specs.
   x and y share PSC_POSXY_P / PSC_VELXY_* and are tuned together (the worse DOF's cost counts).
 Verification: each DOF stepped on the nonlinear plant with the EKF in the loop and all six controllers on
-(sim.sitl.lab.LabVehicle), 1 m or 10 deg, figures on the true motion.
+(sim.sitl.lab.LabVehicle), 1 m or 10 deg, figures on the true motion. It flies the .parm tune writes: the tuned
+gains, and with --params BASE every other entry of BASE too (the file is BASE with the gains replaced), so the
+verification, `rov-lab all` and `rov-vehicle --params` fly what was tuned from, not the built-in defaults.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
+from gcs_tools import paramfile
 from gcs_tools.lab import linearize as lz
 from gcs_tools.lab.metrics import SETTLE_PCT, step_info
 from gcs_tools.lab.report import Report, param_set, run_all, step_band, write_json
@@ -199,15 +202,26 @@ def _limits(nominal: dict, k: int) -> tuple[float, float]:
     return v_max, float(nominal["axis_limits"][k])
 
 
-def write_parm(path: str | Path, result: dict, vehicle: str) -> Path:
-    """A .parm with only the tuned gains (load it over the defaults: rov-vehicle --params FILE)."""
+def write_parm(path: str | Path, result: dict, vehicle: str, base: str | Path | None = None) -> Path:
+    """A .parm of the tuned gains (load it over the defaults: rov-vehicle --params FILE). With base (the
+    --params file tuned from): base's entries in its order, the tuned gains in place of base's values, then the
+    gains base did not hold, so the file alone is the parameter set that was tuned and is flown."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    gains = {name: value for g in result["groups"].values() for name, value in g["gains"].items()}
     lines = [f"# PID gains tuned by `rov-lab tune` for {vehicle} (CTL_STRUCTURE {result['structure']}) on the",
              "# linearised plant; see docs/lab.md. Load over the defaults."]
-    for g in result["groups"].values():
-        lines += [f"{name:<16} {value:.6g}" for name, value in g["gains"].items()]
-    path.write_text("\n".join(lines) + "\n")
+    if base is not None:
+        entries = paramfile.read(base)               # the file the tuning read: a bad one failed there already
+        lines.append(f"# Tuned from {base} (sha256 {param_set(base)['sha256'][:12]}): its entries, with the "
+                     "tuned gains in place of its values.")
+        lines += [f"{e.name:<16} {gains[e.name]:.6g}" if e.name in gains else
+                  f"{e.name:<16} {paramfile.format_value(e.value, e.type)}" for e in entries]
+        gains = {name: value for name, value in gains.items() if name not in {e.name for e in entries}}
+    lines += [f"{name:<16} {value:.6g}" for name, value in gains.items()]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")        # atomic: a reader never sees half a tuning
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
     return path
 
 
@@ -219,7 +233,7 @@ def run(args) -> dict:
     result = tune(vehicle, args.params, targets, margin=args.margin)
     # Into the report's folder, never over the committed params/tuned_<vehicle>.parm: installing a tuning is
     # the user's decision (install_hint says how).
-    parm = write_parm(args.parm or Path(args.out) / f"tuned_{Path(vehicle).stem}.parm", result, vehicle)
+    parm = write_parm(args.parm or Path(args.out) / f"tuned_{Path(vehicle).stem}.parm", result, vehicle, args.params)
     # x and y are judged on the EKF position the loop closes on (see steps.step_run), the rest on the truth;
     # 20 s of hold first lets the EKF's position converge on the 1 Hz fixes, as an operator would wait.
     jobs = [dict(vehicle=vehicle, params=str(parm), seed=args.seed, dof=d, active=DOFS, feedback="ekf",
@@ -254,8 +268,9 @@ def _report(out, data, result, verified, vehicle) -> None:
     import matplotlib.pyplot as plt
     rep = Report(out, f"PID tuning for {vehicle} (CTL_STRUCTURE {data['structure']})", params=data["params"])
     rep.text(__doc__.split("Method", 1)[1].split("Verification")[0].join(["Method", ""]).replace("\n  ", "\n"),
-             f"Tuned from: {data['base_params']['label']}. Written: `{data['parm']}` (the nonlinear verification "
-             f"flies it); {data['install']}. Targets (paper section 2.3): " +
+             f"Tuned from: {data['base_params']['label']}. Written: `{data['parm']}` ("
+             f"{'the tuned gains only' if data['base_params']['file'] is None else 'its entries with the tuned gains'}"
+             f"; the nonlinear verification flies it); {data['install']}. Targets (paper section 2.3): " +
              ", ".join(f"{k} {v:g}" for k, v in data["targets"].items()) + f"; margin {data['margin']:g}.")
     rep.heading("Gains")
     rep.table(["group", "gains", "cost"], [[g, ", ".join(f"{n} = {v:g}" for n, v in r["gains"].items()),

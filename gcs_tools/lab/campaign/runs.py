@@ -18,6 +18,7 @@ import traceback
 
 import numpy as np
 
+from gcs_tools.angles import angle_error, unwrap
 from gcs_tools.lab.metrics import step_info
 from gcs_tools.lab.paper import TARGETS
 from gcs_tools.lab.sweep import _Settled
@@ -80,8 +81,8 @@ def _step(e: dict, kw: dict, feedback: str, setpoint: bool) -> tuple[dict, dict]
     rec = v.run(seconds, until=until)
     t = rec["t"] - rec["t"][0]
     y = rec["eta"][:, k]
-    if k == 5:
-        y = initial[5] + np.unwrap(y - initial[5])
+    if k == 5:                                        # yaw: continuous through +-180 deg from where it started
+        y = initial[5] + unwrap(angle_error(y, initial[5]))
     info = step_info(t, y, initial[k], start[k] + delta[k])
     m = {key: getattr(info, key) for key in STEP_METRICS}
     m.update(energy_wh=v.energy_wh, failsafes=0,
