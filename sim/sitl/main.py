@@ -22,8 +22,6 @@ import socket
 from importlib import metadata
 from pathlib import Path
 
-import shtab
-
 log = logging.getLogger("rov-vehicle")
 
 MAVLINK_PORT, ZENOH_PORT = 14550, 7447       # instance 0's; instance N adds 10N and N (ArduPilot SITL -I)
@@ -92,8 +90,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "then compiles them during the first seconds of flight and falls behind real time)")
     p.add_argument("-v", "--verbose", action="store_true")
     p.add_argument("--version", action="version", version=f"rov-vehicle {metadata.version('rov-sitl')}")
-    shtab.add_argument_to(p, ["--print-completion"], help="print a bash or zsh completion script")
+    p.add_argument("--print-completion", choices=("bash", "zsh"), default=None, action=_PrintCompletion,
+                   help="print a bash or zsh completion script")
     return p
+
+
+class _PrintCompletion(argparse.Action):
+    """--print-completion bash|zsh: shtab's script generated from this parser, as shtab.add_argument_to gives;
+    shtab is imported only when asked (it was 15 ms of every start, bench/startup.py)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import shtab
+        print(shtab.complete(parser, values))
+        parser.exit(0)
 
 
 def default_store(sysid: int) -> Path:
