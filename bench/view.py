@@ -2,10 +2,10 @@
 `rov-gcs record --mcap` beside a vehicle at --speedup max, each a separate process on loopback.
 
 Prints, for the view: CPU seconds of the view process (and of its Rerun viewer child) per simulated second,
-frames received and lost per topic; for the recorder: frames lost, and the vehicle's real-time factor at
---speedup max alone, then with the recorder attached (interleaved A/B, best of each).
+frames received and lost per topic; for the recorder: frames lost, and the vehicle's own CPU per simulated
+second (and its real-time factor) at --speedup max alone, then with the recorder attached (interleaved A/B).
 
-    .venv/bin/python bench/view.py [--seconds 20]
+    .venv/bin/python bench/view.py [--seconds 20] [--sim 300] [--rounds 2] [--no-view]
 """
 from __future__ import annotations
 
@@ -88,7 +88,11 @@ def bench_view_cpu(tmp: Path, seconds: float) -> dict:
             "sim_rate": sim_rate, "topics": len(result["frames"])}
 
 
-def realtime_factor(tmp: Path, with_recorder: bool, sim_s: float) -> tuple[float, dict]:
+def vehicle_cost(tmp: Path, with_recorder: bool, sim_s: float) -> tuple[float, float, dict]:
+    """(real-time factor, vehicle CPU ms per simulated second, the recorder's frames and losses) of a vehicle at
+    --speedup max over sim_s simulated seconds, alone (only the probe's status topic subscribed) or with
+    `rov-gcs record --mcap` subscribed to every topic. The CPU is the vehicle process's own (user + system, from
+    /proc) between the probe's first and last status frame: fairer than wall time on a shared machine."""
     zport = free_port()
     zenoh = f"tcp/127.0.0.1:{zport}"
     v = vehicle(tmp, zenoh, "max", duration=None)
@@ -99,19 +103,25 @@ def realtime_factor(tmp: Path, with_recorder: bool, sim_s: float) -> tuple[float
                                 zenoh], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         while "recording to" not in rec.stderr.readline():
             pass
-    probe = subprocess.run([sys.executable, "-c", PROBE, zenoh, str(sim_s)], capture_output=True, text=True, timeout=600)
+    probe = subprocess.Popen([sys.executable, "-c", PROBE, zenoh, str(sim_s)], stdout=subprocess.PIPE, text=True)
+    probe.stdout.readline()                         # the first status frame
+    c0 = cpu_s(v.pid)
+    span_s, rtf = (float(x) for x in probe.stdout.readline().split())
+    c1 = cpu_s(v.pid)
+    probe.wait(60)
     lost = {}
     if rec is not None:
         rec.send_signal(signal.SIGINT)
         out, _ = rec.communicate(timeout=120)
         meta = json.loads(out.strip().splitlines()[-1])
-        lost = {"frames": sum(meta["frames"].values()), "lost": meta["lost"]}
+        lost = {"frames": sum(meta["frames"].values()), "lost": meta["lost"], "code": rec.returncode}
     v.send_signal(signal.SIGINT)
     v.wait(30)
-    return float(probe.stdout.strip() or "nan"), lost
+    return rtf, (c1 - c0) / span_s * 1000.0, lost
 
 
-# The vehicle's real-time factor seen from outside: simulated seconds of its status topic per wall second.
+# The vehicle's real-time factor seen from outside: simulated seconds of its status topic per wall second. Prints
+# a line at the first frame, then "<simulated span> <real-time factor>".
 PROBE = """
 import sys, time, threading
 from gcs_tools import telemetry
@@ -120,14 +130,14 @@ first, done = [], threading.Event()
 def on(m):
     now = time.monotonic()
     if not first:
-        first.append((now, m.time_s))
+        first.append((now, m.time_s)); print("first", flush=True)
     elif m.time_s - first[0][1] >= span and not done.is_set():
         first.append((now, m.time_s)); done.set()
 s = telemetry.subscribe(1, zenoh, on, topics="status")
-done.wait(600)
-s.close()
+done.wait(900)
 (w0, t0), (w1, t1) = first[0], first[1]
-print((t1 - t0) / (w1 - w0))
+print(t1 - t0, (t1 - t0) / (w1 - w0), flush=True)
+s.close()
 """
 
 
@@ -136,24 +146,32 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0, help="wall seconds of the view run")
     ap.add_argument("--sim", type=float, default=300.0, help="simulated seconds per real-time-factor probe")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--no-view", action="store_true", help="only the recorder's cost to the vehicle")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        view = bench_view_cpu(tmp, args.seconds)
-        print(f"rov-gcs view at --speedup 10 ({view['topics']} topics, {view['frames']} frames, the vehicle ran at "
-              f"{view['sim_rate']:.1f}x): {view['cpu_s'] / (view['wall_s'] * view['sim_rate']) * 1000:.0f} ms CPU per "
-              f"simulated second (view process and its Rerun viewer, {view['cpu_s']:.1f} s CPU over "
-              f"{view['wall_s']:.1f} s wall); lost frames: {view['lost'] or 'none'}")
+        view = None if args.no_view else bench_view_cpu(tmp, args.seconds)
+        if view is not None:
+            print(f"rov-gcs view at --speedup 10 ({view['topics']} topics, {view['frames']} frames, the vehicle ran "
+                  f"at {view['sim_rate']:.1f}x): {view['cpu_s'] / (view['wall_s'] * view['sim_rate']) * 1000:.0f} ms "
+                  f"CPU per simulated second (view process and its Rerun viewer, {view['cpu_s']:.1f} s CPU over "
+                  f"{view['wall_s']:.1f} s wall); lost frames: {view['lost'] or 'none'}")
         alone, together, losses = [], [], []
         for _ in range(args.rounds):
-            alone.append(realtime_factor(tmp, False, args.sim)[0])
-            rtf, lost = realtime_factor(tmp, True, args.sim)
-            together.append(rtf)
+            alone.append(vehicle_cost(tmp, False, args.sim))
+            *cost, lost = vehicle_cost(tmp, True, args.sim)
+            together.append(cost)
             losses.append(lost)
-        print(f"rov-vehicle --speedup max real-time factor: alone {max(alone):.0f}x (runs {', '.join(f'{a:.0f}' for a in alone)}), "
-              f"with rov-gcs record --mcap {max(together):.0f}x (runs {', '.join(f'{a:.0f}' for a in together)})")
-        runs = ", ".join(f"{x['frames']} frames, lost {x['lost'] or 'none'}" for x in losses)
-        print(f"rov-gcs record --mcap at --speedup max: {runs}")
+        load = Path("/proc/loadavg").read_text().split()[0]
+
+        def runs(xs, k, unit):
+            return ", ".join(f"{x[k]:.0f}{unit}" for x in xs)
+        print(f"rov-vehicle --speedup max, vehicle CPU per simulated second: alone {min(a[1] for a in alone):.1f} ms "
+              f"(runs {runs(alone, 1, ' ms')}), with rov-gcs record --mcap {min(t[1] for t in together):.1f} ms "
+              f"(runs {runs(together, 1, ' ms')}); real-time factor alone {runs(alone, 0, 'x')}, with the recorder "
+              f"{runs(together, 0, 'x')} (load average {load} at the end)")
+        runs_text = ", ".join(f"{x['frames']} frames, lost {x['lost'] or 'none'}, exit {x['code']}" for x in losses)
+        print(f"rov-gcs record --mcap at --speedup max: {runs_text}")
 
 
 if __name__ == "__main__":

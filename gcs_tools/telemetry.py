@@ -15,7 +15,7 @@ import math
 import struct
 import threading
 import weakref
-from typing import Callable, NamedTuple
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 import zenoh
@@ -26,7 +26,7 @@ VERSION = 1
 MAGIC = b"ROVT"
 HEADER = struct.Struct("<4sBBHdII")  # magic, version, flags, schema id, time, sequence, n_values
 _QUEUE = 10_000  # frames buffered between zenoh and the callback
-_JOIN_S = 2.0
+_JOIN_S = 30.0  # wall s close() lets the callback work through the frames already queued, then drops the rest
 
 # The topic tables of docs/telemetry.md: key suffix -> (schema id, fields). A field is "name" (one float),
 # "name*k" (k floats), "name*N" (N = number of thrusters), "name:int" or "name:bool" (one value, so typed).
@@ -41,6 +41,7 @@ _TABLES = {
     "sensors/leak": (8, "leak:bool"),
     "estimate": (9, "eta*6 nu*6 gyro_bias*3 accel_bias*3 position_std*3 velocity_std*3 attitude_std*3 "
                     "test_ratios*4 flags:int"),
+    "innovations": (20, "velocity*3 position*2 height mag"),
     **{f"control/{dof}": (10 + i, "setpoint measurement error p i d ff output")
        for i, dof in enumerate(("x", "y", "z", "roll", "pitch", "yaw"))},
     "control/tau": (16, "tau_command*6 tau_delivered*6"),
@@ -141,27 +142,33 @@ class Subscription:
     (default: a log warning) and are counted in `errors`. Both run on the subscription's own thread.
     """
 
-    def __init__(self, sysid: int, endpoint: str, callback: Callable[[Message], None], topics: str = "**",
-                 mode: str = "client", on_error: Callable[[str, Exception], None] | None = None):
+    def __init__(self, sysid: int, endpoint: str | Sequence[str], callback: Callable[[Message], None],
+                 topics: str = "**", mode: str = "client", on_error: Callable[[str, Exception], None] | None = None):
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be an integer 1..255, got {sysid!r}")
         if mode not in ("client", "peer"):
             raise ValueError(f"mode must be 'client' or 'peer', got {mode!r}")
+        endpoints = [endpoint] if isinstance(endpoint, str) else list(endpoint)
+        if not endpoints or not all(isinstance(e, str) and "/" in e for e in endpoints):
+            raise ValueError(f"endpoints must be zenoh endpoints like 'tcp/127.0.0.1:7447', got {endpoint!r}")
+        if len(endpoints) > 1:
+            mode = "peer"        # a zenoh client connects to one of its endpoints only; a peer to all of them
         config = zenoh.Config()
         config.insert_json5("mode", json.dumps(mode))
         config.insert_json5("scouting/multicast/enabled", "false")
-        config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        config.insert_json5("connect/endpoints", json.dumps(endpoints))
         if mode == "peer":
             config.insert_json5("listen/endpoints", "[]")
         self.key_expr = f"rov/{sysid}/{topics}"
         self.received = 0
         self.errors = 0
         self._callback = callback
+        self._discard = False
         self._on_error = on_error or (lambda k, e: log.warning("telemetry %s: %s", k, e))
         try:
             self._session = zenoh.open(config)
         except Exception as e:
-            raise ConnectionError(f"cannot open a zenoh {mode} session to {endpoint}: {e}") from None
+            raise ConnectionError(f"cannot open a zenoh {mode} session to {', '.join(endpoints)}: {e}") from None
         # A FIFO channel drained by our own daemon thread, not a zenoh callback: zenoh runs callbacks on a
         # non-daemon thread that the interpreter waits for before atexit, so a forgotten close() would hang.
         self._subscriber = self._session.declare_subscriber(self.key_expr, zenoh.handlers.FifoChannel(_QUEUE))
@@ -172,8 +179,9 @@ class Subscription:
         atexit.register(self._atexit)
 
     def _drain(self) -> None:
-        for sample in self._subscriber:  # ends when the subscriber is undeclared
-            self._handle(sample)
+        for sample in self._subscriber:  # ends when the subscriber is undeclared and the queue is empty
+            if not self._discard:
+                self._handle(sample)
 
     def _handle(self, sample) -> None:
         key = str(sample.key_expr)
@@ -190,7 +198,13 @@ class Subscription:
             log.exception("telemetry callback failed on %s", key)
 
     def close(self) -> None:
-        """Undeclare the subscriber and close the session (a session left open hangs the interpreter)."""
+        """Undeclare the subscriber, let the callback finish the frames already queued (up to _JOIN_S, then the
+        rest are dropped), and close the session (a session left open hangs the interpreter).
+
+        The drain thread must have ended before this returns: a daemon thread still inside zenoh's receive
+        (Rust, GIL released) when the interpreter finalizes is killed as it takes the GIL back, and that
+        forced unwind through Rust frames aborts the process (SIGABRT; PyO3/pyo3#4874). A loaded machine
+        can hold thousands of frames in the queue at SIGINT, more than a short join lets through."""
         session, self._session = getattr(self, "_session", None), None
         if session is None:
             return
@@ -199,6 +213,9 @@ class Subscription:
             self._subscriber.undeclare()
             if threading.current_thread() is not self._thread:
                 self._thread.join(_JOIN_S)
+                if self._thread.is_alive():
+                    self._discard = True
+                    self._thread.join()
         finally:
             session.close()
 
@@ -209,7 +226,9 @@ class Subscription:
         self.close()
 
 
-def subscribe(sysid: int, endpoint: str, callback: Callable[[Message], None], **options) -> Subscription:
-    """Open a session connected to the vehicle's endpoint (e.g. 'tcp/127.0.0.1:7447') and deliver its
-    decoded telemetry to callback; options: topics (key suffix pattern, default '**'), mode, on_error."""
+def subscribe(sysid: int, endpoint: str | Sequence[str], callback: Callable[[Message], None],
+              **options) -> Subscription:
+    """Open a session connected to the vehicle's endpoint (e.g. 'tcp/127.0.0.1:7447', or a list: a peer
+    session connected to each) and deliver its decoded telemetry to callback; options: topics (key suffix
+    pattern, default '**'), mode, on_error."""
     return Subscription(sysid, endpoint, callback, **options)

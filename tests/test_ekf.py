@@ -290,6 +290,24 @@ def test_a_rejected_reading_reports_its_test_ratio():
     assert est.estimate.height_test_ratio > 1.0 and est.estimate.rejected["depth"] == 1
 
 
+def test_innovations_are_measured_minus_predicted_and_the_test_ratio_grows_with_their_square():
+    est = Estimator(default_params(SENSORS))
+    assert all(math.isnan(v) for inn in est.innovations.values() for v in inn)      # no reading yet
+    for _, s in make_samples(MAN, 10.0, SENSORS, seed=4):
+        est.handle(s)
+    inn = est.innovations
+    assert {k: len(v) for k, v in inn.items()} == {"dvl": 3, "position": 2, "depth": 1, "mag": 1}
+    assert all(math.isfinite(v) for k, vs in inn.items() for v in vs)
+    assert max(abs(v) for v in inn["dvl"]) < 0.1 and abs(inn["depth"][0]) < 0.1      # a filter that tracks
+    depth = float(est.estimate.position_ned[2])
+    assert not est.fuse_depth(est.t, depth + 2.0)             # refused, and still reported
+    assert est.innovations["depth"][0] == pytest.approx(2.0, abs=1e-12)
+    ratio = est.estimate.height_test_ratio
+    assert not est.fuse_depth(est.t, depth - 4.0)             # a refused reading leaves P as it was
+    assert est.innovations["depth"][0] == pytest.approx(-4.0, abs=1e-12)
+    assert est.estimate.height_test_ratio == pytest.approx(4.0 * ratio, rel=1e-12)
+
+
 def test_persistent_disagreement_resets_to_the_sensor():
     """A depth sensor that steps by 1 m and stays there is believed after EK_HGT_TMO (EKF3 does the same)."""
     samples = make_samples(MAN, 30.0, SENSORS, seed=5)

@@ -361,9 +361,48 @@ def test_sessions_let_the_interpreter_exit(close):
     assert proc.returncode == 0 and proc.stdout.strip() == "done", proc.stderr
 
 
-def test_sample_hook_attached_only_while_a_sensor_topic_has_a_subscriber():
-    """Any sample hook makes the vehicle stop its plant at every sensor sample, so the telemetry attaches
-    one only while someone listens to a sensors/ topic; that listener then receives the samples."""
+_BACKLOG_SCRIPT = """
+import time
+from autopilot.telemetry import TelemetryPublisher
+from gcs_tools.telemetry import subscribe
+pub = TelemetryPublisher(1, listen=({endpoint!r},))
+seen = [0]
+def slow(m):                       # ~1 ms of work per frame, as a loaded recorder: a backlog of seconds
+    end = time.perf_counter() + 1e-3
+    while time.perf_counter() < end:
+        pass
+    seen[0] += 1
+sub = subscribe(1, {endpoint!r}, slow, topics="sensors/leak")
+deadline = time.monotonic() + 20
+while not pub.has_subscribers("sensors/leak") and time.monotonic() < deadline:
+    time.sleep(0.05)
+sent = sum(pub.publish("sensors/leak", 0.2 * k, [0]) for k in range(4000))
+time.sleep(0.3)
+sub.close()
+at_close = seen[0]
+time.sleep(0.5)
+print(sent, at_close, seen[0], flush=True)
+pub.close()
+"""
+
+
+@pytest.mark.slow    # a Python subprocess with two zenoh sessions
+def test_closing_with_a_backlog_delivers_it_and_the_process_exits_cleanly():
+    # close() lets the callback finish the frames already queued before it returns: a drain thread still at
+    # work when the interpreter finalizes is killed inside zenoh's receive and the process aborts (SIGABRT,
+    # "FATAL: exception not rethrown"), as `rov-gcs record` once did on SIGINT under load.
+    proc = subprocess.run([sys.executable, "-c", _BACKLOG_SCRIPT.format(endpoint=free_endpoint())],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    sent, at_close, later = (int(x) for x in proc.stdout.split())
+    assert later == at_close                      # no callback after close() returned
+    assert at_close >= 0.95 * sent and sent > 3000, (sent, at_close)
+
+
+def test_sample_batch_hook_attached_only_while_a_sensor_topic_has_a_subscriber():
+    """The sensor topics are fed by a sample *batch* hook (the samples of the steps up to each tick together),
+    attached only while someone listens to a sensors/ topic; never a per-sample hook, which would make the
+    vehicle stop its plant at every sensor sample. The listener then receives the samples."""
     from sim.sitl import SimulatedVehicle
     from sim.sitl.telemetry import MATCH_REFRESH_S, attach_telemetry
     endpoint = free_endpoint()
@@ -371,13 +410,13 @@ def test_sample_hook_attached_only_while_a_sensor_topic_has_a_subscriber():
     close = attach_telemetry(v, listen=(endpoint,))
     try:
         v.run(2.0)
-        assert v.sample_hooks == [] and len(v.control_hooks) == 1      # nobody listens: no sample hook
+        assert v.sample_batch_hooks == [] and v.sample_hooks == [] and len(v.control_hooks) == 1   # nobody listens
         listener = start_listener(endpoint, "rov/1/sensors/pressure", 5)
         try:
             pub_ready = time.monotonic() + 10.0
-            while not v.sample_hooks and time.monotonic() < pub_ready:
+            while not v.sample_batch_hooks and time.monotonic() < pub_ready:
                 v.run(MATCH_REFRESH_S)
-            assert len(v.sample_hooks) == 1
+            assert len(v.sample_batch_hooks) == 1 and v.sample_hooks == []
             deadline = time.monotonic() + 10.0
             while listener.poll() is None and time.monotonic() < deadline:
                 v.run(0.5)                                          # 20 Hz pressure: 10 samples per run
@@ -385,6 +424,27 @@ def test_sample_hook_attached_only_while_a_sensor_topic_has_a_subscriber():
             received = finish_listener(listener)
         assert len(received) >= 5 and all(r["key"] == "rov/1/sensors/pressure" for r in received)
         assert all(r["time_s"] > 2.0 for r in received)
+        times = [r["time_s"] for r in received]
+        assert times == sorted(times) and len(set(times)) == len(times)     # each sample once, in time order
     finally:
         close()
-    assert v.sample_hooks == [] and v.control_hooks == []
+    assert v.sample_batch_hooks == [] and v.sample_hooks == [] and v.control_hooks == []
+
+
+def test_a_sample_batch_hook_changes_nothing_in_the_run():
+    """Watching the samples in batches leaves the plant's stepping as it is: the same seed gives the same
+    truth with and without a batch hook, bit for bit, and the hook sees every sample the autopilot got once."""
+    from sim.sitl import SimulatedVehicle
+    plain, watched = SimulatedVehicle(seed=3), SimulatedVehicle(seed=3)
+    seen = []
+    watched.sample_batch_hooks.append(lambda veh, batch: seen.extend(batch))
+    for v in (plain, watched):
+        v.run(3.0)
+        v.arm()
+        v.set_mode("GUIDED")
+        v.set_target(position=(1.0, 0.5, 1.0), yaw=0.3)
+        v.run(4.0)
+    np.testing.assert_array_equal(plain.truth.eta, watched.truth.eta)
+    np.testing.assert_array_equal(plain.estimate.eta, watched.estimate.eta)
+    imu = [s.t for s in seen if type(s).__name__ == "ImuSample"]
+    assert len(imu) == pytest.approx(7.0 * 50, abs=2) and imu == sorted(imu)

@@ -74,6 +74,7 @@ _VAR_MIN = 1e-12
 _VAR_MAX = np.array([1e6] * 3 + [1e3] * 3 + [10.0] * 3 + [0.1] * 3 + [10.0] * 3)
 
 SENSORS = ("dvl", "position", "depth", "mag")
+INNOVATION_SIZES = {"dvl": 3, "position": 2, "depth": 1, "mag": 1}   # body FRD velocity, N E, down, heading
 
 
 def _all_finite(a: np.ndarray) -> bool:
@@ -85,10 +86,11 @@ def _all_finite(a: np.ndarray) -> bool:
 class _Gate:
     """Bookkeeping for one aiding sensor: last test ratio, rejections, last fusion and the rejection streak."""
 
-    __slots__ = ("ratio", "rejected", "last_fused_t", "streak", "streak_since", "taken_t")
+    __slots__ = ("ratio", "innovation", "rejected", "last_fused_t", "streak", "streak_since", "taken_t")
 
-    def __init__(self) -> None:
+    def __init__(self, size: int) -> None:
         self.ratio = 0.0
+        self.innovation = (math.nan,) * size     # the last reading's measured - predicted, fused or not
         self.rejected = 0
         self.last_fused_t = -math.inf
         self.streak = 0
@@ -180,7 +182,7 @@ class Estimator(MeasurementFusion):
         self._align_imu_s = 0.0
         self._mag_field: np.ndarray | None = None
         self._pending: dict[str, object] = {}
-        self._gates = {name: _Gate() for name in SENSORS}
+        self._gates = {name: _Gate(INNOVATION_SIZES[name]) for name in SENSORS}
         self._hist_t.fill(-math.inf)
         self._estimate: Estimate | None = None
 
@@ -370,6 +372,7 @@ class Estimator(MeasurementFusion):
         ratio, qw, qx, qy, qz = gated_update(self._nom, self._P, self._R_nb, H, R, innovation,
                                              self._gate2[kind], _VAR_MIN, _VAR_MAX, qw, qx, qy, qz)
         gate.ratio = ratio
+        gate.innovation = tuple(innovation.tolist())
         self._estimate = None
         if not ratio <= 1.0:
             if gate.last_fused_t > -math.inf:   # a first reading that disagrees initialises instead
@@ -407,6 +410,13 @@ class Estimator(MeasurementFusion):
         if self._estimate is None:
             self._estimate = self._build_estimate()
         return self._estimate
+
+    @property
+    def innovations(self) -> dict[str, tuple]:
+        """Each aiding sensor's last innovation, measured - predicted, whether it passed its gate or not (nan
+        before its first reading): "dvl" body FRD velocity [m/s], "position" north, east [m], "depth" down [m],
+        "mag" heading [rad] (EKF3's NKF3/XKF3 innovations; the test ratios say how they compare with the gates)."""
+        return {k: g.innovation for k, g in self._gates.items()}
 
     @property
     def rejected(self) -> dict[str, int]:

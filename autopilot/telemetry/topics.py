@@ -154,6 +154,13 @@ TOPICS: tuple[Topic, ...] = (
         _f("test_ratios", 4, "", "innovation test ratios velocity, position, height, mag (> 1 means rejected)"),
         _f("flags", 1, "", "bit mask: bit 0 attitude_ok, 1 velocity_ok, 2 depth_ok, 3 horiz_pos_ok", "int"),
     ), "The EKF estimate with its covariance summary and innovation checks."),
+    Topic("innovations", 20, 50.0, (
+        _f("velocity", 3, "m/s", "DVL velocity innovation (measured - predicted), body FRD"),
+        _f("position", 2, "m", "position-fix innovation, north and east"),
+        _f("height", 1, "m", "depth innovation, down"),
+        _f("mag", 1, "rad", "magnetometer heading innovation"),
+    ), "The EKF's raw innovations: each aiding sensor's last reading minus the filter's prediction of it, "
+       "whether it passed its gate or not (nan before the first)."),
     *(_control(dof, 10 + i) for i, dof in enumerate(DOFS)),
     Topic("control/tau", 16, 50.0, (
         _f("tau_command", 6, "N, N m", "wrench the controller asks for: X, Y, Z, K, M, N, body FRD (Fossen tau)"),

@@ -53,6 +53,12 @@ def _common(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _recordings(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mcap", default=None, metavar="FILE",
+                   help="also write every run's trajectory (true pose and reference) as MCAP (docs/view.md)")
+    p.add_argument("--rrd", default=None, metavar="FILE", help="... and as a Rerun recording")
+
+
 def _connect(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", default=None, metavar="URL",
                    help="fly a MAVLink vehicle instead (ours or ArduSub on our plant; docs/ardupilot.md)")
@@ -83,6 +89,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
     p.add_argument("--noise-m", type=float, default=0.05, help="feedback noise std on x, y, z [m] (Fig. 8b)")
     p.add_argument("--noise-deg", type=float, default=1.0, help="feedback noise std on the angles [deg] (Fig. 8b)")
+    _recordings(p)
     _connect(p)
     p = sub.add_parser("sweep", help="Table 4: settling error over many set points")
     _common(p, "sweep")
@@ -90,6 +97,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None)
     p.add_argument("--band", type=float, default=1.0, help="a run stops once within +-band %% of its step ...")
     p.add_argument("--tail", type=float, default=2.0, help="... for this many seconds")
+    _recordings(p)
     sub.add_parser("campaign", help="many seeded runs from a spec file on Dask (rov-lab campaign -h)")
     p = sub.add_parser("helix", help="paper eq. 16 under current, Fig. 9-10")
     _common(p, "helix")
@@ -103,8 +111,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--displacement", type=float, default=10.0)
     p.add_argument("--current", nargs="+", action=_Vector3, default=None, metavar="N,E,D",
                    help="current [m/s NED] (overrides), as rov-vehicle --current; 'N E D' also accepted")
-    p.add_argument("--mcap", default=None, metavar="FILE", help="also write the run's trajectory as MCAP (docs/view.md)")
-    p.add_argument("--rrd", default=None, metavar="FILE", help="... and as a Rerun recording")
+    _recordings(p)
     _connect(p)
     p = sub.add_parser("compare", help="runs side by side: tables and overlaid plots (docs/ardupilot.md)")
     p.add_argument("runs", nargs="+", help="JSON files of rov-lab step/helix --connect runs")
@@ -171,6 +178,10 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     if getattr(args, "depth_per_turn", None) is not None:
         args.depth_per_rad = args.depth_per_turn / (2 * math.pi)
+    if getattr(args, "connect", None) and (getattr(args, "mcap", None) or getattr(args, "rrd", None)):
+        print(f"rov-lab {args.command}: --mcap/--rrd record the lab's own runs; with --connect record the "
+              "vehicle with rov-gcs record --mcap FILE", file=sys.stderr)
+        return 2
     if args.command == "compare" or getattr(args, "connect", None):
         return _remote(args)
     if args.workers < 1:

@@ -43,7 +43,7 @@ def run(args) -> dict:
         print(f"helix: {duration:.0f} s of flight at {args.speed:g} m/s, current {np.round(current, 3).tolist()} m/s")
     r = fly_helix(args.radius, args.depth_per_rad, args.turns, args.speed, current, vehicle=args.vehicle,
                   seed=args.seed, params=args.params)
-    lab_files.write_requested(args, r["t"], r["pos"], r["ref"])
+    lab_files.write_requested(args, [lab_files.LabRun.of("helix", r["t"], r["pos"], r["ref"])])
     err = tracking_error(r["pos"], r["ref"])
     stats = tracking_stats(err, AXES)
     data = dict(stats, error_sign=ERROR_SIGN, params=flown,

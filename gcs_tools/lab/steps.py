@@ -15,6 +15,7 @@ import numpy as np
 from gcs_tools.angles import angle_error, unwrap
 from gcs_tools.lab.metrics import SETTLE_PCT, step_info
 from gcs_tools.lab.report import Report, param_set, run_all, step_band, write_json
+from gcs_tools.mcapfile import lab as lab_files
 from gcs_tools.lab.paper import DOFS, FIG8A_OVERSHOOT_PCT, FIG8A_STEP_DEG, FIG8B_DIFF_PCT, TABLE3, TARGETS, fmt
 from sim.sitl.lab import LabVehicle
 
@@ -34,7 +35,7 @@ def delta_for(dofs_deg: dict) -> np.ndarray:
 def step_run(job: dict) -> dict:
     """One step experiment (module docstring). job keys: vehicle, params, seed, dof (a DOF name, or `steps`:
     {dof: size m or deg}), active (DOF names), feedback, noise_std (6) [m, rad], pre_s, seconds, settle_pct
-    (metrics.step_info's band, default 5 %), measure ("truth": the true motion, the default; "feedback": the
+    (metrics.step_info's band, default 5 %), keep_track (also return track = (t, true eta, set-point)), measure ("truth": the true motion, the default; "feedback": the
     signal the loop closes on, for x and y under the EKF, whose acoustic-fix wander of a few cm is the size of
     a 1 m step's 5 % band; the true end error is then returned as truth_error_m)."""
     steps = job.get("steps") or {job["dof"]: STEP_M if DOFS.index(job["dof"]) < 3 else STEP_DEG}
@@ -66,11 +67,15 @@ def step_run(job: dict) -> dict:
     end_error = rec["eta"][-1] - (start + delta)
     end_error[3:] = angle_error(rec["eta"][-1, 3:], (start + delta)[3:])      # angles: the short way round
     truth_error = {d: float(end_error[DOFS.index(d)]) for d in steps}
-    return {"t": t, "y": ys[first], "ys": ys, "info": infos[first], "infos": infos, "truth_error": truth_error}
+    out = {"t": t, "y": ys[first], "ys": ys, "info": infos[first], "infos": infos, "truth_error": truth_error}
+    if job.get("keep_track"):            # for --mcap/--rrd: the true pose and the set-point it was given
+        out["track"] = (t, rec["eta"], start + delta)
+    return out
 
 
 def jobs_for(args) -> dict:
-    base = dict(vehicle=str(args.vehicle), params=args.params, seed=args.seed, feedback=args.feedback)
+    base = dict(vehicle=str(args.vehicle), params=args.params, seed=args.seed, feedback=args.feedback,
+                keep_track=lab_files.requested(args))
     att = dict(FIG8A_STEP_DEG)
     noise = np.array([args.noise_m] * 3 + [math.radians(args.noise_deg)] * 3)
     # With the EKF, x and y are judged on the position the loop closes on, after 20 s for the estimate to
@@ -89,6 +94,8 @@ def run(args) -> dict:
     flown = param_set(args.params)
     jobs = jobs_for(args)
     results = dict(zip(jobs, run_all(step_run, list(jobs.values()), args.workers, "step", args.quiet)))
+    lab_files.write_requested(args, [lab_files.LabRun.of(name, *r["track"]) for name, r in results.items()
+                                     if "track" in r])
     data = {d: dict(results[f"table3_{d}"]["info"], truth_end_error_m=results[f"table3_{d}"]["truth_error"][d])
             for d in DOFS}
     data["fig8a"] = {"on": results["fig8a_on"]["infos"], "off": results["fig8a_off"]["infos"]}

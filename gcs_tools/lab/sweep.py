@@ -21,6 +21,7 @@ from gcs_tools.angles import angle_error
 from gcs_tools.lab.report import Report, param_set, run_all, write_json
 from gcs_tools.lab.paper import ANGLES, DOFS, TABLE4, fmt
 from gcs_tools.lab.steps import step_run
+from gcs_tools.mcapfile import lab as lab_files
 
 ANGLE_SET_DEG = [a for a in range(-90, 95, 5) if a != 0]
 LINEAR_SET_M = list(range(10, 95, 5))
@@ -61,13 +62,21 @@ def sweep_run(job: dict) -> dict:
     job["seconds"] = job.get("seconds") or ((abs(size) / 0.5 + 30.0) if k < 3 else 30.0)
     job["settle_pct"] = job["band_pct"]
     r = step_run(job)
-    return {"dof": d, "size": size, "error_pct": r["info"]["steady_error_pct"], "settled": bool(until.settled),
-            "settling_time_s": r["info"]["settling_time_s"], "duration_s": float(r["t"][-1])}
+    out = {"dof": d, "size": size, "error_pct": r["info"]["steady_error_pct"], "settled": bool(until.settled),
+           "settling_time_s": r["info"]["settling_time_s"], "duration_s": float(r["t"][-1])}
+    if "track" in r:
+        out["track"] = r["track"]
+    return out
+
+
+def run_name(result: dict) -> str:
+    """A run's name in the --mcap/--rrd files: sweep_<dof>_<signed size>, e.g. sweep_yaw_-45."""
+    return f"sweep_{result['dof']}_{result['size']:+g}"
 
 
 def jobs_for(args) -> list[dict]:
     base = dict(vehicle=str(args.vehicle), params=args.params, seed=args.seed, feedback=args.feedback,
-                band_pct=args.band, tail_s=args.tail, active=DOFS)
+                band_pct=args.band, tail_s=args.tail, active=DOFS, keep_track=lab_files.requested(args))
     axes = args.axes or DOFS
     return [dict(base, dof=d, size=float(s)) for d in axes for s in (ANGLE_SET_DEG if d in ANGLES else LINEAR_SET_M)]
 
@@ -89,6 +98,8 @@ def run(args) -> dict:
     flown = param_set(args.params)
     jobs = jobs_for(args)
     results = run_all(sweep_run, jobs, args.workers, "sweep", args.quiet)
+    lab_files.write_requested(args, [lab_files.LabRun.of(run_name(r), *r.pop("track")) for r in results
+                                     if "track" in r])
     by_dof = {d: [r for r in results if r["dof"] == d] for d in DOFS if any(r["dof"] == d for r in results)}
     data = dict(summary(by_dof), params=flown, runs=results,
                 settings={"feedback": args.feedback, "band_pct": args.band, "tail_s": args.tail, "seed": args.seed})

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import rerun.blueprint as rrb
 
-from gcs_tools.view.series import DOFS
+from gcs_tools.view.series import DOFS, INNOVATIONS
 
 APP_ID = "rov_gcs_view"
 
@@ -28,7 +28,9 @@ def _vehicle_tabs(sysid: int) -> list:
         rrb.Vertical(rrb.TimeSeriesView(origin=f"{r}/thrusters/command", name=f"{r} thruster commands"),
                      rrb.TimeSeriesView(origin=f"{r}/thrusters/current", name=f"{r} thruster currents"),
                      rrb.TimeSeriesView(origin=f"{r}/tau", name=f"{r} wrench"), name=f"{r} thrusters"),
-        rrb.Grid(rrb.TimeSeriesView(origin=f"{r}/ekf/test_ratios", name=f"{r} EKF test ratios"),
+        rrb.Grid(*[rrb.TimeSeriesView(origin=f"{r}/ekf/innovations/{field}", name=f"{r} {field} innovation")
+                   for field in INNOVATIONS],
+                 rrb.TimeSeriesView(origin=f"{r}/ekf/test_ratios", name=f"{r} EKF test ratios"),
                  rrb.TimeSeriesView(origin=f"{r}/ekf/position_std", name=f"{r} EKF position std"),
                  rrb.TimeSeriesView(origin=f"{r}/ekf/velocity_std", name=f"{r} EKF velocity std"),
                  rrb.TimeSeriesView(origin=f"{r}/ekf/attitude_std", name=f"{r} EKF attitude std"),

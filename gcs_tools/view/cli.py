@@ -25,9 +25,10 @@ import rerun as rr
 import rerun_cli
 
 from gcs_tools import telemetry
-from gcs_tools.view import blueprint, scene, series
+from gcs_tools.view import blueprint, mission, scene, series
 from gcs_tools.view.columns import Columns
 
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 FLUSH_S = 0.1          # wall s between column flushes (how late the viewer is at most)
 VIEWER_START_S = 30.0  # wall s the viewer's proxy has to start listening
 
@@ -116,7 +117,7 @@ class Viewer:
 class Feed:
     """One vehicle: its subscription, scene and series, and what arrived (frames and sequence gaps per topic)."""
 
-    def __init__(self, sysid: int, endpoint: str, shape: scene.VehicleShape, columns: Columns, on_first_truth=None):
+    def __init__(self, sysid: int, endpoint, shape: scene.VehicleShape, columns: Columns, on_first_truth=None):
         self.sysid = sysid
         self._on_first_truth = on_first_truth
         self.scene = scene.VehicleScene(sysid, shape, columns)
@@ -169,6 +170,10 @@ def run(args, say=lambda text: print(f"rov-gcs view: {text}", file=sys.stderr, f
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be > 0 s, got {args.duration}")
     shape = scene.load_shape(args.vehicle)
+    planned = None
+    if args.mission:
+        items, home = mission.read_mission(args.mission)
+        planned = mission.planned_path(items, home, args.home)
     want_viewer = args.web or _has_display()
     if not want_viewer and not args.save:
         raise ViewError("no display here: use --web (browser viewer) or --save FILE.rrd")
@@ -200,11 +205,16 @@ def run(args, say=lambda text: print(f"rov-gcs view: {text}", file=sys.stderr, f
         signal.signal(sig, lambda *_: stop.set())
     columns = Columns(rec)
     scene.log_world(rec)
+    if planned is not None:
+        scene.log_mission(rec, *planned, Path(args.mission).name)
     feeds: list[Feed] = []
     started, silent = time.monotonic(), set()
     viewer_gone = False
     try:
-        feeds = [Feed(s, args.zenoh, shape, columns, send_layout if i == 0 else None) for i, s in enumerate(sysids)]
+        endpoints = args.zenoh or [DEFAULT_ENDPOINT]
+        feeds = [Feed(s, endpoints, shape, columns, send_layout if i == 0 else None) for i, s in enumerate(sysids)]
+        say(f"listening for {', '.join(f'rov{s}' for s in sysids)} on {', '.join(endpoints)}"
+            + (f"; saving to {save}" if save else ""))
         while not stop.wait(FLUSH_S):
             columns.flush()
             _stalls(feeds, args.stale, silent, started, say)

@@ -11,6 +11,7 @@ Per vehicle N, under `world/rov<N>`:
     setpoint              the pose the loops are asked to hold, a translucent ghost of the hull
     trail                 the true path of the last TRAIL_S simulated seconds
     reference             the set-point path since the view started (the mission or helix being flown)
+and `world/mission` (with --mission FILE): the planned path of a mission file and its numbered waypoints.
     current               the water current at the vehicle, arrow of ARROW_S_PER_M_S metres per m/s
 The vehicle is drawn from its TOML file (sim/vehicles/*.toml, read as data): hull box of the thrusters'
 horizontal extent by [body] hull_height, each thruster at its position, its arrow along its direction scaled
@@ -43,6 +44,7 @@ ESTIMATE_RGB = (0, 200, 255)
 SETPOINT_RGBA = (60, 220, 60, 90)
 TRAIL_RGB = (170, 170, 255)
 REFERENCE_RGB = (220, 40, 40)
+MISSION_RGB = (255, 220, 0)
 CURRENT_RGB = (120, 160, 255)
 SURFACE_RGBA = (80, 150, 255, 40)
 FLOOR_RGBA = (140, 110, 70, 120)
@@ -101,6 +103,15 @@ def log_world(recording: rr.RecordingStream) -> None:
     rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True, recording=recording)
     rr.log("world/surface", rr.Boxes3D(centers=[[0, 0, 0]], half_sizes=[[PLANE_HALF_M, PLANE_HALF_M, 0.001]],
                                        colors=[SURFACE_RGBA], fill_mode="solid"), static=True, recording=recording)
+
+
+def log_mission(recording: rr.RecordingStream, path: np.ndarray, waypoints: np.ndarray, name: str) -> None:
+    """A mission's planned path (NED [m], gcs_tools/view/mission.py) and its waypoints, numbered from 1."""
+    rr.log("world/mission", rr.LineStrips3D([path], colors=[MISSION_RGB], labels=[name]), static=True,
+           recording=recording)
+    rr.log("world/mission/waypoints", rr.Points3D(waypoints, colors=[MISSION_RGB], radii=[0.08],
+                                                  labels=[str(k + 1) for k in range(len(waypoints))]),
+           static=True, recording=recording)
 
 
 class VehicleScene:

@@ -7,11 +7,12 @@ docs/telemetry.md: SI, radians, NED, body FRD; time is the vehicle's simulated c
     tau/command, tau/delivered           the wrench asked for and produced (control/tau)
     thrusters/command, thrusters/current per thruster u [-1, 1] and current [A]
     ekf/test_ratios, ekf/position_std, ekf/velocity_std, ekf/attitude_std
+    ekf/innovations/<velocity|position|height|mag>   the raw innovations (measured - predicted) per sensor
     battery                              voltage [V], current [A], remaining [%]
     sensors/<name>                       every sensor sample's values
     events                               the vehicle's events, and mode, arming and failsafe changes, as text
-The telemetry carries the EKF's innovation test ratios (innovation over its gate) and standard deviations,
-not the raw innovations, so the view shows those.
+The EKF is shown by its raw innovations (topic `innovations`), their test ratios (innovation over its gate)
+and its standard deviations.
 """
 from __future__ import annotations
 
@@ -33,6 +34,9 @@ _NAMES = {
     "ekf/test_ratios": ["velocity", "position", "height", "mag"], "xyz": ["x", "y", "z"],
     "att": ["roll", "pitch", "yaw"], "battery": ["voltage [V]", "current [A]", "remaining [%]"],
 }
+# innovations topic field -> the series names of its values
+INNOVATIONS = {"velocity": ["u [m/s]", "v [m/s]", "w [m/s]"], "position": ["north [m]", "east [m]"],
+               "height": ["down [m]"], "mag": ["heading [rad]"]}
 
 
 def _flat(fields: dict, names) -> list[float]:
@@ -69,6 +73,8 @@ class VehicleSeries:
         self._names("ekf/velocity_std", [f"{a} [m/s]" for a in _NAMES["xyz"]])
         self._names("ekf/attitude_std", [f"{a} [rad]" for a in _NAMES["att"]])
         self._names("battery", _NAMES["battery"])
+        for field, names in INNOVATIONS.items():
+            self._names(f"ekf/innovations/{field}", names)
 
     def on_message(self, m) -> None:
         f, t, add = m.fields, m.time_s, self.columns.scalars
@@ -90,6 +96,10 @@ class VehicleSeries:
             add(f"{r}/ekf/position_std", t, f["position_std"])
             add(f"{r}/ekf/velocity_std", t, f["velocity_std"])
             add(f"{r}/ekf/attitude_std", t, f["attitude_std"])
+        elif topic == "innovations":
+            for field in INNOVATIONS:
+                v = f[field]
+                add(f"{r}/ekf/innovations/{field}", t, v if hasattr(v, "__len__") else (v,))
         elif topic == "thrusters":
             add(f"{r}/thrusters/command", t, f["u"])
             add(f"{r}/thrusters/current", t, f["current_a"])

@@ -6,9 +6,11 @@ so it lives beside sim/sitl/vehicle.py. The publisher rate-limits each topic on 
 A topic nobody subscribes to is not even assembled: which topics have subscribers is asked of zenoh
 every MATCH_REFRESH_S of simulated time, so a new subscriber starts receiving within that (events are
 always published). The per-tick topics are filled by a control hook (at the tick, before the plant moves:
-truth and estimate of the same instant, and no extra plant call); the sample hook is attached only while
-some sensor topic has a subscriber, because any sample hook makes the vehicle stop the plant at every
-sensor sample. With nobody listening the telemetry then costs almost nothing at --speedup max.
+truth and estimate of the same instant, and no extra plant call). The sensor topics are filled by a sample
+*batch* hook (SimulatedVehicle.sample_batch_hooks), attached only while some sensor topic has a subscriber:
+it gets the samples of the steps up to each tick together, so a sensor subscriber does not make the plant
+stop at every sensor sample (a per-sample hook would: it looks between the steps) and the run is the same
+with or without one. With nobody listening the telemetry costs almost nothing at --speedup max.
 """
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ from autopilot.telemetry.topics import DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
 # Failsafe names of autopilot/failsafe.py for each status.failsafe bit of the telemetry schema.
 _FAILSAFE_SOURCES = {"gcs": "gcs", "ekf": "ekf", "depth_sensor": "depth", "leak": "leak", "battery": "battery"}
 MATCH_REFRESH_S = 0.5
-_TICK_TOPICS = ("truth", "estimate", *(f"control/{dof}" for dof in DOFS), "control/tau", "thrusters", "status")
+_TICK_TOPICS = ("truth", "estimate", "innovations", *(f"control/{dof}" for dof in DOFS), "control/tau", "thrusters",
+                "status")
 _SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro, *s.accel, s.dt)),
                   hal.MagSample: ("sensors/mag", lambda s: tuple(s.field)),
                   hal.PressureSample: ("sensors/pressure", lambda s: (s.pressure_pa, s.temperature_c)),
@@ -36,7 +39,7 @@ _SENSOR_TOPIC_NAMES = frozenset(topic for topic, _ in _SENSOR_TOPICS.values())
 
 
 class VehicleTelemetry:
-    """Publishes one vehicle's signals; `on_sample` and `on_tick` are the vehicle's hooks."""
+    """Publishes one vehicle's signals; `on_samples` and `on_tick` are the vehicle's hooks."""
 
     def __init__(self, vehicle, publisher: TelemetryPublisher) -> None:
         self.vehicle = vehicle
@@ -47,23 +50,26 @@ class VehicleTelemetry:
 
     def _refresh(self, t: float) -> None:
         """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S), and the sample
-        hook attached only while a sensor topic has one."""
+        batch hook attached only while a sensor topic has one."""
         if not self._wanted_until - MATCH_REFRESH_S <= t < self._wanted_until:
             has = self.pub.has_subscribers
             self._wanted = {name for name in (*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES) if has(name)}
             self._wanted_until = t + MATCH_REFRESH_S
-            hooks = self.vehicle.sample_hooks
-            attached = self.on_sample in hooks
+            hooks = self.vehicle.sample_batch_hooks
+            attached = self.on_samples in hooks
             wanted = not self._wanted.isdisjoint(_SENSOR_TOPIC_NAMES)
             if wanted and not attached:
-                hooks.append(self.on_sample)
+                hooks.append(self.on_samples)
             elif attached and not wanted:
-                hooks.remove(self.on_sample)
+                hooks.remove(self.on_samples)
 
-    def on_sample(self, vehicle, sample) -> None:
-        topic, values = _SENSOR_TOPICS[type(sample)]
-        if topic in self._wanted:
-            self.pub.publish(topic, sample.t, values(sample))
+    def on_samples(self, vehicle, samples) -> None:
+        """The HAL samples delivered since the last batch, each on its topic at its own time."""
+        wanted, publish = self._wanted, self.pub.publish
+        for sample in samples:
+            topic, values = _SENSOR_TOPICS[type(sample)]
+            if topic in wanted:
+                publish(topic, sample.t, values(sample))
 
     def on_tick(self, vehicle) -> None:
         t = vehicle.time_s
@@ -86,6 +92,9 @@ class VehicleTelemetry:
             pub.publish("estimate", t, (*est.eta, *est.nu, *est.gyro_bias, *est.accel_bias, *est.position_std,
                                         *est.velocity_std, *est.attitude_std, est.velocity_test_ratio,
                                         est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags))
+        if "innovations" in wanted:
+            inn = ap.estimator.innovations
+            pub.publish("innovations", t, (*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]))
         if any(f"control/{dof}" in wanted for dof in DOFS):
             out = ap.controller.outputs
             for k, dof in enumerate(DOFS):
@@ -120,7 +129,7 @@ def attach_telemetry(vehicle, listen: Sequence[str] = ("tcp/127.0.0.1:7447",), c
     vehicle.reboot_hooks.append(lambda v: tele.reboot())
 
     def close() -> None:
-        for hooks, fn in ((vehicle.control_hooks, tele.on_tick), (vehicle.sample_hooks, tele.on_sample)):
+        for hooks, fn in ((vehicle.control_hooks, tele.on_tick), (vehicle.sample_batch_hooks, tele.on_samples)):
             if fn in hooks:
                 hooks.remove(fn)
         pub.close()

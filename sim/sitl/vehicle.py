@@ -107,6 +107,10 @@ class SimulatedVehicle:
         self.control_hooks: list[Callable[[SimulatedVehicle], None]] = []
         self.tick_hooks: list[Callable[[SimulatedVehicle], None]] = []      # one plant step after each tick
         self.sample_hooks: list[Callable[[SimulatedVehicle, object], None]] = []   # each HAL sample delivered
+        # Each batch of HAL samples delivered (in time order, after the autopilot has them). Unlike a sample
+        # hook it does not make the plant stop at every sensor sample: with only batch hooks the samples of
+        # the steps up to the next tick arrive together, so watching them changes neither the run nor how the plant is stepped.
+        self.sample_batch_hooks: list[Callable[[SimulatedVehicle, list], None]] = []
         self.reboot_hooks: list[Callable[[SimulatedVehicle], None]] = []    # after each reboot
         self._idle_u = np.zeros(len(self.model.thrusters))     # thrusters stopped (disarmed); never written
         self._u = self._idle_u
@@ -184,12 +188,14 @@ class SimulatedVehicle:
         plant.advance(self.dt, self._u, 1 if single else self._steps_to_stop(end), not self.sample_hooks)
         samples = plant.sensor_samples()
         if samples:                      # most steps deliver nothing: the IMU comes at the loop rate
-            offset, hooks = self.boot_t, self.sample_hooks
-            for sample in samples:
-                message = to_hal(sample, offset)
+            offset, hooks, batch_hooks = self.boot_t, self.sample_hooks, self.sample_batch_hooks
+            messages = [to_hal(sample, offset) for sample in samples]
+            for message in messages:
                 self.autopilot.handle_sample(message)
                 for hook in hooks:
                     hook(self, message)
+            for hook in batch_hooks:
+                hook(self, messages)
         if ticked:
             for hook in self.tick_hooks:
                 hook(self)
