@@ -8,12 +8,15 @@ stderr and 1 refused by the vehicle, 2 bad input or file, 3 no vehicle (or the p
 4 timed out. --json prints the result as one JSON object. Angles on the command line are degrees; positions
 metres NED from home; depth metres down. `rov-gcs COMMAND --help` gives each option's default and units.
 
-Several vehicles on one port: --sysid chooses (a run that heard more than one says which it talked to).
+Several vehicles on one port: --sysid chooses (a run that heard more than one says which it talked to);
+two with the same sysid are found (two source addresses, or two sequence counters) and named in one line.
 A UDP port has one listener: a port another program holds is refused (two listeners would split the
 stream); give the vehicle a second link (`rov-vehicle --mavlink udpout:127.0.0.1:14550 --mavlink
 udpout:127.0.0.1:14551`) for a recorder, which then beats (`rov-gcs --connect udpin:127.0.0.1:14551 record
-run.npz --tlog run.tlog`). Between two runs only such a recorder beats; rov-vehicle counts FS_GCS_TIMEOUT in
-wall seconds, so the gaps of a script of separate runs stay inside it.
+run.mcap --tlog run.tlog`). Between two runs nothing beats, and an armed vehicle's GCS failsafe acts after
+FS_GCS_TIMEOUT (5 s, wall time): `rov-gcs session` stays on the link as a ground station that beats (as
+QGroundControl or MAVProxy left open), and every other run on that link goes through it.
+`rov-gcs drive --keys` drives from the keyboard (in a terminal).
 """
 from __future__ import annotations
 
@@ -128,7 +131,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--lateral", type=_stick, default=0.0, metavar="L", help="sway stick, -1..1 (+ starboard)")
     s.add_argument("--down", type=_stick, default=0.0, metavar="D", help="heave stick, -1..1 (+ descends)")
     s.add_argument("--yaw", type=_stick, default=0.0, metavar="R", help="yaw stick, -1..1 (+ clockwise)")
-    s.add_argument("--duration", type=_positive, default=3.0, metavar="S", help="vehicle seconds")
+    s.add_argument("--duration", type=_positive, default=None, metavar="S", help="vehicle seconds (default: 3.0)")
+    s.add_argument("--keys", action="store_true",
+                   help="drive from the keyboard until q (a terminal's keys; the sticks latch, space centres them)")
+    s.add_argument("--step", type=_stick, default=0.1, metavar="X", help="--keys: stick movement per key press")
+    s = command("session", "stay on the link as a ground station that beats, and let the other rov-gcs runs on "
+                           "it go through (so the GCS failsafe sees one ground station between them)")
+    s.add_argument("--stop", action="store_true", help="stop the session holding --connect")
     s = command("helix", "fly a NAV_LOITER_TURNS helix (default: the paper's eq. 16 geometry)")
     s.add_argument("--centre", type=_finite, nargs=2, metavar=("N", "E"),
                    help="centre [m NED] (default: one radius south)")
@@ -291,7 +300,10 @@ def run_vehicle_command(v: gcs.Vehicle, args) -> dict:
         return dict(r, target_deg=[math.degrees(a) for a in r.pop("target")],
                     reached_deg=[round(math.degrees(a), 2) for a in r.pop("reached")])
     if c == "drive":
-        return v.drive(args.forward, args.lateral, args.down, args.yaw, args.duration)
+        if args.keys:
+            from gcs_tools import keyboard_drive
+            return keyboard_drive.drive(v, args.step)
+        return v.drive(args.forward, args.lateral, args.down, args.yaw, 3.0 if args.duration is None else args.duration)
     if c == "helix":
         per_turn = (args.depth_per_turn if args.depth_per_rad is None else args.depth_per_rad * 2 * math.pi)
         return v.helix(tuple(args.centre) if args.centre else None, args.radius,
@@ -395,6 +407,21 @@ def _without_rust_paths(text: str) -> str:
     return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", text)
 
 
+def _check_drive(args) -> None:
+    """drive --keys: its options and the terminal are checked before connecting."""
+    if args.command == "drive" and args.keys:
+        from gcs_tools import keyboard_drive
+        keyboard_drive.check_options([n for n in ("forward", "lateral", "down", "yaw") if getattr(args, n)],
+                                     args.duration, args.step)
+
+
+def _session(args) -> dict:
+    from gcs_tools import session
+    if args.stop:
+        return session.stop_session(args.connect)
+    return session.serve(args.connect, args.heartbeat_hz, args.signing_key)
+
+
 def _say_whom(v: gcs.Vehicle) -> None:
     """When several vehicles were heard on the link: which one this run talked to, on stderr."""
     others = v.others()
@@ -402,6 +429,15 @@ def _say_whom(v: gcs.Vehicle) -> None:
         heard = ", ".join(f"sysid {s}" + (f" component {c}" if c != 1 else "") for s, c in others)
         print(f"rov-gcs: talked to sysid {v.target_system} component {v.target_component}; also heard {heard} "
               f"on {v.url} (--sysid N chooses)", file=sys.stderr)
+
+
+def _hint_armed(v: gcs.Vehicle, args) -> None:
+    """After `arm` (or driving that ends armed) without a session: between runs nothing of ours beats."""
+    ends_armed = args.command == "arm" or (args.command == "drive" and args.keys and v.armed)
+    if ends_armed and v.session is None:
+        print("rov-gcs: armed; no rov-gcs session holds this link, so between runs only another ground station "
+              "(QGC, a beating recorder) keeps the GCS failsafe (FS_GCS_TIMEOUT) from acting: "
+              "`rov-gcs session` keeps one on it", file=sys.stderr)
 
 
 def _watch(v: gcs.Vehicle, args) -> None:
@@ -433,6 +469,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.json:
                 _emit(args, result)
             return 0
+        if args.command == "session":
+            _emit(args, _session(args))
+            return 0
+        _check_drive(args)
         with gcs.Vehicle(args.connect, timeout=args.timeout, heartbeat_hz=args.heartbeat_hz,
                          signing_key=args.signing_key, sysid=args.sysid, target_component=args.target_component) as v:
             try:
@@ -442,10 +482,13 @@ def main(argv: list[str] | None = None) -> int:
                     else:
                         time.sleep(0.3)          # let one round of telemetry arrive
                         _emit(args, v.status())
-                    return 0
-                _emit(args, run_vehicle_command(v, args))
+                else:
+                    _emit(args, run_vehicle_command(v, args))
+                    _hint_armed(v, args)
             finally:
                 _say_whom(v)
+            if v.two_senders:                    # found after the command: what it did reached either vehicle
+                raise gcs.NoVehicle(v.two_senders)
         return 0
     except gcs.GcsError as e:
         conventions.emit_error(f"rov-gcs: {e}", e.exit_code, args.json)

@@ -69,6 +69,41 @@ def test_an_absent_sysid_names_the_ones_heard(two_vehicles):
     assert code == 2 and "1..255" in err
 
 
+def _wait_log(path, text: str, timeout: float = 300.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not (path.exists() and text in path.read_text(errors="replace")):
+        assert time.monotonic() < deadline, f"no {text!r} in {path} within {timeout} s"
+        time.sleep(0.2)
+
+
+def test_two_vehicles_with_one_sysid_on_one_port_are_named_with_the_fix(tmp_path):
+    """Both left at sysid 1 (each its own store): a run says so in one line, names the fix and exits 3; with
+    the second restarted as --sysid 2 the same run works and names the other."""
+    port = free_port()
+    for name in ("one", "two"):
+        (tmp_path / name).mkdir()
+    procs = [start_vehicle(tmp_path / name / "store", port, "--no-zenoh") for name in ("one", "two")]
+    try:
+        for name in ("one", "two"):                  # both up: the console's connect line is printed once the
+            _wait_log(tmp_path / name / "vehicle.log", "MAVLink udpout")     # endpoint sends
+        gcs = Gcs(port)
+        code, _, err = gcs.run("status", json_out=False)
+        assert code == 3, err
+        assert err.startswith(f"rov-gcs: two vehicles send as sysid 1 component 1 on udpin:127.0.0.1:{port} (")
+        assert "start one of them with --sysid 2 (rov-vehicle --sysid 2)" in err and "\n" not in err
+        code, _, err = gcs.run("mode", "GUIDED", json_out=False)
+        assert code == 3 and "two vehicles send as sysid 1" in err and "\n" not in err
+        stop_vehicle(procs.pop())
+        procs.append(start_vehicle(tmp_path / "two" / "store", port, "--no-zenoh", "--sysid", "2"))
+        gcs.ok("--timeout", "300", "--sysid", "2", "wait", "ready", "--timeout", "300", timeout=700)
+        code, status, err = gcs.run("--sysid", "1", "status")
+        assert code == 0, err
+        assert status["others_heard"] == [[2, 1]] and "two vehicles" not in err
+    finally:
+        for p in procs:
+            stop_vehicle(p)
+
+
 def test_a_udpin_port_another_program_holds_is_refused_not_split(tmp_path):
     port = free_port()
     holder = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}")   # as MAVProxy or a second rov-gcs would

@@ -15,7 +15,7 @@ What it does, in the README's order:
 - runs `make demo` while the vehicle of `make run` is running (the README names it there), and once more on
   that vehicle's own port, which must be refused in one line;
 - skips `make test` (the suite itself) and runs MAVProxy for 20 s (it is interactive), passing if it
-  connected.
+  connected; `rov-gcs view` (it serves until interrupted) runs until it prints its URL, on free ports.
 A step "works" (exit 0), "fails" with its one-line reason (non-zero exit, one line on stderr, no traceback), or
 is BROKEN (a traceback, several lines, or a timeout). Exit status 1 if any step is broken, else 0.
 """
@@ -121,6 +121,10 @@ def plan(steps: list[Step], ports: Ports) -> list[Step]:
             out.append(Step(s.section, s.text, "skip", detail="needs another machine (its address is not loopback)"))
         elif first.startswith("mavproxy.py"):
             out.append(Step(s.section, ports.rewrite(first), "mavproxy"))
+        elif re.match(r"rov-gcs\b.*\bview\b", first) and not first.endswith("&"):
+            line = ports.rewrite(first) + (f" --web-port {free_port(socket.SOCK_STREAM)} --grpc-port "
+                                           f"{free_port(socket.SOCK_STREAM)} --zenoh tcp/127.0.0.1:{ports.zenoh}")
+            out.append(Step(s.section, line, "serves"))
         else:
             line = ports.rewrite(first)
             starts_vehicle = first.startswith(("make run", "rov-vehicle"))
@@ -227,6 +231,32 @@ def run_mavproxy(step: Step, cwd: Path, env: dict) -> None:
     step.detail = "MAVProxy connected (ran 20 s, it is interactive)" if connected else text.strip()[-160:]
 
 
+def run_server(step: Step, cwd: Path, env: dict, seconds: float = 300.0) -> None:
+    """A command that serves until interrupted (rov-gcs view): works once it prints where to open it."""
+    proc = subprocess.Popen(["bash", "-c", step.text], cwd=cwd, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    seen: list[str] = []
+    deadline = time.monotonic() + seconds
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if select.select([proc.stdout], [], [], 1.0)[0]:
+                line = proc.stdout.readline()
+                seen.append(line.strip())
+                if "open http" in line:
+                    step.outcome, step.detail = "works", line.strip() + " (it serves until interrupted: stopped)"
+                    return
+        step.outcome = "BROKEN"
+        step.detail = f"exit {proc.poll()} before it served: " + " | ".join(x for x in seen[-3:] if x)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
 def walk(scratch: Path, only: list[str] | None = None, say=print) -> list[Step]:
     clone = scratch / "clone"
     subprocess.run(["git", "clone", "-q", "--no-hardlinks", str(REPO), str(clone)], check=True)
@@ -249,6 +279,8 @@ def walk(scratch: Path, only: list[str] | None = None, say=print) -> list[Step]:
                 step.outcome = "skipped"
             elif step.kind == "mavproxy":
                 run_mavproxy(step, clone, env)
+            elif step.kind == "serves":
+                run_server(step, clone, env)
             elif step.kind == "wait":
                 judge(step, *shell.run(step.text, STEP_TIMEOUT_S))
                 step.detail = "(the walkthrough's own step: the vehicle is up) " + step.detail

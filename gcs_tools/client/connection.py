@@ -17,12 +17,15 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+from gcs_tools.client import sessions
 from gcs_tools.client.errors import BadInput, NoVehicle, PortInUse, Refused, TimedOut
+from gcs_tools.client.senders import SenderCheck
 
 M = mavutil.mavlink
 DEFAULT_URL = "udpin:127.0.0.1:14550"
 GCS_SYSID, GCS_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
 MAX_HEARTBEAT_HZ = 50.0
+SETTLE_DATAGRAMS, SETTLE_S = 10, 0.5    # what connect() hears after the first heartbeat before it returns
 
 
 def check_port_free(url: str) -> None:
@@ -48,7 +51,8 @@ def check_port_free(url: str) -> None:
             raise PortInUse(f"{url} is already in use by another program (a second rov-gcs, MAVProxy or QGC?): "
                             f"two listeners on one UDP port each get part of the vehicle's stream; give the "
                             f"vehicle a second link (rov-vehicle --mavlink udpout:{address[0]}:{address[1] + 1}) "
-                            f"and connect there") from None
+                            f"and connect there, or keep one `rov-gcs session` on it, which the others go "
+                            f"through") from None
     finally:
         probe.close()
 
@@ -151,11 +155,14 @@ class Connection:
     system heard). tlog: a path to record every received message as a .tlog, or None. beat: send our
     HEARTBEAT (False: a passive listener, which the vehicle does not count as a ground station).
     `heard` holds every autopilot (sysid, compid) whose HEARTBEAT arrived; `others()` those we do not talk to.
+    use_session: if a `rov-gcs session` holds `url`, connect through it (sessions.py). tap: a callable given
+    every frame received, before any filtering (the session forwards them). `two_senders` is the one-line
+    finding of senders.py once two vehicles send under one identity; from then on commands raise NoVehicle.
     """
 
     def __init__(self, url: str = DEFAULT_URL, timeout: float = 10.0, heartbeat_hz: float | None = None,
                  signing_key: str | Path | None = None, sysid: int | None = None, tlog: str | Path | None = None,
-                 target_component: int | None = None, beat: bool = True):
+                 target_component: int | None = None, beat: bool = True, use_session: bool = True, tap=None):
 
         if not (math.isfinite(timeout) and timeout > 0):
             raise BadInput(f"timeout must be > 0 s, got {timeout!r}")
@@ -185,15 +192,29 @@ class Connection:
         self.tlog_messages = 0
         self.beat = beat
         self._chunks: dict[int, list[str]] = {}
+        self.use_session, self.session, self.tap = use_session, None, tap
+        self.label = url                     # the link as messages name it
+        self._senders = SenderCheck(url)
+        self.two_senders: str | None = None
+        self._source = None                  # the source address of the latest datagram (udpin)
+        self._datagrams = 0                  # datagrams read (udpin), or frames (other links)
 
-    def connect(self):
-        """Open the link, start beating, and wait for the vehicle's HEARTBEAT (NoVehicle after timeout)."""
-        check_port_free(self.url)
+    def open_link(self) -> None:
+        """Open the link (through a `rov-gcs session` that holds it, if any) and start the reader and
+        heartbeat threads, without waiting for the vehicle."""
+        link = self.url
+        self.session = sessions.find(self.url) if self.use_session else None
+        if self.session is not None:
+            link = self.session["serve"]
+            self.label = f"{self.url} (through the rov-gcs session, pid {self.session['pid']})"
+        else:
+            check_port_free(self.url)
         try:
-            self._conn = mavutil.mavlink_connection(self.url, source_system=GCS_SYSID,
+            self._conn = mavutil.mavlink_connection(link, source_system=GCS_SYSID,
                                                     source_component=GCS_COMPID, dialect="ardupilotmega")
         except Exception as e:  # pymavlink raises many kinds for a bad URL or a busy port
-            raise NoVehicle(f"cannot open {self.url}: {e}") from None
+            raise NoVehicle(f"cannot open {self.label}: {e}") from None
+        self._note_sources()
         if self.key is not None:
             self._conn.setup_signing(self.key, sign_outgoing=True)
         if self.tlog_path is not None:
@@ -203,10 +224,33 @@ class Connection:
                 self.close()
                 raise BadInput(f"cannot write {self.tlog_path}: {e.strerror or e}") from None
         loops = [(self._read_loop, "mavlink reader")] + ([(self._beat_loop, "gcs heartbeat")] if self.beat else [])
+        if self.session is not None and not self.beat:
+            loops.append((self._session_keepalive, "session keep-alive"))
         for target, name in loops:
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
+
+    def _note_sources(self) -> None:
+        """On a udpin link, keep the source address of each datagram (pymavlink notes each sender's last
+        time in clients_last_alive, the latest is the datagram just read) for the two-sender check."""
+        conn = self._conn
+        alive = getattr(conn, "clients_last_alive", None)
+        if not getattr(conn, "udp_server", False) or alive is None:
+            return
+        recv = conn.recv
+
+        def recv_noting_source(n=None):
+            data = recv(n)
+            if data and alive:
+                self._source = max(alive, key=alive.get)
+                self._datagrams += 1
+            return data
+        conn.recv = recv_noting_source
+
+    def connect(self):
+        """Open the link, start beating, and wait for the vehicle's HEARTBEAT (NoVehicle after timeout)."""
+        self.open_link()
         with self._cond:
             ok = self._cond.wait_for(lambda: "HEARTBEAT" in self.latest or self._closed, self.timeout)
         if not ok or self._closed:
@@ -215,7 +259,13 @@ class Connection:
             wanted = ("" if sysid is None else f" from sysid {sysid}") + (
                 "" if compid is None else f" component {compid}")
             others = f" (heard only {_idents(self.heard)}: --sysid chooses)" if self.heard else ""
-            raise NoVehicle(f"no vehicle heartbeat{wanted} on {self.url} within {self.timeout:g} s{others}")
+            raise NoVehicle(f"no vehicle heartbeat{wanted} on {self.label} within {self.timeout:g} s{others}")
+        # Before the first command: a few datagrams more, so that two vehicles under one identity (senders.py)
+        # are found before a command reaches either (at most SETTLE_S; a vehicle sends tens a second).
+        with self._cond:
+            first = self._datagrams
+            self._cond.wait_for(lambda: self.two_senders or self._closed or self._datagrams - first >= SETTLE_DATAGRAMS,
+                                SETTLE_S)
         return self
 
     def others(self) -> list[tuple[int, int]]:
@@ -269,6 +319,17 @@ class Connection:
             if msg is None or msg.get_type() == "BAD_DATA":
                 continue
             now = time.monotonic()
+            if self.tap is not None:
+                self.tap(msg)
+            if self._source is None:
+                self._datagrams += 1
+            if self.two_senders is None and self._chosen and (msg.get_srcSystem(), msg.get_srcComponent()) == (
+                    self.target_system, self.target_component):            # only the vehicle we talk to
+                found = self._senders.observe(msg, self._source, now, {s for s, _ in self.heard})
+                if found:
+                    with self._cond:
+                        self.two_senders = found
+                        self._cond.notify_all()
             if self._tlog is not None:
                 write_tlog_frame(self._tlog, msg)
                 self.tlog_messages += 1
@@ -321,11 +382,29 @@ class Connection:
     def _beat_loop(self) -> None:
         while not self._closed:
             self._send(lambda mav: mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                      M.MAV_STATE_ACTIVE))
+                                                      M.MAV_STATE_ACTIVE), check=False)
             with self._cond:
                 self._cond.wait(self.heartbeat_period())
 
-    def _send(self, fn) -> None:
+    def _session_keepalive(self) -> None:
+        """A listener that does not beat still tells the session it is there (an empty datagram every 5 s,
+        which the session does not relay), or the session would stop sending it frames."""
+        while not self._closed:
+            self.forward(b"")
+            with self._cond:
+                self._cond.wait(5.0)
+
+    def forward(self, data: bytes) -> None:
+        """Send frames as they are (another program's, which the session relays) on the link."""
+        with self._send_lock:
+            if self._conn is not None:
+                self._conn.write(data)
+
+    def _send(self, fn, check: bool = True) -> None:
+        """Send through pymavlink's encoder; with `check`, NoVehicle once two vehicles send under one identity
+        (a command would reach either)."""
+        if check and self.two_senders is not None:
+            raise NoVehicle(self.two_senders)
         with self._send_lock:
             if self._conn is not None:
                 try:

@@ -111,7 +111,7 @@ class Targets:
                     0, self.vehicle.target_system, self.vehicle.target_component, _ATT_RATES_IGNORE, q,
                     0, 0, 0, thrust))
                 got = w.get(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("attitude target refused"),
-                            self._stream_period())
+                            self.stream_period())
                 if got is not None:
                     raise Refused(f"attitude refused: {got.text.split(': ', 1)[-1]}")
         a = self.vehicle.latest["ATTITUDE"]
@@ -130,9 +130,6 @@ class Targets:
             raise BadInput(f"drive sticks must be in -1..1, got {sticks}")
         if not (math.isfinite(duration) and duration > 0):
             raise BadInput(f"duration must be > 0 s, got {duration!r}")
-        # MANUAL_CONTROL: x, y, r in -1000..1000; z in 0..1000 with 500 centred and 1000 full up (ArduSub).
-        x, y, z, r = (round(1000 * sticks[0]), round(1000 * sticks[1]), round(500 - 500 * sticks[2]),
-                      round(1000 * sticks[3]))
         v.wait_for(lambda s: "ATTITUDE" in s, timeout, "ATTITUDE")
         t_end = v.latest["ATTITUDE"].time_boot_ms / 1000.0 + duration
         wall_limit = time.monotonic() + v._timeout(timeout) + duration * 2.0
@@ -141,13 +138,12 @@ class Targets:
                 while v.latest["ATTITUDE"].time_boot_ms / 1000.0 < t_end:
                     if time.monotonic() > wall_limit:
                         raise TimedOut("drive: the vehicle clock did not advance")
-                    v._send(lambda mav: mav.manual_control_send(v.target_system, x, y, z, r, 0))
-                    got = w.get(lambda m: m.text.startswith("MANUAL_CONTROL refused"), self._stream_period())
+                    self.send_sticks(*sticks)
+                    got = w.get(lambda m: m.text.startswith("MANUAL_CONTROL refused"), self.stream_period())
                     if got is not None:
                         raise Refused(f"drive refused: {got.text.split(': ', 1)[-1]}")
         finally:
-            for _ in range(3):
-                v._send(lambda mav: mav.manual_control_send(v.target_system, 0, 0, 500, 0, 0))
+            self.centre_sticks()
         a = v.latest["ATTITUDE"]
         out = {"command": "drive", "sticks": {"forward": sticks[0], "lateral": sticks[1], "down": sticks[2],
                                               "yaw": sticks[3]}, "duration_s": duration,
@@ -156,8 +152,22 @@ class Targets:
             out["position_ned"] = [round(v, 3) for v in (p.x, p.y, p.z)]
         return out
 
-    def _stream_period(self) -> float:
-        """Wall seconds between streamed targets: 5 per second of the vehicle's clock, at most 50 Hz."""
+    def send_sticks(self, forward: float, lateral: float, down: float, yaw: float) -> None:
+        """One MANUAL_CONTROL with stick positions in [-1, 1] (forward +ahead, lateral +starboard, down
+        +descends, yaw +clockwise): x, y, r in -1000..1000, z in 0..1000 with 500 centred and 1000 full up
+        (ArduSub's convention)."""
+        x, y, z, r = (round(1000 * forward), round(1000 * lateral), round(500 - 500 * down), round(1000 * yaw))
+        v = self.vehicle
+        v._send(lambda mav: mav.manual_control_send(v.target_system, x, y, z, r, 0))
+
+    def centre_sticks(self) -> None:
+        """Centred sticks, three times (a lost one would leave the last stick held until FS_PILOT_TIMEOUT)."""
+        for _ in range(3):
+            self.send_sticks(0.0, 0.0, 0.0, 0.0)
+
+    def stream_period(self, minimum_hz: float = 5.0) -> float:
+        """Wall seconds between streamed targets: 5 per second of the vehicle's clock, at least minimum_hz
+        of wall time, at most 50 Hz."""
         speedup = self.vehicle.speedup or 1.0
-        return 1.0 / min(max(5.0 * speedup, 5.0), MAX_HEARTBEAT_HZ)
+        return 1.0 / min(max(5.0 * speedup, minimum_hz), MAX_HEARTBEAT_HZ)
 

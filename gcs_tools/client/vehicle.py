@@ -124,6 +124,8 @@ class Vehicle(Connection):
             out["last_text"] = self.statustexts[-1][2]
         if others := self.others():
             out["others_heard"] = [list(o) for o in others]
+        if self.session is not None:
+            out["session_pid"] = self.session["pid"]
         return out
 
     # ----- arming and modes ----------------------------------------------------------------------------

@@ -1,0 +1,77 @@
+"""Two vehicles that use one MAVLink identity on one link: told apart by where their datagrams come from,
+and by sequence numbers that one sender cannot produce.
+
+Two vehicles started with the same sysid that send to one port look like one vehicle to a ground station:
+their telemetry alternates, and a command reaches whichever the link sends to. MAVLink gives two ways to
+see it (MAVLink 2 serialisation: `seq` counts every frame a component sends, modulo 256):
+- addresses: frames of one (sysid, component) arrive from two UDP source addresses, each of which sends
+  again after the other did (a vehicle that restarts gets a new address, but its old one falls silent);
+- sequence numbers: from one sender the step between two frames is 1, or a little more after a loss, or a
+  little less after a reordering. Steps far from both (WILD_STEPS) come again and again only when two
+  counters interleave; one long outage or a restart gives one.
+`SenderCheck.observe` is fed every frame (with its datagram's source address where the link has one) and
+returns the one-line finding once, naming the fix: start one of the two with another `--sysid`.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+ADDRESS_WINDOW_S = 3.0          # two addresses count as two live senders if both sent within this [s, wall]
+WILD_STEPS = range(65, 192)     # seq steps (mod 256) a single sender's loss or reordering does not make
+WILD_COUNT, WILD_WINDOW_S = 5, 5.0    # this many wild steps within this window [s, wall] mean two counters
+
+
+class SenderCheck:
+    """Watches one link for two senders using one (sysid, component). url: the link, for the message."""
+
+    def __init__(self, url: str):
+        self.url = url
+        self.finding: str | None = None
+        self._addresses: dict[tuple[int, int], dict] = {}      # identity -> {address: last wall time}
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._wild: dict[tuple[int, int], deque] = {}
+
+    def observe(self, msg, address, now: float, heard_sysids=()) -> str | None:
+        """Take one received frame (a pymavlink message) from `address` (None if the link has no per-datagram
+        source, e.g. TCP or serial) at wall time `now` [s]. Returns the finding the first time there is one.
+        heard_sysids: the vehicles' sysids heard so far, so that the fix names a free one."""
+        if self.finding is not None or msg.get_type() == "BAD_DATA":
+            return None
+        ident = (msg.get_srcSystem(), msg.get_srcComponent())
+        why = self._by_address(ident, address, now) or self._by_sequence(ident, msg.get_seq(), now)
+        if why is None:
+            return None
+        taken = set(heard_sysids) | {ident[0]}
+        free = next(s for s in range(1, 256) if s not in taken)
+        self.finding = (f"two vehicles send as sysid {ident[0]} component {ident[1]} on {self.url} ({why}): "
+                        f"their messages mix and a command reaches either; start one of them with --sysid {free} "
+                        f"(rov-vehicle --sysid {free})")
+        return self.finding
+
+    def _by_address(self, ident, address, now: float) -> str | None:
+        if address is None:
+            return None
+        seen = self._addresses.setdefault(ident, {})
+        before = address in seen
+        live = [a for a, t in seen.items() if a != address and now - t < ADDRESS_WINDOW_S]
+        seen[address] = now
+        if before and live:
+            return f"from {_address(live[0])} and {_address(address)}"
+        return None
+
+    def _by_sequence(self, ident, seq: int, now: float) -> str | None:
+        last = self._last_seq.get(ident)
+        self._last_seq[ident] = seq
+        if last is None or (seq - last) % 256 not in WILD_STEPS:
+            return None
+        wild = self._wild.setdefault(ident, deque())
+        wild.append(now)
+        while wild and now - wild[0] > WILD_WINDOW_S:
+            wild.popleft()
+        if len(wild) >= WILD_COUNT:
+            return f"sequence numbers from two counters: {len(wild)} jumps in {WILD_WINDOW_S:g} s"
+        return None
+
+
+def _address(address) -> str:
+    return f"{address[0]}:{address[1]}" if isinstance(address, tuple) and len(address) == 2 else str(address)

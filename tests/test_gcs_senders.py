@@ -1,0 +1,89 @@
+"""Two senders under one MAVLink identity (gcs_tools/client/senders.py), on real MAVLink 2 frames packed by
+pymavlink and parsed back as a ground station receives them: what one sender's losses, duplicates,
+reordering and restart look like, and what two interleaved senders look like.
+The same check against two real rov-vehicle processes: tests/test_gcs_links.py."""
+from __future__ import annotations
+
+import os
+import random
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+
+from gcs_tools.client.senders import SenderCheck  # noqa: E402
+
+A, B = ("127.0.0.1", 40001), ("127.0.0.1", 40002)
+
+
+class Sender:
+    """One vehicle's MAVLink encoder (sysid 1, component 1): frames with its own sequence counter."""
+
+    def __init__(self, seq: int = 0):
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.mav.seq = seq
+
+    def frame(self) -> bytes:
+        msg = mavlink.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        frame = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256          # as MAVLink.send counts
+        return frame
+
+
+def received(frame: bytes):
+    rx = mavlink.MAVLink(None)
+    return rx.parse_char(frame)
+
+
+def feed(check: SenderCheck, stream) -> str | None:
+    """stream: (frame, address, wall time) in arrival order; the first finding."""
+    found = None
+    for frame, address, t in stream:
+        found = found or check.observe(received(frame), address, t)
+    return found
+
+
+def test_one_sender_with_loss_duplicates_reordering_and_a_restart_is_one_sender():
+    rng = random.Random(0)
+    s = Sender()
+    frames = [s.frame() for _ in range(3000)]
+    kept = [f for f in frames if rng.random() > 0.3]                   # 30 % lost
+    kept = [f for f in kept for _ in range(2 if rng.random() < 0.02 else 1)]  # 2 % duplicated
+    for i in range(0, len(kept) - 5, 7):                             # reordered a few frames deep
+        kept[i], kept[i + 4] = kept[i + 4], kept[i]
+    t = [i * 0.01 for i in range(len(kept))]
+    restarted = Sender(seq=200)                                          # the vehicle restarts: new address,
+    after = [restarted.frame() for _ in range(500)]                      # new counter, the old one silent
+    stream = [(f, A, ti) for f, ti in zip(kept, t)] + [(f, B, t[-1] + 4 + i * 0.01) for i, f in enumerate(after)]
+    assert feed(SenderCheck("udpin:127.0.0.1:14550"), stream) is None
+    # the same on a link without source addresses (TCP, or relayed by a session)
+    assert feed(SenderCheck("tcp:127.0.0.1:5760"), [(f, None, ti) for f, _, ti in stream]) is None
+
+
+def test_two_senders_from_two_addresses_are_found_and_the_fix_named():
+    one, two = Sender(), Sender(seq=3)           # counters close together: only the addresses tell them apart
+    stream = []
+    for i in range(20):
+        stream += [(one.frame(), A, i * 0.02), (two.frame(), B, i * 0.02 + 0.01)]
+    found = feed(SenderCheck("udpin:127.0.0.1:14550"), stream)
+    assert found is not None and "\n" not in found
+    assert found.startswith("two vehicles send as sysid 1 component 1 on udpin:127.0.0.1:14550 (from ")
+    assert "127.0.0.1:40001" in found and "127.0.0.1:40002" in found
+    assert "start one of them with --sysid 2" in found
+
+
+def test_two_interleaved_counters_are_found_without_addresses():
+    one, two = Sender(), Sender(seq=120)
+    stream = []
+    for i in range(20):
+        stream += [(one.frame(), None, i * 0.02), (two.frame(), None, i * 0.02 + 0.01)]
+    found = feed(SenderCheck("udpout:127.0.0.1:40000"), stream)
+    assert found is not None and "sequence numbers from two counters" in found
+
+
+def test_the_finding_is_given_once():
+    one, two = Sender(), Sender()
+    check = SenderCheck("udpin:127.0.0.1:14550")
+    results = [check.observe(received(s.frame()), addr, i * 0.01)
+               for i in range(10) for s, addr in ((one, A), (two, B))]
+    assert sum(r is not None for r in results) == 1
