@@ -38,6 +38,7 @@ ARM_KEY, DISARM_KEY, QUIT_KEY = "e", "x", "q"
 HELP = ("keys: w/s or up/down forward/back, a/d left/right, r/f rise/fall, j/l or left/right yaw; "
         "space stop (sticks centred); 1 MANUAL, 2 STABILIZE, 3 ALT_HOLD; e arm, x disarm; q quit")
 MIN_STREAM_HZ = 10.0                # MANUAL_CONTROL at least this often [wall Hz]
+NOTE_S = 4.0                        # a note (a command's answer, an unknown key) shows this long [wall s]
 STATUS_PERIOD_S = 0.2               # the status line is redrawn at most this often [wall s]
 
 
@@ -85,10 +86,18 @@ class KeyboardDrive:
         self.v, self.sticks = vehicle, Sticks(step)
         self.fd = sys.stdin.fileno() if fd is None else fd
         self.out = out or sys.stdout
-        self.note = ""
+        self._note, self._note_t = "", 0.0
         self.keys = 0
         self.started = time.monotonic()
         self._job: threading.Thread | None = None
+
+    @property
+    def note(self) -> str:
+        return self._note if time.monotonic() - self._note_t < NOTE_S else ""
+
+    @note.setter
+    def note(self, text: str) -> None:
+        self._note, self._note_t = text, time.monotonic()
 
     def _command(self, label: str, action) -> None:
         """Arm, disarm or change mode on a thread of its own, so the sticks keep streaming meanwhile."""
@@ -132,8 +141,8 @@ class KeyboardDrive:
             parts.append(f"hdg {math.degrees(a.yaw) % 360:03.0f}")
         parts.append(self.sticks.text())
         texts = [text for t, _, text in list(v.statustexts) if t >= self.started]
-        if self.note:
-            parts.append(self.note)
+        if note := self.note:
+            parts.append(note)
         elif texts:
             parts.append(texts[-1])            # the vehicle's latest word since driving began
         width = shutil.get_terminal_size((100, 24)).columns

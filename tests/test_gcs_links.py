@@ -13,7 +13,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from tests.gcs_helpers import ROV_GCS, Gcs, free_port, start_vehicle, stop_vehicle
+from tests.gcs_helpers import ROV_GCS, Gcs, Lines, free_port, start_vehicle, stop_vehicle
 
 pytestmark = pytest.mark.slow
 
@@ -138,14 +138,16 @@ def _armed_after_recording(tmp_path, *record_options: str) -> tuple[bool, dict, 
         gcs.ok("param", "set", "FS_GCS_TIMEOUT", "3")
         rec = subprocess.Popen([ROV_GCS, "--connect", f"udpin:127.0.0.1:{rec_port}", "--json", "record",
                                 str(tmp_path / "r.npz"), "--zenoh", zenoh, "--tlog",
-                                str(tmp_path / "r.tlog"), "--duration", "10", *record_options],
+                                str(tmp_path / "r.tlog"), "--duration", "20", *record_options],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(2.0)                      # the recorder hears the vehicle before the arming run ends
+        said = Lines(rec.stderr)             # the recorder is on the air (a loaded machine's start takes seconds)
+        said.wait_for("rov-gcs record: recording to", 120)
         gcs.ok("arm")
         time.sleep(5.0)                      # only the recorder on the air
         armed = gcs.ok("status")["armed"]    # asked while the recorder still runs
-        out, err = rec.communicate(timeout=60)
-        return armed, (json.loads(out) if rec.returncode == 0 else {}), err
+        out = rec.stdout.read()
+        rec.wait(60)
+        return armed, (json.loads(out) if rec.returncode == 0 else {}), "".join(said.lines)
     finally:
         stop_vehicle(proc)
 

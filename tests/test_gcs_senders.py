@@ -36,10 +36,13 @@ def received(frame: bytes):
 
 
 def feed(check: SenderCheck, stream) -> str | None:
-    """stream: (frame, address, wall time) in arrival order; the first finding."""
+    """stream: (datagram, address, wall time) in arrival order, address None for a link without them; each
+    datagram given to the check as a ground station's reader does, then its frame; the first finding."""
     found = None
     for frame, address, t in stream:
-        found = found or check.observe(received(frame), address, t)
+        if address is not None:
+            found = found or check.datagram(frame, address, t)
+        found = found or check.frame(received(frame), t)
     return found
 
 
@@ -81,9 +84,23 @@ def test_two_interleaved_counters_are_found_without_addresses():
     assert found is not None and "sequence numbers from two counters" in found
 
 
-def test_the_finding_is_given_once():
+def test_the_finding_is_given_once_and_only_for_the_identity_watched():
     one, two = Sender(), Sender()
     check = SenderCheck("udpin:127.0.0.1:14550")
-    results = [check.observe(received(s.frame()), addr, i * 0.01)
+    results = [check.datagram(s.frame(), addr, i * 0.01, wanted=(1, 1))
                for i in range(10) for s, addr in ((one, A), (two, B))]
     assert sum(r is not None for r in results) == 1
+    other = SenderCheck("udpin:127.0.0.1:14550")
+    assert all(other.datagram(s.frame(), addr, i * 0.01, wanted=(2, 1)) is None
+               for i in range(10) for s, addr in ((one, A), (two, B)))
+
+
+def test_a_datagram_of_several_frames_is_judged_by_its_first_header():
+    """Vehicles batch frames into one datagram; a parser hands them out later, after the next datagram (from
+    another vehicle, with another sysid) was read: the addresses are judged per datagram, not per frame."""
+    one, two = Sender(), Sender()
+    two.mav.srcSystem = 2
+    check = SenderCheck("udpin:127.0.0.1:14550")
+    for i in range(20):
+        assert check.datagram(b"".join(one.frame() for _ in range(5)), A, i * 0.02, wanted=(1, 1)) is None
+        assert check.datagram(b"".join(two.frame() for _ in range(5)), B, i * 0.02 + 0.01, wanted=(1, 1)) is None

@@ -245,8 +245,18 @@ class Connection:
             if data and alive:
                 self._source = max(alive, key=alive.get)
                 self._datagrams += 1
+                if self._chosen and self.two_senders is None:
+                    self._found(self._senders.datagram(bytes(data), self._source, time.monotonic(),
+                                                       (self.target_system, self.target_component),
+                                                       {s for s, _ in self.heard}))
             return data
         conn.recv = recv_noting_source
+
+    def _found(self, finding: str | None) -> None:
+        if finding:
+            with self._cond:
+                self.two_senders = finding
+                self._cond.notify_all()
 
     def connect(self):
         """Open the link, start beating, and wait for the vehicle's HEARTBEAT (NoVehicle after timeout)."""
@@ -325,11 +335,7 @@ class Connection:
                 self._datagrams += 1
             if self.two_senders is None and self._chosen and (msg.get_srcSystem(), msg.get_srcComponent()) == (
                     self.target_system, self.target_component):            # only the vehicle we talk to
-                found = self._senders.observe(msg, self._source, now, {s for s, _ in self.heard})
-                if found:
-                    with self._cond:
-                        self.two_senders = found
-                        self._cond.notify_all()
+                self._found(self._senders.frame(msg, now, {s for s, _ in self.heard}))
             if self._tlog is not None:
                 write_tlog_frame(self._tlog, msg)
                 self.tlog_messages += 1

@@ -4,13 +4,16 @@ and by sequence numbers that one sender cannot produce.
 Two vehicles started with the same sysid that send to one port look like one vehicle to a ground station:
 their telemetry alternates, and a command reaches whichever the link sends to. MAVLink gives two ways to
 see it (MAVLink 2 serialisation: `seq` counts every frame a component sends, modulo 256):
-- addresses: frames of one (sysid, component) arrive from two UDP source addresses, each of which sends
-  again after the other did (a vehicle that restarts gets a new address, but its old one falls silent);
+- addresses: datagrams of one (sysid, component) arrive from two UDP source addresses, each of which sends
+  again after the other did (a vehicle that restarts gets a new address, but its old one falls silent).
+  Judged per datagram, by the header of its first frame: a parser that buffers frames across datagrams
+  (pymavlink's does) cannot say which address a later frame came from;
 - sequence numbers: from one sender the step between two frames is 1, or a little more after a loss, or a
   little less after a reordering. Steps far from both (WILD_STEPS) come again and again only when two
   counters interleave; one long outage or a restart gives one.
-`SenderCheck.observe` is fed every frame (with its datagram's source address where the link has one) and
-returns the one-line finding once, naming the fix: start one of the two with another `--sysid`.
+`SenderCheck.datagram` is fed every datagram with its source address (where the link has them),
+`SenderCheck.frame` every parsed frame; each returns the one-line finding once, naming the fix: start one
+of the two with another `--sysid`.
 """
 from __future__ import annotations
 
@@ -31,14 +34,22 @@ class SenderCheck:
         self._last_seq: dict[tuple[int, int], int] = {}
         self._wild: dict[tuple[int, int], deque] = {}
 
-    def observe(self, msg, address, now: float, heard_sysids=()) -> str | None:
-        """Take one received frame (a pymavlink message) from `address` (None if the link has no per-datagram
-        source, e.g. TCP or serial) at wall time `now` [s]. Returns the finding the first time there is one.
-        heard_sysids: the vehicles' sysids heard so far, so that the fix names a free one."""
+    def datagram(self, data: bytes, address, now: float, wanted=None, heard_sysids=()) -> str | None:
+        """Take one datagram from `address` at wall time `now` [s]. wanted: the (sysid, component) to watch,
+        None for all; heard_sysids: the vehicles' sysids heard so far, so that the fix names a free one."""
+        ident = _first_identity(data)
+        if self.finding is not None or ident is None or (wanted is not None and ident != wanted):
+            return None
+        return self._found(ident, self._by_address(ident, address, now), heard_sysids)
+
+    def frame(self, msg, now: float, heard_sysids=()) -> str | None:
+        """Take one parsed frame (a pymavlink message) received at wall time `now` [s]."""
         if self.finding is not None or msg.get_type() == "BAD_DATA":
             return None
         ident = (msg.get_srcSystem(), msg.get_srcComponent())
-        why = self._by_address(ident, address, now) or self._by_sequence(ident, msg.get_seq(), now)
+        return self._found(ident, self._by_sequence(ident, msg.get_seq(), now), heard_sysids)
+
+    def _found(self, ident, why: str | None, heard_sysids) -> str | None:
         if why is None:
             return None
         taken = set(heard_sysids) | {ident[0]}
@@ -49,8 +60,6 @@ class SenderCheck:
         return self.finding
 
     def _by_address(self, ident, address, now: float) -> str | None:
-        if address is None:
-            return None
         seen = self._addresses.setdefault(ident, {})
         before = address in seen
         live = [a for a, t in seen.items() if a != address and now - t < ADDRESS_WINDOW_S]
@@ -71,6 +80,16 @@ class SenderCheck:
         if len(wild) >= WILD_COUNT:
             return f"sequence numbers from two counters: {len(wild)} jumps in {WILD_WINDOW_S:g} s"
         return None
+
+
+def _first_identity(data: bytes) -> tuple[int, int] | None:
+    """(sysid, component) from the header of the datagram's first frame (MAVLink 2: 0xFD, len, incompat,
+    compat, seq, sysid, compid; MAVLink 1: 0xFE, len, seq, sysid, compid), or None if it starts with neither."""
+    if len(data) >= 7 and data[0] == 0xFD:
+        return data[5], data[6]
+    if len(data) >= 5 and data[0] == 0xFE:
+        return data[3], data[4]
+    return None
 
 
 def _address(address) -> str:
