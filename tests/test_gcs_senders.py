@@ -7,6 +7,8 @@ from __future__ import annotations
 import os
 import random
 
+import pytest
+
 os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
@@ -19,12 +21,14 @@ A, B = ("127.0.0.1", 40001), ("127.0.0.1", 40002)
 class Sender:
     """One vehicle's MAVLink encoder (sysid 1, component 1): frames with its own sequence counter."""
 
-    def __init__(self, seq: int = 0):
+    def __init__(self, seq: int = 0, boot_ms: int = 0):
         self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         self.mav.seq = seq
+        self.boot_ms = boot_ms or random.Random(seq).randrange(10**6)    # its own clock, as each vehicle has
 
     def frame(self) -> bytes:
-        msg = mavlink.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.boot_ms += 20
+        msg = mavlink.MAVLink_attitude_message(self.boot_ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         frame = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256          # as MAVLink.send counts
         return frame
@@ -52,12 +56,16 @@ def test_one_sender_with_loss_duplicates_reordering_and_a_restart_is_one_sender(
     frames = [s.frame() for _ in range(3000)]
     kept = [f for f in frames if rng.random() > 0.3]                   # 30 % lost
     kept = [f for f in kept for _ in range(2 if rng.random() < 0.02 else 1)]  # 2 % duplicated
-    for i in range(0, len(kept) - 5, 7):                             # reordered a few frames deep
-        kept[i], kept[i + 4] = kept[i + 4], kept[i]
+    for i in range(0, len(kept) - 60, 90):                           # reordered up to 60 frames deep
+        window = kept[i:i + 60]
+        rng.shuffle(window)
+        kept[i:i + 60] = window
     t = [i * 0.01 for i in range(len(kept))]
-    restarted = Sender(seq=200)                                          # the vehicle restarts: new address,
-    after = [restarted.frame() for _ in range(500)]                      # new counter, the old one silent
-    stream = [(f, A, ti) for f, ti in zip(kept, t)] + [(f, B, t[-1] + 4 + i * 0.01) for i, f in enumerate(after)]
+    # the vehicle restarts: a new address and a new counter, 100 behind the old one, at 20 frames a second
+    # (so it repeats the old numbers for 5 s); the old one is silent
+    restarted = Sender(seq=(3000 - 100) % 256)
+    after = [restarted.frame() for _ in range(500)]
+    stream = [(f, A, ti) for f, ti in zip(kept, t)] + [(f, B, t[-1] + 4 + i * 0.05) for i, f in enumerate(after)]
     assert feed(SenderCheck("udpin:127.0.0.1:14550"), stream) is None
     # the same on a link without source addresses (TCP, or relayed by a session)
     assert feed(SenderCheck("tcp:127.0.0.1:5760"), [(f, None, ti) for f, _, ti in stream]) is None
@@ -75,11 +83,12 @@ def test_two_senders_from_two_addresses_are_found_and_the_fix_named():
     assert "start one of them with --sysid 2" in found
 
 
-def test_two_interleaved_counters_are_found_without_addresses():
-    one, two = Sender(), Sender(seq=120)
+@pytest.mark.parametrize("offset", [3, 60, 128, 200])
+def test_two_interleaved_counters_are_found_without_addresses(offset):
+    one, two = Sender(), Sender(seq=offset)
     stream = []
-    for i in range(20):
-        stream += [(one.frame(), None, i * 0.02), (two.frame(), None, i * 0.02 + 0.01)]
+    for i in range(300):
+        stream += [(one.frame(), None, i * 0.002), (two.frame(), None, i * 0.002 + 0.001)]
     found = feed(SenderCheck("udpout:127.0.0.1:40000"), stream)
     assert found is not None and "sequence numbers from two counters" in found
 

@@ -8,9 +8,12 @@ see it (MAVLink 2 serialisation: `seq` counts every frame a component sends, mod
   again after the other did (a vehicle that restarts gets a new address, but its old one falls silent).
   Judged per datagram, by the header of its first frame: a parser that buffers frames across datagrams
   (pymavlink's does) cannot say which address a later frame came from;
-- sequence numbers: from one sender the step between two frames is 1, or a little more after a loss, or a
-  little less after a reordering. Steps far from both (WILD_STEPS) come again and again only when two
-  counters interleave; one long outage or a restart gives one.
+- sequence numbers: one sender uses each number once per cycle of 256. Unwrapped against the highest number
+  heard so far (the head), a late (reordered) frame fills a number that was skipped, a duplicate repeats
+  one with the same bytes; a number that comes back with other bytes, while the head keeps advancing in
+  between, means a second counter (a restart gives one such repeat: its old counter stops). Two counters
+  about half a cycle apart show instead as steps of about half a cycle, again and again (WILD_STEPS: a
+  reordering 100 frames deep, a long outage or a restart gives one).
 `SenderCheck.datagram` is fed every datagram with its source address (where the link has them),
 `SenderCheck.frame` every parsed frame; each returns the one-line finding once, naming the fix: start one
 of the two with another `--sysid`.
@@ -20,8 +23,8 @@ from __future__ import annotations
 from collections import deque
 
 ADDRESS_WINDOW_S = 3.0          # two addresses count as two live senders if both sent within this [s, wall]
-WILD_STEPS = range(65, 192)     # seq steps (mod 256) a single sender's loss or reordering does not make
-WILD_COUNT, WILD_WINDOW_S = 5, 5.0    # this many wild steps within this window [s, wall] mean two counters
+WILD_STEPS = range(100, 157)    # seq steps (mod 256) a single sender's loss or reordering does not make
+COUNT, WINDOW_S = 5, 5.0        # this many repeats or wild steps within this window [s, wall]: two counters
 
 
 class SenderCheck:
@@ -31,8 +34,7 @@ class SenderCheck:
         self.url = url
         self.finding: str | None = None
         self._addresses: dict[tuple[int, int], dict] = {}      # identity -> {address: last wall time}
-        self._last_seq: dict[tuple[int, int], int] = {}
-        self._wild: dict[tuple[int, int], deque] = {}
+        self._counters: dict[tuple[int, int], _Counter] = {}
 
     def datagram(self, data: bytes, address, now: float, wanted=None, heard_sysids=()) -> str | None:
         """Take one datagram from `address` at wall time `now` [s]. wanted: the (sysid, component) to watch,
@@ -47,7 +49,8 @@ class SenderCheck:
         if self.finding is not None or msg.get_type() == "BAD_DATA":
             return None
         ident = (msg.get_srcSystem(), msg.get_srcComponent())
-        return self._found(ident, self._by_sequence(ident, msg.get_seq(), now), heard_sysids)
+        return self._found(ident, self._by_sequence(ident, msg.get_seq(), hash(bytes(msg.get_msgbuf())), now),
+                           heard_sysids)
 
     def _found(self, ident, why: str | None, heard_sysids) -> str | None:
         if why is None:
@@ -68,18 +71,44 @@ class SenderCheck:
             return f"from {_address(live[0])} and {_address(address)}"
         return None
 
-    def _by_sequence(self, ident, seq: int, now: float) -> str | None:
-        last = self._last_seq.get(ident)
-        self._last_seq[ident] = seq
-        if last is None or (seq - last) % 256 not in WILD_STEPS:
+    def _by_sequence(self, ident, seq: int, digest: int, now: float) -> str | None:
+        c = self._counters.get(ident)
+        if c is None:
+            self._counters[ident] = _Counter(seq, digest)
             return None
-        wild = self._wild.setdefault(ident, deque())
-        wild.append(now)
-        while wild and now - wild[0] > WILD_WINDOW_S:
-            wild.popleft()
-        if len(wild) >= WILD_COUNT:
-            return f"sequence numbers from two counters: {len(wild)} jumps in {WILD_WINDOW_S:g} s"
+        if c.odd_frame(seq, digest):
+            c.odd.append(now)
+        while c.odd and now - c.odd[0] > WINDOW_S:
+            c.odd.popleft()
+        if len(c.odd) >= COUNT:
+            return f"sequence numbers from two counters: {len(c.odd)} in {WINDOW_S:g} s"
         return None
+
+
+class _Counter:
+    """One identity's sequence numbers: the unwrapped head, the bytes' digest of each number lately heard."""
+
+    def __init__(self, seq: int, digest: int):
+        self.head, self.last, self.seen = seq, seq, {seq: digest}
+        self.advanced = False                     # the head moved on since the last repeat counted
+        self.odd: deque = deque()                 # wall times of counted repeats and wild steps
+
+    def odd_frame(self, seq: int, digest: int) -> bool:
+        """Take a frame; True if it is a repeat with other bytes (the head advanced meanwhile) or a wild step."""
+        d = (seq - self.head) % 256
+        number = self.head + d if d < 128 else self.head - (256 - d)
+        wild = (seq - self.last) % 256 in WILD_STEPS
+        self.last = seq
+        before = self.seen.get(number)
+        self.seen[number] = digest
+        if number > self.head:
+            self.head, self.advanced = number, True
+            if len(self.seen) > 1024:             # keep the last cycles only
+                self.seen = {n: h for n, h in self.seen.items() if n > self.head - 512}
+        repeat = before is not None and before != digest and self.advanced
+        if repeat:
+            self.advanced = False
+        return repeat or wild
 
 
 def _first_identity(data: bytes) -> tuple[int, int] | None:
