@@ -7,6 +7,9 @@ the repository root on sys.path): `from tests.sitl_helpers import aligned_vehicl
     tests/gcs_helpers.py        free loopback ports, a real rov-vehicle subprocess, running rov-gcs
     tests/ekf_truth.py          analytic manoeuvres and their sensor samples for the estimator tests
     tests/zenoh_listener.py     the separate process that subscribes to the Zenoh telemetry
+    tests/impairment.py         a seeded loopback UDP relay: loss, delay and jitter, duplication, a bandwidth cap
+    tests/impaired_vehicle.py   a real rov-vehicle behind such relays; the bad-link tests' mission and frames
+    tests/mavproxy_process.py   mavproxy.py as a subprocess driven through stdin/stdout
 
 Markers: `slow` (registered in pyproject.toml) marks the tests that start processes or external clients.
 `pytest -m "not slow"` is the fast inner loop; `make test` runs everything.

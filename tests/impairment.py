@@ -6,8 +6,11 @@ datagram, in each direction, is dropped with probability `loss`, else delayed by
 (uniform; unequal delays reorder), duplicated with probability `dup`, and released no faster than
 `bandwidth_bps` bytes per second (0: no cap), as a radio's serial link would. One seeded numpy generator
 draws every decision, so a run's impairments are reproducible (the timing of the threads is not).
-`loss` may be changed while the relay runs (1.0 cuts the link, as a 100 % outage). Bounded: the relay stops
-after `max_s` seconds or `max_datagrams` datagrams, whichever comes first, and always on close().
+`loss`, `dup` and `drop` may be changed while the relay runs (loss 1.0 cuts the link, as a 100 % outage).
+`drop(direction, data) -> bool`, if given, is asked first about every datagram ("up": ground station to
+vehicle, "down": vehicle to ground station) and True drops it: a test's deterministic loss of a chosen message.
+Bounded: the relay stops after `max_s` seconds or `max_datagrams` datagrams, whichever comes first, and always
+on close().
 """
 from __future__ import annotations
 
@@ -23,9 +26,10 @@ import numpy as np
 class ImpairmentRelay:
     def __init__(self, gcs_port: int, loss: float = 0.0, delay_s: float = 0.0, jitter_s: float = 0.0,
                  dup: float = 0.0, bandwidth_bps: float = 0.0, seed: int = 1, max_s: float = 600.0,
-                 max_datagrams: int = 2_000_000):
+                 max_datagrams: int = 2_000_000, drop=None):
         self.loss, self.delay_s, self.jitter_s, self.dup = loss, delay_s, jitter_s, dup
         self.bandwidth_bps = bandwidth_bps
+        self.drop = drop
         self.rng = np.random.default_rng(seed)
         self.gcs_address = ("127.0.0.1", gcs_port)
         self.vehicle_side = self._bind()
@@ -51,6 +55,10 @@ class ImpairmentRelay:
 
     def _impair(self, out: socket.socket, data: bytes, address) -> None:
         self.counts["in"] += 1
+        drop = self.drop
+        if drop is not None and drop("up" if out is self.vehicle_side else "down", data):
+            self.counts["dropped"] += 1
+            return
         if self.rng.random() < self.loss:
             self.counts["dropped"] += 1
             return

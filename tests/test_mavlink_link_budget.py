@@ -40,7 +40,7 @@ def _flooded_link(bps: int, sim_s: float = 20.0):
         mav.send(msg)
         s.sendto(out.frames.pop(), address)
 
-    received, heartbeats, acks = 0, 0, 0
+    received, heartbeats, acks, kinds = 0, 0, 0, {}
     try:
         send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
         send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 50, 1))
@@ -58,20 +58,25 @@ def _flooded_link(bps: int, sim_s: float = 20.0):
                     break
                 received += len(data)
                 for m in parser.parse_buffer(data) or []:
+                    kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
                     heartbeats += m.get_type() == "HEARTBEAT"
                     acks += m.get_type() == "COMMAND_ACK"
-        return received / sim_s, heartbeats, acks, ep.budgets[ep.links[0]].throttled
+        return received / sim_s, heartbeats, acks, ep.budgets[ep.links[0]].throttled, kinds
     finally:
         s.close(), ep.close()
 
 
 def test_a_9600_baud_budget_throttles_streams_but_heartbeat_and_acks_get_through():
-    free_bps, free_beats, free_acks, free_throttled = _flooded_link(0)
-    capped_bps, beats, acks, throttled = _flooded_link(960)        # 9600 baud, 8N1: 960 bytes/s
+    free_bps, free_beats, free_acks, free_throttled, free_kinds = _flooded_link(0)
+    capped_bps, beats, acks, throttled, kinds = _flooded_link(960)        # 9600 baud, 8N1: 960 bytes/s
     print(f"\n50 Hz everything: {free_bps:.0f} B/s uncapped, {capped_bps:.0f} B/s with MAV_LINK_BPS 960")
+    print("messages in 20 s (uncapped, capped):", {k: (n, kinds.get(k, 0)) for k, n in sorted(free_kinds.items())})
     assert free_throttled == 0 and free_bps > 10 * 960         # the request does flood an uncapped link
     assert throttled > 0
     assert capped_bps <= 960 * 1.1                              # within the budget (plus the 1 s burst)
     assert capped_bps > 960 * 0.5                               # and the budget is used, not starved
     assert beats >= 19 and free_beats >= 19                     # 1 Hz HEARTBEAT over 20 s either way
     assert acks >= 9 and acks == free_acks                      # every command answered
+    # every stream slows down, none starves (each gets its turn for the budget's bytes)
+    streamed = {k for k, n in free_kinds.items() if n >= 100}
+    assert streamed and all(kinds.get(k, 0) >= 5 for k in streamed), kinds

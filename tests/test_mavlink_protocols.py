@@ -273,3 +273,30 @@ def test_home_position_reports_the_home_set_by_the_mission():
     msg = messages.build(messages.M.MAVLINK_MSG_ID_HOME_POSITION, ap, 1.0)
     assert msg.latitude == round(north_east[0] * 1e7) and msg.longitude == round(north_east[1] * 1e7)
     assert (msg.x, msg.y, msg.z) == pytest.approx((10.0, -5.0, 0.0), abs=0.02)
+
+
+def test_a_repeated_last_item_gets_its_ack_again_and_a_cut_off_upload_keeps_the_old_mission():
+    clock, mission, peer, other = Clock(), Mission(), Peer(), Peer()
+    proto = MissionProtocol(1, 1, clock)
+    old = [item_int(0, 0, 0, 0), item_int(1, 1.0, 0, 1.0)]
+    proto.handle_count(peer, with_src(M.MAVLink_mission_count_message(1, 1, 2, 0)), mission)
+    proto.handle_item(peer, old[0], mission)
+    (_, ack), = proto.handle_item(peer, old[1], mission)
+    assert ack.type == M.MAV_MISSION_ACCEPTED
+    before = mission.items
+    # the ground station lost that ACK and sends its last item again: the same ACK, nothing changed
+    (_, again), = proto.handle_item(peer, old[1], mission)
+    assert again.type == M.MAV_MISSION_ACCEPTED and mission.items == before
+    # any other stray item, or the last one from another peer, is an error as before
+    assert proto.handle_item(peer, old[0], mission)[0][1].type == M.MAV_MISSION_ERROR
+    assert proto.handle_item(other, old[1], mission)[0][1].type == M.MAV_MISSION_ERROR
+    # a new upload of 50 items cut off after 20 (the link dies): cancelled, the old mission whole
+    proto.handle_count(peer, with_src(M.MAVLink_mission_count_message(1, 1, 50, 0)), mission)
+    for seq in range(20):
+        proto.handle_item(peer, item_int(seq, seq, 0, 1.0), mission)
+    assert mission.items == before
+    clock.t = 100.0
+    (_, cancelled), = proto.update()
+    assert cancelled.type == M.MAV_MISSION_OPERATION_CANCELLED and mission.items == before
+    # ... and its last item arriving late is not taken for the earlier upload's
+    assert proto.handle_item(peer, old[1], mission)[0][1].type == M.MAV_MISSION_ERROR

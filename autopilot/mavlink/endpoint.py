@@ -251,18 +251,22 @@ class MavlinkEndpoint:
             if rate_bps:
                 budget.refill(rate_bps, t, link.stats.bytes_out)
             due = self.streams[link].due(t)
+            if not rate_bps or not link.peers:
+                budget.waiting.clear()
+            else:
+                due = budget.in_turn(due)       # streams take turns for the link's bytes (LinkBudget)
             if not due or not link.peers:
                 continue
             for msg_id in due:
                 if msg_id not in built:
                     built[msg_id] = messages.build_values(msg_id, ap, t)
                 message = built[msg_id]
-                if message is None:
-                    continue
-                if (rate_bps and msg_id != M.MAVLINK_MSG_ID_HEARTBEAT
-                        and not budget.allows(frame_bytes(message[0]) * len(link.peers))):
-                    continue
-                link.broadcast_values(*message)
+                if rate_bps and msg_id != M.MAVLINK_MSG_ID_HEARTBEAT:
+                    if message is not None and not budget.allows(frame_bytes(message[0]) * len(link.peers)):
+                        break                   # the oldest waits for its bytes: nothing due later overtakes it
+                    budget.waiting.pop(msg_id, None)
+                if message is not None:
+                    link.broadcast_values(*message)
 
     def _send_events(self, ap) -> None:
         events, self._event_cursor = ap.events_since(self._event_cursor)

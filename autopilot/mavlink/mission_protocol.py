@@ -3,8 +3,13 @@
 Upload: MISSION_COUNT, then the vehicle asks for each item in turn with MISSION_REQUEST_INT (MISSION_REQUEST
 to a peer that sends the float MISSION_ITEM), re-asks after 1 s without an answer, gives up after 8 s
 ("Mission upload timeout", MISSION_ACK OPERATION_CANCELLED) and ends with MISSION_ACK: ACCEPTED, or the
-MAV_MISSION_RESULT the mission store gives with a STATUSTEXT listing the problems. Only one upload at a
-time; another peer meanwhile gets DENIED. Item 0 is home.
+MAV_MISSION_RESULT the mission store gives with a STATUSTEXT listing the problems. The stored mission is
+replaced only then, when the last item has come: an upload cut off or refused leaves the old one whole
+(MAVLink's mission protocol: "a new mission should be fully uploaded and accepted before the old mission is
+replaced"). A repeat of an item already received is ignored; a repeat of the last item after the end is
+answered with the same MISSION_ACK again, since it means the ground station lost that ACK (as PX4 does;
+ArduPilot answers it with an error, so a GCS that lost the ACK reports a failed upload that was accepted).
+Only one upload at a time; another peer meanwhile gets DENIED. Item 0 is home.
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT, each MISSION_REQUEST(_INT) -> MISSION_ITEM(_INT).
 Fence and rally lists (which QGC downloads on connect) are empty: requests for them get a count of 0,
 uploads of them UNSUPPORTED. MISSION_CLEAR_ALL and MISSION_SET_CURRENT change the stored mission.
@@ -75,6 +80,7 @@ class MissionProtocol:
         self.component = component
         self.clock = clock
         self.texts: list[tuple[object, int, str]] = []
+        self._finished = None       # (peer, gcs, last seq, result) of the last upload that ended with its last item
         self._reset_upload()
 
     def _reset_upload(self):
@@ -108,6 +114,7 @@ class MissionProtocol:
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
         if self.uploading_peer is not None and self.uploading_peer is not peer:
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_DENIED)]
+        self._finished = None
         if msg.count > MAX_ITEMS:
             self._reset_upload()
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_NO_SPACE)]
@@ -127,6 +134,9 @@ class MissionProtocol:
         if mission_type != MISSION:
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
         if self.uploading_peer is not peer:
+            done = self._finished
+            if done is not None and done[0] is peer and done[1] == gcs and msg.seq == done[2]:
+                return [self._ack(peer, gcs, done[3])]        # the last item again: our MISSION_ACK was lost
             # Not uploading (or another peer is): ArduPilot answers a stray item with an error ACK.
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_ERROR)]
         self._use_int = msg.get_type() == "MISSION_ITEM_INT"
@@ -141,13 +151,14 @@ class MissionProtocol:
             return [self._request()]
         items = self._items
         self._reset_upload()
+        result = mavlink.MAV_MISSION_ACCEPTED
         try:
-            mission.set_items(items)
+            mission.set_items(items)              # all or nothing: a refused list leaves the old mission
         except ValueError as exc:
             result = getattr(exc, "result", mavlink.MAV_MISSION_ERROR)
             self.texts.append((peer, mavlink.MAV_SEVERITY_WARNING, f"Mission refused: {exc}"))
-            return [self._ack(peer, gcs, result)]
-        return [self._ack(peer, gcs, mavlink.MAV_MISSION_ACCEPTED)]
+        self._finished = (peer, gcs, msg.seq, result)
+        return [self._ack(peer, gcs, result)]
 
     def update(self) -> list:
         """Re-ask for the awaited item after RETRY_S, cancel after UPLOAD_TIMEOUT_S without progress."""

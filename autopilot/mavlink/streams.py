@@ -184,14 +184,29 @@ class LinkBudget:
     50 Hz-everything request cannot flood a slow radio. Everything sent on the link is paid for (refill()
     reads the link's byte counter), but only telemetry streams ask first: HEARTBEAT and replies (ACKs,
     PARAM_VALUE, mission items) go out whatever the balance, and the streams wait until it recovers.
+
+    Streams take turns: a message due while the budget is short waits (`waiting`, oldest first, each id
+    once) and goes when its bytes are there, before anything that fell due after it, so every stream slows
+    down together, as ArduPilot's stream slowdown does. (Skipping a due message instead let the small ones,
+    MISSION_CURRENT, take every refill, and ATTITUDE never went out on a 960 B/s link.)
     """
 
     def __init__(self):
         self.tokens = 0.0           # bytes that may still be sent [B]; negative after unasked-for traffic
-        self.throttled = 0          # stream messages skipped for want of budget
+        self.throttled = 0          # polls on which the oldest waiting stream message did not fit
+        self.waiting: dict[int, None] = {}    # stream message ids due and not yet sent, oldest first
         self._last_t: float | None = None
         self._last_bytes = 0
         self._pending = 0
+
+    def in_turn(self, due: list[int]) -> list[int]:
+        """The ids to try this poll, in turn: HEARTBEAT if due (never waits), then the waiting ones oldest
+        first, with those newly due joined at the end."""
+        first = [mid for mid in due if mid == M.MAVLINK_MSG_ID_HEARTBEAT]
+        for mid in due:
+            if mid != M.MAVLINK_MSG_ID_HEARTBEAT:
+                self.waiting.setdefault(mid, None)
+        return first + list(self.waiting)
 
     def refill(self, rate_bps: float, t: float, bytes_out: int) -> None:
         """Credit rate_bps for the simulated time since the last refill and debit what was sent since."""

@@ -26,6 +26,7 @@ DEFAULT_URL = "udpin:127.0.0.1:14550"
 GCS_SYSID, GCS_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
 MAX_HEARTBEAT_HZ = 50.0
 SETTLE_DATAGRAMS, SETTLE_S = 10, 0.5    # what connect() hears after the first heartbeat before it returns
+RESEND_S = 1.0        # an unanswered idempotent command is sent again after this [s, wall]
 
 
 def check_port_free(url: str) -> None:
@@ -435,29 +436,39 @@ class Connection:
                 return True
         raise TimedOut(f"timed out after {timeout:g} s waiting for {what}")
 
-    def command(self, command: int, *params: float, name: str = "", timeout: float | None = None) -> dict:
-        """COMMAND_LONG with up to seven parameters; waits for its COMMAND_ACK (re-sent every 1 s).
+    def command(self, command: int, *params: float, name: str = "", timeout: float | None = None,
+                retry: bool = True) -> dict:
+        """COMMAND_LONG with up to seven parameters; waits for its COMMAND_ACK.
 
-        Returns {'command': name, 'result': 'ACCEPTED'}; Refused (with the STATUSTEXT reason) otherwise."""
+        retry: the command is idempotent (arming, a mode, a stream rate: twice is the same as once), so it is
+        sent again every RESEND_S until acknowledged, with `confirmation` counting the retransmissions as
+        MAVLink's command protocol asks (https://mavlink.io/en/services/command.html). retry=False (a
+        reboot, a mission start: a second one would act again) sends it once and waits the timeout.
+        Returns {'command': name, 'result': 'ACCEPTED', 'tries': n}; Refused (with the STATUSTEXT reason)
+        otherwise; TimedOut saying how many were sent."""
         timeout = self._timeout(timeout)
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         name = name or (M.enums["MAV_CMD"][command].name[len("MAV_CMD_"):] if command in M.enums["MAV_CMD"]
                         else str(command))
         deadline = time.monotonic() + timeout
         with self._watch("COMMAND_ACK", "STATUSTEXT") as w:
-            confirmation = 0
+            tries = 0
             while True:
+                confirmation = min(tries, 255)
                 self._send(lambda mav: mav.command_long_send(self.target_system, self.target_component,
                                                              command, confirmation, *p))
+                tries += 1
+                wait = RESEND_S if retry else timeout
                 ack = w.get(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command,
-                            min(1.0, max(0.0, deadline - time.monotonic())))
+                            min(wait, max(0.0, deadline - time.monotonic())))
                 if ack is not None:
                     break
                 if time.monotonic() >= deadline:
-                    raise TimedOut(f"{name}: no COMMAND_ACK within {timeout:g} s")
-                confirmation = min(confirmation + 1, 255)
+                    sent = (f"sent {tries} times" if retry else
+                            "sent once: not resent, as a second one would act again; check the vehicle's state")
+                    raise TimedOut(f"{name}: no COMMAND_ACK within {timeout:g} s ({sent})")
             if ack.result in (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_IN_PROGRESS):
-                return {"command": name, "result": _result_name(ack.result)}
+                return {"command": name, "result": _result_name(ack.result), "tries": tries}
             reasons = w.texts()
         raise Refused(f"{name} refused ({_result_name(ack.result)})" + (f": {'; '.join(reasons)}" if reasons else ""))
 

@@ -14,7 +14,10 @@ from gcs_tools.client.connection import M
 from gcs_tools.client.errors import BadInput, Refused, TimedOut
 from gcs_tools.waypoints import Waypoint
 
-RESEND_S = 1.0      # an unanswered idempotent request is sent again after this [s]
+# Resend timeouts [s, wall] (MAVLink's mission protocol recommends 1.5 s, and 250 ms for items; an item's round
+# trip here must fit links of 100 +- 50 ms each way, so 0.5 s)
+RESEND_S = 1.0          # MISSION_COUNT, MISSION_REQUEST_LIST
+ITEM_RESEND_S = 0.5     # a mission item (upload) or its request (download)
 
 if TYPE_CHECKING:
     from gcs_tools.client.connection import _Watch
@@ -38,65 +41,85 @@ class Missions:
                        + (f": {'; '.join(reasons)}" if reasons else ""))
 
     def upload(self, items: list[Waypoint], timeout: float | None = None) -> dict:
-        """Upload items (item 0 is home) with the MISSION_ITEM_INT protocol; Refused with the vehicle's reason."""
+        """Upload items (item 0 is home) with the MISSION_ITEM_INT protocol; Refused with the vehicle's reason.
+
+        timeout [s]: TimedOut when the vehicle answers nothing for that long (a long mission over a slow link
+        takes longer in all). Losses are recovered as MAVLink's mission protocol asks: MISSION_COUNT is sent
+        again until the first MISSION_REQUEST_INT comes, and an item the vehicle has not answered within
+        ITEM_RESEND_S is sent again (the vehicle ignores a repeat of an item it has, re-asks for one that
+        got lost after 1 s, and answers a repeat of the last item with its MISSION_ACK again, for a lost ACK).
+        The vehicle replaces its mission only when the last item has come: a cut-off upload changes nothing."""
         timeout = self.vehicle._timeout(timeout)
         if not items:
             raise BadInput("a mission needs at least item 0 (home)")
         items = waypoints.renumbered(items)
         fields = [w.to_message_fields() for w in items]
-        with self.vehicle._watch("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "STATUSTEXT") as w:
-            self.vehicle._send(lambda mav: mav.mission_count_send(
-                self.vehicle.target_system, self.vehicle.target_component, len(items), M.MAV_MISSION_TYPE_MISSION))
+        v = self.vehicle
+
+        def send_count(mav):
+            mav.mission_count_send(v.target_system, v.target_component, len(items), M.MAV_MISSION_TYPE_MISSION)
+
+        def send_item(seq):
+            f = fields[seq]
+            v._send(lambda mav: mav.mission_item_int_send(
+                v.target_system, v.target_component, f["seq"], f["frame"], f["command"], f["current"],
+                f["autocontinue"], f["param1"], f["param2"], f["param3"], f["param4"], f["x"], f["y"], f["z"],
+                M.MAV_MISSION_TYPE_MISSION))
+
+        answers = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+        with v._watch(*answers, "STATUSTEXT") as w:
+            v._send(send_count)
+            last_answer, sent = time.monotonic(), None       # sent: the item last sent, None before the first
             while True:
-                msg = w.get(lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
-                            timeout)
+                resend_s = RESEND_S if sent is None else ITEM_RESEND_S
+                msg = w.get(lambda m: m.get_type() in answers, resend_s)
                 if msg is None:
-                    raise TimedOut(f"mission upload: no answer from the vehicle within {timeout:g} s")
+                    if time.monotonic() - last_answer >= timeout:
+                        raise TimedOut(f"mission upload: no answer from the vehicle within {timeout:g} s"
+                                       + ("" if sent is None else f" (after item {sent} of {len(items)})"))
+                    v._send(send_count) if sent is None else send_item(sent)
+                    continue
+                last_answer = time.monotonic()
                 if msg.get_type() == "MISSION_ACK":
                     if msg.type == M.MAV_MISSION_ACCEPTED:
                         return {"command": "mission upload", "items": len(items)}
                     raise self._refusal(w, "mission upload", msg.type)
                 if not 0 <= msg.seq < len(items):
                     raise Refused(f"mission upload: the vehicle asked for item {msg.seq} of {len(items)}")
-                f = fields[msg.seq]
-                self.vehicle._send(lambda mav: mav.mission_item_int_send(
-                    self.vehicle.target_system, self.vehicle.target_component, f["seq"], f["frame"], f["command"],
-                    f["current"], f["autocontinue"], f["param1"], f["param2"], f["param3"], f["param4"],
-                    f["x"], f["y"], f["z"], M.MAV_MISSION_TYPE_MISSION))
+                sent = msg.seq
+                send_item(sent)
 
     def download(self, timeout: float | None = None) -> list[Waypoint]:
         """The vehicle's stored mission (item 0 home first). MISSION_REQUEST_LIST and each MISSION_REQUEST_INT
-        are idempotent, so each is resent every second until answered, within one overall timeout [s] (three
-        tries of timeout/3 each, before, lost an item 0.7 % of the time at 10 % loss each way)."""
+        are idempotent, so each is resent until answered (the list request every RESEND_S, an item request
+        every ITEM_RESEND_S). timeout [s]: TimedOut when nothing is answered for that long."""
         timeout = self.vehicle._timeout(timeout)
-        deadline = time.monotonic() + timeout
+        v = self.vehicle
 
-        def wait_s() -> float:
-            return min(RESEND_S, max(0.0, deadline - time.monotonic()))
-
-        with self.vehicle._watch("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK") as w:
-            count = None
-            while count is None and time.monotonic() < deadline:
-                self.vehicle._send(lambda mav: mav.mission_request_list_send(
-                    self.vehicle.target_system, self.vehicle.target_component, M.MAV_MISSION_TYPE_MISSION))
-                msg = w.get(lambda m: m.get_type() == "MISSION_COUNT", wait_s())
+        def ask(send, match, resend_s: float, what: str):
+            """send() until a message for which match(msg) holds comes; TimedOut after `timeout` without one."""
+            deadline = time.monotonic() + timeout
+            while True:
+                send()
+                msg = w.get(match, min(resend_s, max(0.0, deadline - time.monotonic())))
                 if msg is not None:
-                    count = msg.count
-            if count is None:
-                raise TimedOut(f"mission download: no MISSION_COUNT within {timeout:g} s")
+                    return msg
+                if time.monotonic() >= deadline:
+                    raise TimedOut(f"mission download: {what} not received within {timeout:g} s")
+
+        with v._watch("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK") as w:
+            count = ask(lambda: v._send(lambda mav: mav.mission_request_list_send(
+                            v.target_system, v.target_component, M.MAV_MISSION_TYPE_MISSION)),
+                        lambda m: m.get_type() == "MISSION_COUNT", RESEND_S, "MISSION_COUNT").count
             items = []
             for seq in range(count):
-                msg = None
-                while msg is None and time.monotonic() < deadline:
-                    self.vehicle._send(lambda mav: mav.mission_request_int_send(
-                        self.vehicle.target_system, self.vehicle.target_component, seq, M.MAV_MISSION_TYPE_MISSION))
-                    msg = w.get(lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq == seq, wait_s())
-                if msg is None:
-                    raise TimedOut(f"mission download: item {seq} of {count} not received within {timeout:g} s")
+                msg = ask(lambda: v._send(lambda mav: mav.mission_request_int_send(
+                              v.target_system, v.target_component, seq, M.MAV_MISSION_TYPE_MISSION)),
+                          lambda m: m.get_type() == "MISSION_ITEM_INT" and m.seq == seq, ITEM_RESEND_S,
+                          f"item {seq} of {count}")
                 items.append(waypoints.from_message(msg))
-            self.vehicle._send(lambda mav: mav.mission_ack_send(
-                self.vehicle.target_system, self.vehicle.target_component,
-                M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION))
+            v._send(lambda mav: mav.mission_ack_send(v.target_system, v.target_component,
+                                                     M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_TYPE_MISSION))
         return items
 
     def clear(self, timeout: float | None = None) -> dict:
@@ -112,8 +135,9 @@ class Missions:
         return {"command": "mission clear"}
 
     def start(self, timeout: float | None = None) -> dict:
-        """MISSION_START (armed only; the vehicle switches to AUTO from item 1)."""
-        return self.vehicle.command(M.MAV_CMD_MISSION_START, 0, 0, name="mission start", timeout=timeout)
+        """MISSION_START (armed only; the vehicle switches to AUTO from item 1). Sent once: a resent one arriving
+        later would restart the mission from item 1."""
+        return self.vehicle.command(M.MAV_CMD_MISSION_START, 0, 0, name="mission start", timeout=timeout, retry=False)
 
     def home_item(self) -> Waypoint:
         """Item 0 for an upload: home from HOME_POSITION (GLOBAL frame, degrees, altitude m)."""

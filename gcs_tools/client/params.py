@@ -16,6 +16,8 @@ from gcs_tools.client.errors import BadInput, GcsError, Refused, TimedOut
 if TYPE_CHECKING:
     from gcs_tools.client.vehicle import Vehicle
 
+MISMATCHES = 3      # PARAM_VALUE echoes of another value, without a reason, before a set counts as refused
+
 
 class Params:
     """The vehicle's parameters: get, set, fetch, show, save, load, diff. Names are upper-cased."""
@@ -44,8 +46,9 @@ class Params:
         raise BadInput(f"unknown parameter {name} (the vehicle did not answer)")
 
     def set(self, name: str, value: float, timeout: float | None = None) -> dict:
-        """PARAM_SET, waiting for the PARAM_VALUE echo; Refused if the echo holds another value (with the
-        vehicle's reason), BadInput for a name the vehicle does not answer (ArduPilot's way of saying unknown)."""
+        """PARAM_SET, waiting for the PARAM_VALUE echo; Refused if the echo holds another value with the vehicle's
+        reason (or MISMATCHES times without one), BadInput for a name the vehicle does not answer (ArduPilot's way
+        of saying unknown). Returns the value set and how many PARAM_SETs it took."""
         name = name.upper()
         value = float(value)
         if not math.isfinite(value):
@@ -58,22 +61,30 @@ class Params:
         with self.vehicle._watch("PARAM_VALUE", "STATUSTEXT") as w:
             # PARAM_SET is idempotent: sent again every second until the echo comes or the timeout ends (three
             # tries only, as before, lost all three 0.7 % of the time on a link losing 10 % each way)
+            tries = mismatches = 0
             while time.monotonic() < deadline:
                 self.vehicle._send(lambda mav: mav.param_set_send(
                     self.vehicle.target_system, self.vehicle.target_component, name.encode("ascii"), value, ptype))
+                tries += 1
                 msg = w.get(lambda m: m.get_type() == "PARAM_VALUE" and self._pname(m) == name,
                             min(1.0, max(0.0, deadline - time.monotonic())))
                 if msg is None:
                     continue
                 if paramfile.same_value(msg.param_value, value):
-                    return {"command": "param set", "name": name, "value": float(msg.param_value)}
+                    return {"command": "param set", "name": name, "value": float(msg.param_value), "tries": tries}
+                # Another value: a refusal, or a late copy of an earlier PARAM_VALUE (a link that duplicates or
+                # reorders delivers the reply to our own PARAM_REQUEST_READ after this PARAM_SET went out). The
+                # vehicle says why it refuses; without a reason, ask again, as QGroundControl does.
                 reasons = w.texts()
-                raise Refused(f"param set {name} {value:g} refused (still {msg.param_value:g})"
-                              + (f": {'; '.join(reasons)}" if reasons else ""))
-        raise TimedOut(f"param set {name}: no PARAM_VALUE echo within {timeout:g} s")
+                mismatches += 1
+                if any(name in r for r in reasons) or mismatches >= MISMATCHES:
+                    raise Refused(f"param set {name} {value:g} refused (still {msg.param_value:g})"
+                                  + (f": {'; '.join(reasons)}" if reasons else ""))
+        raise TimedOut(f"param set {name}: no PARAM_VALUE echo within {timeout:g} s (sent {tries} times)")
 
     def fetch(self, timeout: float | None = None) -> dict[str, tuple[float, int]]:
-        """Every parameter {name: (value, MAV_PARAM_TYPE)}: PARAM_REQUEST_LIST, then gaps asked by index."""
+        """Every parameter {name: (value, MAV_PARAM_TYPE)}: PARAM_REQUEST_LIST, then gaps asked by index.
+        timeout [s]: TimedOut when no new parameter has come for that long (a slow link takes longer in all)."""
         timeout = self.vehicle._timeout(timeout)
         deadline = time.monotonic() + timeout
         by_index: dict[int, tuple[str, float, int]] = {}
@@ -88,11 +99,14 @@ class Params:
                 if msg is not None:
                     if msg.param_index < 0xFFFF and msg.param_count > 0:
                         count = msg.param_count
+                        if msg.param_index not in by_index:
+                            deadline = time.monotonic() + timeout
                         by_index[msg.param_index] = (self._pname(msg), float(msg.param_value), msg.param_type)
                     continue
                 if time.monotonic() >= deadline:
                     have = len(by_index)
-                    raise TimedOut(f"param list: {have} of {count or '?'} parameters within {timeout:g} s")
+                    raise TimedOut(f"param list: {have} of {count or '?'} parameters, then nothing new for "
+                                   f"{timeout:g} s")
                 if count is None:          # the request or every answer so far was lost: ask again (as MAVProxy)
                     self.vehicle._send(request_list)
                 for i in sorted(set(range(count or 0)) - set(by_index))[:32]:    # ask for what went missing

@@ -9,7 +9,9 @@ Behaviour follows what ArduSub expects of a GCS (ArduSub 4.x GCS_Mavlink.cpp and
   asked for); a second sends our HEARTBEAT. ArduSub counts FS_GCS_TIMEOUT in simulated time, so at
   --speedup 10 a 1 Hz heartbeat looks lost; by default ("auto") we beat at 2 Hz of the vehicle's clock,
   measured from time_boot_ms against our wall clock (at least 1 Hz, at most 50 Hz of wall time).
-- Commands go as COMMAND_LONG and wait for their COMMAND_ACK; a refusal raises Refused with the ACK result
+- Commands go as COMMAND_LONG and wait for their COMMAND_ACK; idempotent ones (arming, modes, rates) are
+  resent every second until acknowledged (`confirmation` counting the resends) and the result says how many
+  tries it took; a reboot or a mission start is sent once. A refusal raises Refused with the ACK result
   and the STATUSTEXT reason the vehicle sent with it. Targets without an ACK (SET_POSITION_TARGET_*) are
   confirmed by the vehicle's POSITION_TARGET_LOCAL_NED, or refused by its STATUSTEXT.
 - Timeouts are wall-clock seconds (the script's clock), positions metres NED from home, angles radians
@@ -199,10 +201,11 @@ class Vehicle(Connection):
         return {"wait": "mission-complete"}
 
     def reboot(self, timeout: float | None = None) -> dict:
-        """PREFLIGHT_REBOOT_SHUTDOWN 1 (disarmed only), then wait until the vehicle's clock restarts."""
+        """PREFLIGHT_REBOOT_SHUTDOWN 1 (disarmed only), then wait until the vehicle's clock restarts. Sent once:
+        a resent reboot would reboot the vehicle again once it is up (ArduPilot ignores `confirmation`)."""
         timeout = self._timeout(timeout)
         before = self.latest["ATTITUDE"].time_boot_ms if "ATTITUDE" in self.latest else None
-        self.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, name="reboot", timeout=timeout)
+        self.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, name="reboot", timeout=timeout, retry=False)
         if before is not None:
             self.wait_for(lambda s: s["ATTITUDE"].time_boot_ms < before, timeout, "the vehicle to reboot")
         return {"command": "reboot"}

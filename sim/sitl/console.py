@@ -102,4 +102,4 @@ class Console:
         elif self._gcs_state == "connected" and silent > timeout:
             self._gcs_state = "lost"
             self.say(f"GCS lost: no heartbeat for {timeout:g} s (FS_GCS_TIMEOUT"
-                     + ("" if ap.gcs_clock is None else ", wall time") + ")")
+                     + ("" if ap.gcs_clock is None else ", wall time") + f"), last heard at t={ap.last_gcs_t:.2f} s")
