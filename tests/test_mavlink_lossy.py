@@ -176,6 +176,7 @@ def test_an_upload_cut_off_mid_way_leaves_the_previous_mission_intact_on_the_veh
             time.sleep(0.2)
         assert cut.cut_at is not None, "the upload ended before the cut"
         assert isinstance(failure[0], TimedOut) and "mission upload: no answer" in str(failure[0]), failure
+        print(f"\ncut at item 20 of 50: {failure[0]}")
         # the vehicle gives up UPLOAD_TIMEOUT_S after the last item it got, and still has the old mission
         time.sleep(max(0.0, cut.cut_at + UPLOAD_TIMEOUT_S + 1.0 - time.monotonic()))
         with lossy.rv.lock:
