@@ -66,19 +66,27 @@ class Params:
                 self.vehicle._send(lambda mav: mav.param_set_send(
                     self.vehicle.target_system, self.vehicle.target_component, name.encode("ascii"), value, ptype))
                 tries += 1
-                msg = w.get(lambda m: m.get_type() == "PARAM_VALUE" and self._pname(m) == name,
-                            min(1.0, max(0.0, deadline - time.monotonic())))
-                if msg is None:
+                window_end = min(deadline, time.monotonic() + 1.0)
+                other = None
+                # Another value is a refusal, or a late copy of an earlier PARAM_VALUE (a link that duplicates or
+                # reorders delivers replies to our own PARAM_REQUEST_READ after this PARAM_SET went out, several
+                # at once). So every echo of this try's window is looked at; the vehicle says why it refuses, and
+                # without a reason a refusal is MISMATCHES tries answered only by another value (QGroundControl
+                # also asks again before it reports a write failed).
+                while (msg := w.get(lambda m: m.get_type() == "PARAM_VALUE" and self._pname(m) == name,
+                                    max(0.0, window_end - time.monotonic()))) is not None:
+                    if paramfile.same_value(msg.param_value, value):
+                        return {"command": "param set", "name": name, "value": float(msg.param_value),
+                                "tries": tries}
+                    other = msg
+                    if any(name in t for t in w.seen_texts):
+                        break
+                if other is None:
                     continue
-                if paramfile.same_value(msg.param_value, value):
-                    return {"command": "param set", "name": name, "value": float(msg.param_value), "tries": tries}
-                # Another value: a refusal, or a late copy of an earlier PARAM_VALUE (a link that duplicates or
-                # reorders delivers the reply to our own PARAM_REQUEST_READ after this PARAM_SET went out). The
-                # vehicle says why it refuses; without a reason, ask again, as QGroundControl does.
-                reasons = w.texts()
                 mismatches += 1
+                reasons = w.texts()
                 if any(name in r for r in reasons) or mismatches >= MISMATCHES:
-                    raise Refused(f"param set {name} {value:g} refused (still {msg.param_value:g})"
+                    raise Refused(f"param set {name} {value:g} refused (still {other.param_value:g})"
                                   + (f": {'; '.join(reasons)}" if reasons else ""))
         raise TimedOut(f"param set {name}: no PARAM_VALUE echo within {timeout:g} s (sent {tries} times)")
 
