@@ -64,7 +64,8 @@ class Recorder:
 
     def start(self) -> "Recorder":
         self.started = time.time()
-        self._sub = telemetry.subscribe(self.sysid, self.endpoint, self._on_message, on_error=self._on_error)
+        self._sub = telemetry.subscribe(self.sysid, self.endpoint, self._on_message, on_error=self._on_error,
+                                        bundle=True)      # every topic in one zenoh sample per tick
         return self
 
     def stop(self) -> None:

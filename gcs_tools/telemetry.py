@@ -14,6 +14,7 @@ import logging
 import math
 import struct
 import threading
+import time
 import weakref
 from typing import Callable, NamedTuple, Sequence
 
@@ -26,6 +27,7 @@ VERSION = 1
 MAGIC = b"ROVT"
 HEADER = struct.Struct("<4sBBHdII")  # magic, version, flags, schema id, time, sequence, n_values
 _QUEUE = 10_000  # frames buffered between zenoh and the callback
+FALLBACK_S = 3.0  # wall s of status without a bundle before a bundle subscription subscribes to every key
 _JOIN_S = 30.0  # wall s close() lets the callback work through the frames already queued, then drops the rest
 
 # The topic tables of docs/telemetry.md: key suffix -> (schema id, fields). A field is "name" (one float),
@@ -135,6 +137,40 @@ def decode(key: str, payload: bytes) -> Message:
     return Message(topic, time_s, seq, fields)
 
 
+BUNDLE_MAGIC = b"ROVB"
+BUNDLE_VERSION = 1
+BUNDLE_HEADER = struct.Struct("<4sB3xI")     # magic, version, 3 bytes 0, frame count
+BY_SCHEMA_ID = {sid: topic for topic, (sid, _) in SCHEMAS.items()}
+
+
+def bundle_key(sysid: int) -> str:
+    """'rov-bundle/1': the key of vehicle 1's bundles (outside rov/1/**)."""
+    return f"rov-bundle/{sysid}"
+
+
+def split_bundle(payload: bytes) -> list[bytes]:
+    """The frames of a bundle (docs/telemetry.md): each a complete frame to decode(); TelemetryDecodeError when
+    the payload is not a version-1 bundle."""
+    data = bytes(payload)
+    if len(data) < BUNDLE_HEADER.size:
+        raise TelemetryDecodeError(f"bundle of {len(data)} bytes, shorter than its {BUNDLE_HEADER.size}-byte header")
+    magic, version, count = BUNDLE_HEADER.unpack_from(data)
+    if magic != BUNDLE_MAGIC:
+        raise TelemetryDecodeError(f"bad bundle magic {magic!r}, expected {BUNDLE_MAGIC!r}")
+    if version != BUNDLE_VERSION:
+        raise TelemetryDecodeError(f"bundle version {version}, this decoder reads version {BUNDLE_VERSION}")
+    frames, at = [], BUNDLE_HEADER.size
+    for _ in range(count):
+        n = struct.unpack_from("<I", data, at)[0] if at + 4 <= len(data) else -1
+        if n < 0 or at + 4 + n > len(data):
+            raise TelemetryDecodeError(f"bundle truncated after {len(frames)} of {count} frames")
+        frames.append(data[at + 4:at + 4 + n])
+        at += 4 + n
+    if at != len(data):
+        raise TelemetryDecodeError(f"bundle of {count} frames has {len(data) - at} bytes left over")
+    return frames
+
+
 class Subscription:
     """A zenoh session subscribed to one vehicle's telemetry; close() it (or use `with`).
 
@@ -143,7 +179,8 @@ class Subscription:
     """
 
     def __init__(self, sysid: int, endpoint: str | Sequence[str], callback: Callable[[Message], None],
-                 topics: str = "**", mode: str = "client", on_error: Callable[[str, Exception], None] | None = None):
+                 topics: str = "**", mode: str = "client", on_error: Callable[[str, Exception], None] | None = None,
+                 bundle: bool = False):
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be an integer 1..255, got {sysid!r}")
         if mode not in ("client", "peer"):
@@ -159,34 +196,54 @@ class Subscription:
         config.insert_json5("connect/endpoints", json.dumps(endpoints))
         if mode == "peer":
             config.insert_json5("listen/endpoints", "[]")
+        if bundle and topics != "**":
+            raise ValueError("a bundle carries every topic: no topics filter with bundle=True")
+        self.sysid = sysid
         self.key_expr = f"rov/{sysid}/{topics}"
         self.received = 0
         self.errors = 0
+        self.bundles = 0
+        self.fell_back = False
         self._callback = callback
         self._discard = False
         self._on_error = on_error or (lambda k, e: log.warning("telemetry %s: %s", k, e))
+        self._lock = threading.Lock()
+        self._listeners: list = []               # (zenoh subscriber, its drain thread)
+        self._probe_since = None
         try:
             self._session = zenoh.open(config)
         except Exception as e:
             raise ConnectionError(f"cannot open a zenoh {mode} session to {', '.join(endpoints)}: {e}") from None
-        # A FIFO channel drained by our own daemon thread, not a zenoh callback: zenoh runs callbacks on a
-        # non-daemon thread that the interpreter waits for before atexit, so a forgotten close() would hang.
-        self._subscriber = self._session.declare_subscriber(self.key_expr, zenoh.handlers.FifoChannel(_QUEUE))
-        self._thread = threading.Thread(target=self._drain, name=f"telemetry {self.key_expr}", daemon=True)
-        self._thread.start()
+        if bundle:
+            self._listen(bundle_key(sysid), self._handle_bundle)
+            self._listen(f"rov/{sysid}/status", self._handle_probe)
+            self._probe = self._listeners[-1][0]
+        else:
+            self._listen(self.key_expr, self._handle)
         ref = weakref.ref(self)
         self._atexit = lambda: (s := ref()) is not None and s.close()
         atexit.register(self._atexit)
 
-    def _drain(self) -> None:
-        for sample in self._subscriber:  # ends when the subscriber is undeclared and the queue is empty
+    def _listen(self, key_expr: str, handler) -> None:
+        # A FIFO channel drained by our own daemon thread, not a zenoh callback: zenoh runs callbacks on a
+        # non-daemon thread that the interpreter waits for before atexit, so a forgotten close() would hang.
+        subscriber = self._session.declare_subscriber(key_expr, zenoh.handlers.FifoChannel(_QUEUE))
+        thread = threading.Thread(target=self._drain, args=(subscriber, handler), name=f"telemetry {key_expr}",
+                                  daemon=True)
+        self._listeners.append((subscriber, thread))
+        thread.start()
+
+    def _drain(self, subscriber, handler) -> None:
+        for sample in subscriber:  # ends when the subscriber is undeclared and the queue is empty
             if not self._discard:
-                self._handle(sample)
+                handler(sample)
 
     def _handle(self, sample) -> None:
-        key = str(sample.key_expr)
+        self._deliver(str(sample.key_expr), sample.payload.to_bytes())
+
+    def _deliver(self, key: str, payload: bytes) -> None:
         try:
-            message = decode(key, sample.payload.to_bytes())
+            message = decode(key, payload)
         except TelemetryDecodeError as e:
             self.errors += 1
             self._on_error(key, e)
@@ -197,25 +254,72 @@ class Subscription:
         except Exception:
             log.exception("telemetry callback failed on %s", key)
 
+    def _handle_bundle(self, sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            frames = split_bundle(sample.payload.to_bytes())
+        except TelemetryDecodeError as e:
+            self.errors += 1
+            self._on_error(key, e)
+            return
+        self.bundles += 1
+        if self.bundles == 1:              # the vehicle bundles: its status need not come on its key as well
+            with self._lock:
+                probe, self._probe = getattr(self, "_probe", None), None
+                if probe is not None and self._session is not None:
+                    probe.undeclare()
+        prefix = f"rov/{self.sysid}/"
+        for frame in frames:
+            topic = BY_SCHEMA_ID.get(struct.unpack_from("<H", frame, 6)[0]) if len(frame) >= HEADER.size else None
+            if topic is None:
+                self.errors += 1
+                self._on_error(key, TelemetryDecodeError(f"{key}: a bundled frame of no known topic"))
+                continue
+            self._deliver(prefix + topic, frame)
+
+    def _handle_probe(self, sample) -> None:
+        """The vehicle's status on its own key, while waiting for bundles: a vehicle that sends status but no
+        bundle for FALLBACK_S (one that publishes only the topic keys) gets a subscriber to every key instead."""
+        if self.bundles or self.fell_back:
+            return
+        now = time.monotonic()
+        if self._probe_since is None:
+            self._probe_since = now
+        elif now - self._probe_since >= FALLBACK_S:
+            with self._lock:
+                if self._session is None or self.fell_back:
+                    return
+                self.fell_back = True
+                log.info("rov/%d publishes no bundle: subscribing to every key", self.sysid)
+                self._listen(self.key_expr, self._handle)
+
     def close(self) -> None:
-        """Undeclare the subscriber, let the callback finish the frames already queued (up to _JOIN_S, then the
+        """Undeclare the subscribers, let the callback finish the frames already queued (up to _JOIN_S, then the
         rest are dropped), and close the session (a session left open hangs the interpreter).
 
-        The drain thread must have ended before this returns: a daemon thread still inside zenoh's receive
+        The drain threads must have ended before this returns: a daemon thread still inside zenoh's receive
         (Rust, GIL released) when the interpreter finalizes is killed as it takes the GIL back, and that
         forced unwind through Rust frames aborts the process (SIGABRT; PyO3/pyo3#4874). A loaded machine
         can hold thousands of frames in the queue at SIGINT, more than a short join lets through."""
-        session, self._session = getattr(self, "_session", None), None
+        with getattr(self, "_lock", threading.Lock()):
+            session, self._session = getattr(self, "_session", None), None
         if session is None:
             return
         atexit.unregister(self._atexit)
         try:
-            self._subscriber.undeclare()
-            if threading.current_thread() is not self._thread:
-                self._thread.join(_JOIN_S)
-                if self._thread.is_alive():
-                    self._discard = True
-                    self._thread.join()
+            for subscriber, _ in self._listeners:
+                try:
+                    subscriber.undeclare()
+                except Exception:          # the probe, already undeclared when the first bundle came
+                    pass
+            others = [t for _, t in self._listeners if t is not threading.current_thread()]
+            deadline = time.monotonic() + _JOIN_S
+            for thread in others:
+                thread.join(max(0.0, deadline - time.monotonic()))
+            if any(t.is_alive() for t in others):
+                self._discard = True
+                for thread in others:
+                    thread.join()
         finally:
             session.close()
 
@@ -230,5 +334,6 @@ def subscribe(sysid: int, endpoint: str | Sequence[str], callback: Callable[[Mes
               **options) -> Subscription:
     """Open a session connected to the vehicle's endpoint (e.g. 'tcp/127.0.0.1:7447', or a list: a peer
     session connected to each) and deliver its decoded telemetry to callback; options: topics (key suffix
-    pattern, default '**'), mode, on_error."""
+    pattern, default '**'), mode, on_error, bundle (every topic from the vehicle's bundles, one zenoh sample
+    per control tick: what costs the vehicle least; a vehicle that sends none is followed on every key)."""
     return Subscription(sysid, endpoint, callback, **options)

@@ -448,3 +448,78 @@ def test_a_sample_batch_hook_changes_nothing_in_the_run():
     np.testing.assert_array_equal(plain.estimate.eta, watched.estimate.eta)
     imu = [s.t for s in seen if type(s).__name__ == "ImuSample"]
     assert len(imu) == pytest.approx(7.0 * 50, abs=2) and imu == sorted(imu)
+
+
+def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_tick():
+    """rov-gcs record and view subscribe to the bundle key: the vehicle then puts one bundle per control tick
+    (plus the events on their key) instead of one frame per topic, and the frames in it are the topics' own,
+    every sequence number in order."""
+    from sim.sitl import SimulatedVehicle
+    from sim.sitl.telemetry import MATCH_REFRESH_S, attach_telemetry
+    endpoint = free_endpoint()
+    v = SimulatedVehicle()
+    close = attach_telemetry(v, listen=(endpoint,))
+    got: list = []
+    sub = gcs.subscribe(1, endpoint, got.append, bundle=True)
+    try:
+        pub = next(h.__self__.pub for h in v.control_hooks)
+        deadline = time.monotonic() + 20.0
+        while not pub.bundle_has_subscribers() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        v.run(2 * MATCH_REFRESH_S)                          # the vehicle notices the bundle subscriber
+        puts0, bundles0, frames0 = pub.puts, pub.bundles_sent, sum(st.sent for st in pub.stats.values())
+        v.run(4.0)                                          # 200 ticks
+        puts, bundles = pub.puts - puts0, pub.bundles_sent - bundles0
+        frames = sum(st.sent for st in pub.stats.values()) - frames0
+        deadline = time.monotonic() + 20.0
+        while not any(m.topic == "truth" and m.time_s >= v.time_s - 0.05 for m in got[-40:]) \
+                and time.monotonic() < deadline:
+            time.sleep(0.1)                                 # the last bundle has arrived
+    finally:
+        sub.close()
+        close()
+    assert bundles == pytest.approx(200, abs=2) and puts <= bundles + 10     # events go on their key too
+    assert frames > 12 * bundles                                               # ~14 frames a tick in one put
+    by_topic: dict = {}
+    for m in got:
+        by_topic.setdefault(m.topic, []).append(m.seq)
+    assert set(by_topic) >= {"truth", "estimate", "innovations", "control/z", "thrusters", "status", "sensors/imu",
+                             "sensors/pressure"}
+    for topic, seqs in by_topic.items():
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), topic       # none lost, none twice, in order
+    assert sub.errors == 0 and not sub.fell_back
+
+
+def test_a_bundle_subscriber_falls_back_to_every_key_for_a_vehicle_without_bundles():
+    endpoint = free_endpoint()
+    got: list = []
+    with TelemetryPublisher(1, listen=(endpoint,)) as pub:
+        sub = gcs.subscribe(1, endpoint, got.append, bundle=True)
+        try:
+            deadline = time.monotonic() + 30.0
+            k = 0
+            while not any(m.topic == "sensors/leak" for m in got) and time.monotonic() < deadline:
+                pub.publish("status", 0.1 * k, [0, 0, 3, 0, 16.0, 0.5, 90.0])     # status, never a bundle
+                pub.publish("sensors/leak", 0.1 * k, [0])
+                k += 1
+                time.sleep(0.1)
+        finally:
+            sub.close()
+    assert sub.fell_back and any(m.topic == "sensors/leak" for m in got)
+
+
+def test_bundles_round_trip_through_both_decoders_and_bad_ones_are_refused():
+    from autopilot.telemetry.encoding import encode_bundle, split_bundle
+    rng = np.random.default_rng(2)
+    frames = []
+    for t in TOPICS:
+        values = sample_values(t, rng)
+        frames.append(FrameWriter(t).encode(1.5, 7, values[:-1], values[-1]) if t.text
+                      else FrameWriter(t).encode(1.5, 7, values))
+    payload = encode_bundle(frames)
+    assert split_bundle(payload) == frames == gcs.split_bundle(payload)
+    for bad in (payload[:-1], payload + b"x", b"ROVX" + payload[4:], payload[:4] + b"\x02" + payload[5:], b"RO"):
+        with pytest.raises(TelemetryFormatError):
+            split_bundle(bad)
+        with pytest.raises(gcs.TelemetryDecodeError):
+            gcs.split_bundle(bad)

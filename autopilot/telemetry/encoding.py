@@ -42,22 +42,24 @@ class VersionMismatchError(TelemetryFormatError):
 
 
 class FrameWriter:
-    """Encodes the frames of one topic into a buffer allocated once (re-sized only if N changes).
+    """Encodes the frames of one topic with one struct.Struct of header and values (re-made only if N changes).
 
-    encode() writes the header and the values in place and returns one immutable bytes copy, the only
-    allocation per frame. Bad input raises ValueError and leaves nothing half-sent.
+    encode() is one C-level pack into a new immutable bytes, the only allocation per frame (packing the
+    header and values together costs about a third of filling a buffer through numpy, and a vehicle at
+    --speedup max encodes tens of thousands of frames a second). Bad input raises ValueError and leaves
+    nothing half-sent.
     """
 
-    __slots__ = ("topic", "_buffer", "_values", "_n")
+    __slots__ = ("topic", "_struct", "_n", "_flags")
 
     def __init__(self, topic: Topic):
         self.topic = topic
+        self._flags = FLAG_TEXT if topic.text else 0
         self._n = -1
         self._resize(topic.fixed_size)
 
     def _resize(self, n: int) -> None:
-        self._buffer = bytearray(HEADER_SIZE + 8 * n)
-        self._values = np.frombuffer(self._buffer, _F64, n, HEADER_SIZE)
+        self._struct = struct.Struct(f"{HEADER.format}{n}d")
         self._n = n
 
     def encode(self, time_s: float, seq: int, values: Sequence[float], text: str | None = None) -> bytes:
@@ -72,14 +74,13 @@ class FrameWriter:
         if t.text != (text is not None):
             raise ValueError(f"telemetry {t.name}: {'a text is required' if t.text else 'takes no text'}")
         try:
-            self._values[:] = values
-        except (TypeError, ValueError) as e:
+            payload = self._struct.pack(MAGIC, VERSION, self._flags, t.schema_id, time_s, seq & 0xFFFFFFFF, n,
+                                        *values)
+        except (TypeError, ValueError, struct.error) as e:
             raise ValueError(f"telemetry {t.name}: values must be {n} numbers: {e}") from None
-        HEADER.pack_into(self._buffer, 0, MAGIC, VERSION, FLAG_TEXT if t.text else 0, t.schema_id,
-                         time_s, seq & 0xFFFFFFFF, n)
         if text is None:
-            return bytes(self._buffer)
-        return bytes(self._buffer) + text.encode("utf-8")
+            return payload
+        return payload + text.encode("utf-8")
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,3 +143,44 @@ def split_fields(topic: Topic, values: np.ndarray) -> dict[str, object]:
         out[f.name] = _CAST[f.kind](values[i]) if f.size == 1 else values[i:i + size]
         i += size
     return out
+
+
+# The bundle (docs/telemetry.md): several frames in one zenoh sample, so a tool that wants every topic costs the
+# vehicle one put per control tick instead of one per frame. Little-endian: magic b"ROVB", version uint8
+# (BUNDLE_VERSION), 3 bytes 0, uint32 count; then per frame a uint32 byte length and the frame as above.
+BUNDLE_MAGIC = b"ROVB"
+BUNDLE_VERSION = 1
+BUNDLE_HEADER = struct.Struct("<4sB3xI")
+_LENGTH = struct.Struct("<I")
+
+
+def encode_bundle(frames: Sequence[bytes]) -> bytes:
+    """One bundle payload of complete frames (encode() outputs), in the order given."""
+    parts = [BUNDLE_HEADER.pack(BUNDLE_MAGIC, BUNDLE_VERSION, len(frames))]
+    for frame in frames:
+        parts += (_LENGTH.pack(len(frame)), frame)
+    return b"".join(parts)
+
+
+def split_bundle(payload: bytes | bytearray | memoryview) -> list[bytes]:
+    """The frames of a bundle payload; TelemetryFormatError when it is not a well-formed version-1 bundle."""
+    data = bytes(payload)
+    if len(data) < BUNDLE_HEADER.size:
+        raise TelemetryFormatError(f"bundle of {len(data)} bytes, shorter than its {BUNDLE_HEADER.size}-byte header")
+    magic, version, count = BUNDLE_HEADER.unpack_from(data)
+    if magic != BUNDLE_MAGIC:
+        raise TelemetryFormatError(f"bad bundle magic {magic!r}, expected {BUNDLE_MAGIC!r}")
+    if version != BUNDLE_VERSION:
+        raise VersionMismatchError(f"bundle version {version}, this decoder reads version {BUNDLE_VERSION}")
+    frames, at = [], BUNDLE_HEADER.size
+    for _ in range(count):
+        if at + _LENGTH.size > len(data):
+            raise TelemetryFormatError(f"bundle truncated: {len(frames)} of {count} frames")
+        (n,), at = _LENGTH.unpack_from(data, at), at + _LENGTH.size
+        if at + n > len(data):
+            raise TelemetryFormatError(f"bundle truncated: {len(frames)} of {count} frames")
+        frames.append(data[at:at + n])
+        at += n
+    if at != len(data):
+        raise TelemetryFormatError(f"bundle of {count} frames has {len(data) - at} bytes left over")
+    return frames

@@ -21,8 +21,8 @@ from typing import Sequence
 
 import zenoh
 
-from .encoding import FrameWriter
-from .topics import BY_NAME, TOPICS, key, topic as lookup
+from .encoding import FrameWriter, encode_bundle
+from .topics import BY_NAME, TOPICS, bundle_key, key, topic as lookup
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +46,7 @@ class TopicStats:
 
 class _Channel:
     """One topic's publisher, encoder and rate-limit state (next_due and last time on simulated time)."""
-    __slots__ = ("key", "publisher", "writer", "period", "next_due", "last_t", "seq", "stats")
+    __slots__ = ("key", "publisher", "writer", "period", "next_due", "last_t", "seq", "stats", "direct")
 
     def __init__(self, key: str, publisher, writer: FrameWriter, rate_hz: float):
         self.key = key
@@ -57,6 +57,7 @@ class _Channel:
         self.last_t = -math.inf
         self.seq = 0
         self.stats = TopicStats()
+        self.direct = True          # put on its own key (route(): False while only the bundle wants it)
 
 
 def _endpoints(name: str, value) -> list[str]:
@@ -118,6 +119,10 @@ class TelemetryPublisher:
         self.enabled = bool(enabled)
         self._session = None
         self._channels: dict[str, _Channel] = {}
+        self._bundle_pub = None
+        self._bundle: list[bytes] | None = None     # frames waiting for flush() while bundling
+        self.bundles_sent = 0
+        self.puts = 0            # zenoh puts so far (a frame on its key or a bundle): what a subscriber costs
         if not self.enabled:
             return
         config = build_config(listen, connect, config_file)
@@ -131,6 +136,8 @@ class TelemetryPublisher:
                 k = key(sysid, t.name)
                 pub = self._session.declare_publisher(k, congestion_control=zenoh.CongestionControl.DROP)
                 self._channels[t.name] = _Channel(k, pub, FrameWriter(t), t.rate_hz)
+            self._bundle_pub = self._session.declare_publisher(bundle_key(sysid),
+                                                               congestion_control=zenoh.CongestionControl.DROP)
         except Exception:
             self.close()
             raise
@@ -164,6 +171,13 @@ class TelemetryPublisher:
         due = ch.next_due + ch.period
         ch.next_due = due if ch.last_t <= time_s < due else time_s + ch.period
         ch.last_t = time_s
+        if self._bundle is not None:
+            self._bundle.append(payload)
+            if not ch.direct:
+                ch.seq = (ch.seq + 1) & 0xFFFFFFFF
+                ch.stats.sent += 1
+                return True
+        self.puts += 1
         try:
             ch.publisher.put(payload)
         except Exception as e:
@@ -182,6 +196,36 @@ class TelemetryPublisher:
         if not 0 <= int(severity) <= 7:
             raise ValueError(f"event severity must be MAV_SEVERITY 0..7, got {severity!r}")
         return self.publish("events", time_s, (int(severity), text))
+
+    # -- the bundle (docs/telemetry.md) ----------------------------------------------------------------
+
+    def route(self, direct, bundle: bool) -> None:
+        """Where frames go from now on: on their own key for the topics in `direct` (events always), and, with
+        bundle, also collected into one bundle per flush() (the vehicle asks its subscribers every 0.5 s)."""
+        for name, ch in self._channels.items():
+            ch.direct = name in direct or name == "events" or not bundle
+        if bundle and self._bundle is None:
+            self._bundle = []
+        elif not bundle:
+            self._bundle = None
+
+    def flush(self) -> bool:
+        """Put the frames collected since the last flush as one bundle (nothing when not bundling or empty)."""
+        frames = self._bundle
+        if not frames or self._bundle_pub is None:
+            return False
+        self._bundle = []
+        self.puts += 1
+        try:
+            self._bundle_pub.put(encode_bundle(frames))
+        except Exception as e:
+            log.warning("zenoh put of a bundle of %d frames failed: %s", len(frames), e)
+            return False
+        self.bundles_sent += 1
+        return True
+
+    def bundle_has_subscribers(self) -> bool:
+        return self._bundle_pub is not None and self._bundle_pub.matching_status.matching
 
     # -- inspection --------------------------------------------------------------------------------
 
@@ -212,6 +256,13 @@ class TelemetryPublisher:
         if session is None:
             return
         atexit.unregister(self._atexit)
+        self.flush()
+        bundle, self._bundle_pub = self._bundle_pub, None
+        if bundle is not None:
+            try:
+                bundle.undeclare()
+            except Exception as e:
+                log.warning("undeclaring zenoh publisher %s: %s", bundle_key(self.sysid), e)
         for ch in channels.values():
             try:
                 ch.publisher.undeclare()

@@ -203,6 +203,15 @@ def key(sysid: int, name: str) -> str:
     return f"rov/{sysid}/{topic(name).name}"
 
 
+BUNDLE_PREFIX = "rov-bundle"
+"""The bundle key is `rov-bundle/<sysid>`: outside `rov/<sysid>/**`, so a subscriber to every topic key does not
+also receive the same frames bundled (docs/telemetry.md, "The bundle")."""
+
+
+def bundle_key(sysid: int) -> str:
+    return f"{BUNDLE_PREFIX}/{sysid}"
+
+
 def markdown() -> str:
     """The topic tables of docs/telemetry.md, rendered from TOPICS (index = position of the field's first value)."""
     lines = ["| key (under `rov/<sysid>/`) | schema id | rate (Hz) | values | meaning |",

@@ -128,7 +128,7 @@ class Feed:
         self.last_wall = None
         self.last_sim = 0.0
         self.errors = 0
-        self.sub = telemetry.subscribe(sysid, endpoint, self._on_message, on_error=self._on_error)
+        self.sub = telemetry.subscribe(sysid, endpoint, self._on_message, on_error=self._on_error, bundle=True)
 
     def _on_error(self, key: str, error: Exception) -> None:
         self.errors += 1

@@ -11,6 +11,11 @@ truth and estimate of the same instant, and no extra plant call). The sensor top
 it gets the samples of the steps up to each tick together, so a sensor subscriber does not make the plant
 stop at every sensor sample (a per-sample hook would: it looks between the steps) and the run is the same
 with or without one. With nobody listening the telemetry costs almost nothing at --speedup max.
+
+A subscriber to the bundle key (rov-bundle/<sysid>: rov-gcs record and view) makes every topic wanted, collected
+into one bundle put per tick (TelemetryPublisher.route, flush); topics whose own keys have subscribers are put
+there too. A put with a subscriber costs the vehicle 15-25 us of CPU (zenoh's routing and transmission), so one
+per tick instead of ~18 is what makes recording every topic nearly free for the vehicle.
 """
 from __future__ import annotations
 
@@ -53,7 +58,10 @@ class VehicleTelemetry:
         batch hook attached only while a sensor topic has one."""
         if not self._wanted_until - MATCH_REFRESH_S <= t < self._wanted_until:
             has = self.pub.has_subscribers
-            self._wanted = {name for name in (*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES) if has(name)}
+            direct = {name for name in (*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES) if has(name)}
+            bundle = self.pub.bundle_has_subscribers()
+            self.pub.route(direct, bundle)
+            self._wanted = {*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES} if bundle else direct
             self._wanted_until = t + MATCH_REFRESH_S
             hooks = self.vehicle.sample_batch_hooks
             attached = self.on_samples in hooks
@@ -80,7 +88,7 @@ class VehicleTelemetry:
         events, self._event_cursor = ap.events_since(self._event_cursor)
         for ev in events:
             pub.publish_event(ev.t, ev.severity, ev.text)
-
+        pub.flush()          # the bundle: the samples since the last tick and this tick's frames, one put
     @staticmethod
     def _publish_state(t, vehicle, ap, wanted, pub) -> None:
         truth = vehicle.truth
