@@ -2,18 +2,21 @@
 
     .venv/bin/python bench/ardupilot_json.py
 
-1. Our cost per servo frame, in-process (no ArduSub): Plant.step_felt alone, Lockstep.handle (parse, PWM
-   map, step, compiled reply), and the UDP server's whole turn (recvfrom, handle, sendto) on loopback.
+1. Our cost per servo frame, in-process (no ArduSub): Plant.step_felt alone, Lockstep.serve (the datagram
+   already in its buffer: header, PWM map, step, compiled reply), Lockstep.handle (the same from and to bytes),
+   and the UDP server's whole turn (recvfrom_into, serve, sendto) on loopback.
 2. With ../shared/tools/ardusub present: the real-time factor (ArduSub's simulated seconds per wall second)
    of ArduSub on our plant (`rov-vehicle --ardupilot-json --no-zenoh`) at --speedup 1000 with SIM_RATE_HZ
    1200 and 400, beside ArduSub on its own built-in physics (`--model vectored`) in the same run.
    ardusub binds every interface, so this part re-runs the script inside in-netns.
-Figures are minima over repeats (interleaved where they compete), on the noisy shared machine.
+Figures are minima over repeats (interleaved where they compete), on the noisy shared machine; the load
+average (/proc/loadavg) is printed before and after each part.
 """
 from __future__ import annotations
 
 import os
 import socket
+import struct
 import subprocess
 import sys
 import tempfile
@@ -44,7 +47,8 @@ def per_frame_us() -> dict[str, float]:
     ls = lockstep()
     packets = [servo_packet(k, PWM, 400) for k in range(FRAMES)]
     u, out = np.zeros(8), np.zeros(17)
-    best = {"Plant.step_felt": np.inf, "Lockstep.handle": np.inf, "server turn (UDP)": np.inf}
+    best = {"Plant.step_felt": np.inf, "Lockstep.serve": np.inf, "Lockstep.handle": np.inf,
+            "server turn (UDP)": np.inf}
     server = JsonServer(ls, ("127.0.0.1", 0))
     client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     client.bind(("127.0.0.1", 0))
@@ -54,6 +58,14 @@ def per_frame_us() -> dict[str, float]:
             for _ in range(FRAMES):
                 ls.plant.step_felt(1 / 400, u, out)
             best["Plant.step_felt"] = min(best["Plant.step_felt"], (time.perf_counter() - t0) / FRAMES * 1e6)
+            ls.reset("bench")
+            ls.rx[:len(packets[0])] = packets[0]
+            n, source, count_into = len(packets[0]), ("127.0.0.1", 1), struct.Struct("<I").pack_into
+            t0 = time.perf_counter()
+            for k in range(FRAMES):
+                count_into(ls.rx, 4, k)                 # SITL's next frame count, in place
+                ls.serve(n, source)
+            best["Lockstep.serve"] = min(best["Lockstep.serve"], (time.perf_counter() - t0) / FRAMES * 1e6)
             ls.reset("bench")
             t0 = time.perf_counter()
             for p in packets[:FRAMES]:
@@ -87,10 +99,33 @@ def in_private_netns() -> bool:
     return [line.split(":")[0].strip() for line in lines] == ["lo"]
 
 
+def load_average() -> str:
+    return "load average " + " ".join(Path("/proc/loadavg").read_text().split()[:3]) + " (1, 5, 15 min)"
+
+
 def cpu_s(pid: int) -> float:
     """CPU seconds (user + system) a process has used so far (/proc/PID/stat utime, stime)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _connect(mavutil, sitl: subprocess.Popen, log: Path, seconds: float = 60.0):
+    """pymavlink on ArduSub's tcp:127.0.0.1:5760 once it listens (probed quietly first: pymavlink prints each
+    refused try); a clear error with ArduSub's log when it exits or never listens."""
+    deadline = time.monotonic() + seconds
+    while True:
+        if sitl.poll() is not None:
+            raise RuntimeError(f"ardusub exited ({sitl.returncode}) before serving MAVLink:\n"
+                               + log.read_text()[-2000:])
+        try:
+            socket.create_connection(("127.0.0.1", 5760), timeout=1.0).close()
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"ardusub did not listen on tcp:127.0.0.1:5760 within {seconds:g} s:\n"
+                                   + log.read_text()[-2000:]) from None
+            time.sleep(0.1)
+    return mavutil.mavlink_connection("tcp:127.0.0.1:5760", source_system=255, autoreconnect=False)
 
 
 def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> tuple[float, float, float]:
@@ -105,21 +140,22 @@ def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> tuple[floa
     if model == "JSON":
         plant = subprocess.Popen([sys.executable, "-m", "sim.sitl", "--ardupilot-json", "--no-zenoh"], cwd=ROOT,
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        lines = []
         for line in plant.stdout:
+            lines.append(line)
             if "ArduPilot JSON physics on udp" in line:
                 break
-    sitl = subprocess.Popen([str(tools / "ardusub"), "--model", "JSON:127.0.0.1" if model == "JSON" else model,
-                             "--speedup", "1000", "-I0", "-w", "--defaults",
-                             f"{tools}/defaults/sub-6dof.parm,{parm}", "--home", "33.810313,-118.393867,0,0"],
-                            cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        else:
+            raise RuntimeError("rov-vehicle --ardupilot-json did not start:\n" + "".join(lines[-20:]))
+    log = work / f"ardusub-{model}-{rate_hz}.log"
+    with open(log, "w") as out:
+        sitl = subprocess.Popen([str(tools / "ardusub"), "--model", "JSON:127.0.0.1" if model == "JSON" else model,
+                                 "--speedup", "1000", "-I0", "-w", "--defaults",
+                                 f"{tools}/defaults/sub-6dof.parm,{parm}", "--home", "33.810313,-118.393867,0,0"],
+                                cwd=work, stdout=out, stderr=subprocess.STDOUT)
     link = None
     try:
-        for _ in range(100):
-            try:
-                link = mavutil.mavlink_connection("tcp:127.0.0.1:5760", source_system=255, autoreconnect=False)
-                break
-            except OSError:
-                time.sleep(0.1)
+        link = _connect(mavutil, sitl, log)
         t_start = w_start = None
         deadline = time.monotonic() + 300
         while time.monotonic() < deadline:
@@ -147,9 +183,11 @@ def ardusub_rtf(tools: Path, model: str, rate_hz: int, work: Path) -> tuple[floa
 
 def main() -> int:
     if "--ardusub-only" not in sys.argv:
-        print(f"our side, per servo frame (BlueROV2 Heavy, 400 Hz steps, minimum over {CHUNKS} runs of {FRAMES}):")
+        print(f"our side, per servo frame (BlueROV2 Heavy, 400 Hz steps, minimum over {CHUNKS} runs of {FRAMES}); "
+              f"{load_average()}:")
         for name, us in per_frame_us().items():
             print(f"  {name:<20s} {us:6.1f} us")
+        print(f"  ({load_average()})", flush=True)
     tools = tools_dir()
     if tools is None:
         print("no ../shared/tools/ardusub: ArduSub's lockstep speed not measured")
@@ -157,13 +195,14 @@ def main() -> int:
     if not in_private_netns():          # ardusub binds every interface: only inside in-netns
         return subprocess.call([str(tools / "in-netns"), sys.executable, __file__, "--ardusub-only"])
     print(f"ArduSub SITL at --speedup 1000, over {WINDOW_S:g} s of its clock: real-time factor (simulated s per "
-          f"wall s) and CPU per physics frame of ArduSub and of our physics process")
+          f"wall s) and CPU per physics frame of ArduSub and of our physics process; {load_average()}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         for rate in (1200, 400):
             for model, label in (("JSON", "our plant (--model JSON)"), ("vectored", "its own physics (vectored)")):
                 rtf, sitl_us, ours_us = ardusub_rtf(tools, model, rate, Path(tmp))
                 print(f"  SIM_RATE_HZ {rate:4d}  {label:<28s} {rtf:6.1f}x   ArduSub {sitl_us:5.1f} us/frame"
                       + (f"   ours {ours_us:5.1f} us/frame" if ours_us == ours_us else ""), flush=True)
+    print(f"  ({load_average()})")
     return 0
 
 

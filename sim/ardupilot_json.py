@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 
 MAGIC_16, MAGIC_32 = 18458, 29569
 _HEADER = struct.Struct("<HHI")                 # magic, frame_rate, frame_count
+_RATE_COUNT = struct.Struct("<HI")              # the header after the magic
 FRAME_SIZE = {MAGIC_16: _HEADER.size + 2 * 16, MAGIC_32: _HEADER.size + 2 * 32}   # 40 and 72 bytes
 MIN_DT_S, MAX_DT_S = 1.0 / 4000.0, 0.005        # step bounds: 4 kHz down to the plant's own 5 ms limit
 PWM_NEUTRAL_US, PWM_HALF_RANGE_US = 1500.0, 400.0   # ArduSub: 1100..1900 us is full reverse..forward
@@ -182,6 +183,7 @@ _REPLY_PARTS = (('\n{"timestamp":', 1, 9), (',"imu":{"gyro":[', 3, 8), ('],"acce
                 (']},"position":[', 3, 8), ('],"velocity":[', 3, 8), ('],"quaternion":[', 4, 9))
 _RANGE_PART = (',"rng_1":', 1, 4)
 REPLY_MAX_BYTES = 512
+RX_MAX_BYTES = 256          # a receive buffer larger than any servo frame (72 bytes): longer is malformed too
 
 
 def _fixed(value: float, decimals: int) -> str:
@@ -292,6 +294,17 @@ def serve_frame(data, thruster, sign, u, dt, x, vc, p, work, xdot, u_held, g, se
     return total, encode_reply(t_next, felt, rangefinder, buf)
 
 
+def _compiled(kernel, args):
+    """The machine-code entry point numba compiled `kernel` to for these arguments' types (numba keeps one per
+    signature in Dispatcher.overloads), else the kernel itself. Called every frame with arguments of those very
+    types (the lockstep's own arrays), it skips the dispatcher's per-call typing of 17 arguments, about 1 us of
+    the frame (bench/ardupilot_json.py); test_the_compiled_frame_equals_the_readable_path holds it equal."""
+    try:
+        return kernel.overloads[tuple(kernel.typeof_pyval(a) for a in args)].entry_point
+    except (AttributeError, KeyError):      # numba without these, or no such overload: the dispatcher
+        return kernel
+
+
 # ----- the lockstep -----------------------------------------------------------------------------------------
 @dataclass
 class LockstepStats:
@@ -304,7 +317,8 @@ class LockstepStats:
 
 
 class Lockstep:
-    """The protocol's state machine around a Plant (no sockets): handle(datagram, source) -> reply or None.
+    """The protocol's state machine around a Plant (no sockets): handle(datagram, source) -> reply or None,
+    or without a copy serve(n, source): the datagram is rx[:n] and the reply, when there is one, buf[:length].
 
     plant: a sim.plant.Plant (sensors=False is the fast choice: ArduPilot models its own sensors);
     motors: its MotorMap; eta0: the initial pose [x, y, z, phi, theta, psi] (NED m, rad) it restarts at;
@@ -329,19 +343,27 @@ class Lockstep:
         self.reset_hooks: list[Callable[[Lockstep, str], None]] = []
         self.u = np.zeros(len(plant.vehicle.thrusters))
         self.felt = np.zeros(17)
-        self._buf = np.zeros(REPLY_MAX_BYTES, dtype=np.uint8)
+        self.rx = bytearray(RX_MAX_BYTES)                   # the datagram, received in place (JsonServer)
+        self._rx = np.frombuffer(self.rx, dtype=np.uint8)   # the same bytes, as the kernel reads them
+        self.buf = np.zeros(REPLY_MAX_BYTES, dtype=np.uint8)    # the last reply, kept for a repeat
         self.total_current_a = 0.0
         self._battery0 = copy.deepcopy(plant.battery)
         self._source = None
         self._count: int | None = None
-        self._reply = b""
+        self._reply_n = 0
         self._replied_at = -math.inf
+        self._motor_args = (motors.thruster, motors.sign, self.u)
+        self._rate, self._dt = None, MAX_DT_S
         # compile (or load) the kernels now, not at SITL's first frame: SITL resends after 1 s
         commands_from_pwm(np.full(len(motors.thruster), 1500, np.uint16), motors.thruster, motors.sign, self.u)
         plant.step_felt(MAX_DT_S, self.u, self.felt)
-        encode_reply(0.0, self.felt, rangefinder, self._buf)
-        serve_frame(servo_packet(0, [1500] * 16), motors.thruster, motors.sign, self.u, MAX_DT_S, *self._kernel_args,
-                    self.felt, 0.0, rangefinder, self._buf)
+        encode_reply(0.0, self.felt, rangefinder, self.buf)
+        neutral = servo_packet(0, [1500] * 16)
+        self.rx[:len(neutral)] = neutral
+        args = (self._rx, motors.thruster, motors.sign, self.u, MAX_DT_S, *self._kernel_args, self.felt, 0.0,
+                rangefinder, self.buf)
+        serve_frame(*args)
+        self._serve_frame = _compiled(serve_frame, args)
         self.plant.reset(self.eta0)
         self.plant.battery = copy.deepcopy(self._battery0)
 
@@ -355,7 +377,7 @@ class Lockstep:
         self.plant.reset(self.eta0)
         self.plant.battery = copy.deepcopy(self._battery0)
         self.u[:] = 0.0
-        self._count, self._reply = None, b""
+        self._count, self._reply_n = None, 0
         self.stats.resets += 1
         log.info("vehicle reset: %s", reason)
         for hook in self.reset_hooks:
@@ -363,11 +385,21 @@ class Lockstep:
 
     def handle(self, data: bytes, source=None) -> bytes | None:
         """The reply to one datagram from source (an address), or None when nothing must be sent."""
-        header = servo_header(data)
-        if header is None:
+        n = len(data)
+        if n > RX_MAX_BYTES:
             self.stats.malformed += 1
             return None
-        rate, count = header
+        self.rx[:n] = data
+        n = self.serve(n, source)
+        return bytes(self.buf[:n]) if n else None
+
+    def serve(self, n: int, source=None) -> int:
+        """handle() for the datagram already in rx[:n]: the reply's length in buf (0: nothing to send).
+        Neither the datagram nor the reply is copied (JsonServer's per-frame cost; bench/ardupilot_json.py)."""
+        if n < 8 or FRAME_SIZE.get(self.rx[0] | self.rx[1] << 8) != n:
+            self.stats.malformed += 1
+            return 0
+        rate, count = _RATE_COUNT.unpack_from(self.rx, 2)
         if self._count is not None:
             if source != self._source:
                 self.reset(f"ArduPilot restarted: frames now come from {source}, before from {self._source}")
@@ -375,38 +407,42 @@ class Lockstep:
                 now = self.clock()
                 if now - self._replied_at < self.repeat_silence_s:
                     self.stats.duplicates += 1
-                    return None
+                    return 0
                 self.stats.repeated += 1
                 self._replied_at = now
-                return self._reply
+                return self._reply_n
             elif count < self._count:
                 self.reset(f"ArduPilot restarted: frame count {count} after {self._count}")
         self._source = source
-        dt = min(max(1.0 / rate, MIN_DT_S), MAX_DT_S) if rate > 0 else MAX_DT_S
+        if rate != self._rate:
+            self._rate = rate
+            self._dt = min(max(1.0 / rate, MIN_DT_S), MAX_DT_S) if rate > 0 else MAX_DT_S
+        dt = self._dt
+        plant = self.plant
         if self.fast:
-            m, plant = self.motors, self.plant
-            total, n = serve_frame(data, m.thruster, m.sign, self.u, dt, *self._kernel_args, self.felt, plant.t + dt,
-                                   self.rangefinder, self._buf)
+            total, m = self._serve_frame(self._rx, *self._motor_args, dt, *self._kernel_args, self.felt,
+                                         plant.t + dt, self.rangefinder, self.buf)
             plant.felt_stepped(dt, total, self.felt)
         else:       # the readable path
-            commands_from_pwm(parse_servo(data).pwm, self.motors.thruster, self.motors.sign, self.u)
-            total = self.plant.step_felt(dt, self.u, self.felt)
-            n = encode_reply(self.plant.t, self.felt, self.rangefinder, self._buf)
+            commands_from_pwm(parse_servo(bytes(self.rx[:n])).pwm, self.motors.thruster, self.motors.sign, self.u)
+            total = plant.step_felt(dt, self.u, self.felt)
+            m = encode_reply(plant.t, self.felt, self.rangefinder, self.buf)
         self.total_current_a = total
         self._count = count
-        self._reply = bytes(self._buf[:n])
+        self._reply_n = m
         self._replied_at = self.clock()     # the silence before a repeat counts from the answer, not the frame
         self.stats.stepped += 1
         for hook in self.frame_hooks:
             hook(self)
-        return self._reply
+        return m
 
 
 class JsonServer:
     """The UDP side: a socket bound at address (host, port) that feeds a Lockstep and replies to the source.
 
     In lockstep one frame is in flight at a time, so each poll is one blocking receive (the kernel's
-    SO_RCVTIMEO bounds the wait, so no select() first) and one send: two system calls per frame."""
+    SO_RCVTIMEO bounds the wait, so no select() first) and one send: two system calls per frame, and no copy
+    of either datagram (recvfrom_into the lockstep's buffer, the reply sent from its own)."""
 
     def __init__(self, lockstep: Lockstep, address=DEFAULT_ADDRESS):
         self.lockstep = lockstep
@@ -419,23 +455,25 @@ class JsonServer:
                           f"{e.strerror or e}") from None
         self.address = self.sock.getsockname()
         self._timeout_s = None
+        # bound once: the datagram is received into the lockstep's buffer and the reply sent from its own
+        self._recv, self._send, self._serve = self.sock.recvfrom_into, self.sock.sendto, lockstep.serve
+        self._rx, self._reply = lockstep.rx, memoryview(lockstep.buf)
 
     def poll(self, timeout_s: float) -> int:
         """Answer the next datagram, waiting up to timeout_s [s] (> 0) for it; returns 1, or 0 when none
         came. A non-finite plant state raises FloatingPointError (nothing is sent)."""
-        sock = self.sock
         if timeout_s != self._timeout_s:
             sec = int(timeout_s)
             usec = max(int((timeout_s - sec) * 1e6), 0 if sec else 1)
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", sec, usec))
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", sec, usec))
             self._timeout_s = timeout_s
         try:
-            data, source = sock.recvfrom(256)
+            n, source = self._recv(self._rx)
         except (BlockingIOError, InterruptedError):
             return 0
-        reply = self.lockstep.handle(data, source)
-        if reply is not None:
-            sock.sendto(reply, source)
+        n = self._serve(n, source)
+        if n:
+            self._send(self._reply[:n], source)
         return 1
 
     def close(self) -> None:

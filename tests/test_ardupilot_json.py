@@ -361,3 +361,22 @@ def test_the_compiled_frame_equals_the_readable_path():
         assert fast.handle(packet, "a") == readable.handle(packet, "a")
     assert np.array_equal(fast.plant.state_vector, readable.plant.state_vector)
     assert fast.plant.battery.consumed_ah == readable.plant.battery.consumed_ah > 0
+
+
+def test_serving_in_place_is_handle():
+    """JsonServer's path (the datagram received into Lockstep.rx, the reply left in Lockstep.buf, no copy of
+    either) answers as handle() does: frames, a duplicate, a restart, a short and an over-long datagram."""
+    by_copy, in_place = lockstep(), lockstep()
+    packets = [servo_packet(k, [1500 + 10 * k] * 16, 400) for k in range(5)]
+    packets += [packets[-1], servo_packet(0, [1600] * 32, 1200), b"\x1a\x48\x90\x01", bytes(300)]
+    for packet in packets:
+        n = len(packet)
+        if n <= len(in_place.rx):
+            in_place.rx[:n] = packet
+            m = in_place.serve(n, "a")
+            assert (bytes(in_place.buf[:m]) if m else None) == by_copy.handle(packet, "a")
+        else:
+            assert by_copy.handle(packet, "a") is None
+    assert by_copy.stats.stepped == 6 and by_copy.stats.duplicates == 1 and by_copy.stats.resets == 1
+    assert by_copy.stats.malformed == 2 and in_place.stats.malformed == 1
+    assert np.array_equal(by_copy.plant.state_vector, in_place.plant.state_vector)

@@ -40,7 +40,7 @@ def true_depth(sub) -> float:
 
 
 def test_ardusub_boots_on_our_plant_and_arms_in_manual(world, sub):
-    sub.wait_position_estimate(120.0)             # EKF3 with GPS: ArduSub's own milestone, ~42 s
+    sub.wait_ready(120.0)             # EKF3 with GPS: ArduSub's own milestone, ~42 s
     sub.link.set_mode("MANUAL")
     sub.link.arm()
     assert sub.link.armed and sub.link.mode == "MANUAL"

@@ -6,6 +6,7 @@
     rov-lab sweep     [--feedback ekf|truth --axes x y ... --band PCT --tail S]
     rov-lab helix     [--radius M --depth-per-rad M | --depth-per-turn M, --turns N --speed M/S --displacement M --current N,E,D]
     rov-lab step|helix --connect URL [--zenoh EP --sysid N --label NAME]   any MAVLink vehicle, scored on truth
+    rov-lab step|helix --in-process [--seed N --current N,E,D]   the same flight on our vehicle in this process
     rov-lab compare   A.json B.json ... [--out DIR]
     rov-lab all       [--axes x y ... --turns N]   tune, then step, sweep and helix on the gains tune wrote
     rov-lab campaign  SPEC.toml [--workers N | --scheduler tcp://HOST:8786] [--resume]   (docs/campaigns.md)
@@ -62,6 +63,16 @@ def _recordings(p: argparse.ArgumentParser) -> None:
 def _connect(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", default=None, metavar="URL",
                    help="fly a MAVLink vehicle instead (ours or ArduSub on our plant; docs/ardupilot.md)")
+    p.add_argument("--in-process", action="store_true",
+                   help="fly the --connect experiment in this process on our SimulatedVehicle, with rov-vehicle's "
+                        "world (--vehicle, --params, --seed, --current, --start-depth): the like-for-like "
+                        "reference of a --connect run of our rov-vehicle (docs/ardupilot.md)")
+    p.add_argument("--start-depth", type=float, default=0.0,
+                   help="with --in-process: the start depth [m] (rov-vehicle --depth)")
+    p.add_argument("--dive-depth", type=float, default=5.0,
+                   help="with --connect/--in-process: the depth [m] dived to and held before the experiment")
+    p.add_argument("--hold-s", type=float, default=15.0,
+                   help="with --connect/--in-process: seconds of each hold before a step (and the helix)")
     p.add_argument("--zenoh", default="tcp/127.0.0.1:7447", help="with --connect: the plant's Zenoh endpoint (truth)")
     p.add_argument("--sysid", type=int, default=1, help="with --connect: the plant's telemetry sysid")
     p.add_argument("--label", default=None, help="with --connect: the run's name in reports")
@@ -91,6 +102,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--noise-deg", type=float, default=1.0, help="feedback noise std on the angles [deg] (Fig. 8b)")
     _recordings(p)
     _connect(p)
+    p.add_argument("--steps", nargs="+", choices=("z", "yaw", "x"), default=None,
+                   help="with --connect/--in-process: only these steps (default z yaw x)")
+    p.add_argument("--step-s", type=float, default=30.0,
+                   help="with --connect/--in-process: seconds recorded after each step")
+    p.add_argument("--current", nargs="+", action=_Vector3, default=None, metavar="N,E,D",
+                   help="with --in-process: the water current [m/s NED] (rov-vehicle --current)")
     p = sub.add_parser("sweep", help="Table 4: settling error over many set points")
     _common(p, "sweep")
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
@@ -178,11 +195,15 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     if getattr(args, "depth_per_turn", None) is not None:
         args.depth_per_rad = args.depth_per_turn / (2 * math.pi)
-    if getattr(args, "connect", None) and (getattr(args, "mcap", None) or getattr(args, "rrd", None)):
+    if getattr(args, "connect", None) and getattr(args, "in_process", False):
+        print(f"rov-lab {args.command}: --connect or --in-process, not both", file=sys.stderr)
+        return 2
+    if (getattr(args, "connect", None) or getattr(args, "in_process", False)) and (
+            getattr(args, "mcap", None) or getattr(args, "rrd", None)):
         print(f"rov-lab {args.command}: --mcap/--rrd record the lab's own runs; with --connect record the "
               "vehicle with rov-gcs record --mcap FILE", file=sys.stderr)
         return 2
-    if args.command == "compare" or getattr(args, "connect", None):
+    if args.command == "compare" or getattr(args, "connect", None) or getattr(args, "in_process", False):
         return _remote(args)
     if args.workers < 1:
         print("rov-lab: --workers must be >= 1", file=sys.stderr)

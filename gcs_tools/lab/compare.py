@@ -39,18 +39,21 @@ def _steps(rep: Report, runs: list[dict]) -> None:
     rep.heading("Steps")
     rep.text("Depth +1 m in ALT_HOLD, then yaw +10 deg and north +1 m in GUIDED, each from a hold, on the truth "
              "(stepinfo: rise 10-90 %, settling to +-5 %, overshoot and steady error in % of the step).")
-    for dof in STEPS:
+    flown = [d for d in STEPS if any(d in r for r in runs)]      # a run may have flown only some (--steps)
+    for dof in flown:
         name, unit = STEP_UNITS[dof]
         rep.table([f"{name} step", "rise s", "overshoot %", "settling s", "steady error %"],
                   [[r["label"], _f(r[dof]["rise_time_s"]), _f(r[dof]["overshoot_pct"], 1),
-                    _f(r[dof]["settling_time_s"]), _f(r[dof]["steady_error_pct"])] for r in runs])
-    fig, axes = plt.subplots(1, len(STEPS), figsize=(12, 3.4))
-    for ax, dof in zip(axes, STEPS):
+                    _f(r[dof]["settling_time_s"]), _f(r[dof]["steady_error_pct"])] for r in runs if dof in r])
+    fig, axes = plt.subplots(1, len(flown), figsize=(4 * len(flown), 3.4), squeeze=False)
+    axes = axes[0]
+    for ax, dof in zip(axes, flown):
         name, unit = STEP_UNITS[dof]
-        for r in runs:
+        have = [r for r in runs if dof in r]
+        for r in have:
             s = r[dof]["series"]
             ax.plot(s["t"], np.asarray(s["y"]) - r[dof]["initial"], lw=1.2, label=r["label"])
-        size = runs[0][dof]["series"]["target"] - runs[0][dof]["initial"]
+        size = have[0][dof]["series"]["target"] - have[0][dof]["initial"]
         ax.axhline(size, color="k", ls="--", lw=0.8)
         ax.set_title(f"{name} step [{unit}]")
         ax.set_xlabel("t [s]")

@@ -3,6 +3,8 @@
 The vehicle is flown only through MAVLink (modes, arming, targets: gcs_tools.lab.remote) and scored on the
 plant's truth from Zenoh (rov/<sysid>/truth), so our autopilot (`rov-vehicle`) and ArduSub's
 (`rov-vehicle --ardupilot-json` under a real ArduSub SITL) are measured the same way on the same water.
+`--in-process` flies the same code on our SimulatedVehicle in this process (gcs_tools.lab.local), the
+like-for-like reference of a connected run of our own rov-vehicle.
 
 Steps (the in-process lab's sizes, gcs_tools/lab/steps.py): from a hold at DEPTH_M, depth +1 m in ALT_HOLD
 (the depth target streamed), then in GUIDED yaw +10 deg and north +1 m (position targets with yaw); each
@@ -34,21 +36,22 @@ M_PER_DEG = 111318.84502145034          # ArduPilot's metres per degree of latit
 SERIES_HZ = 10.0                        # time series kept in the JSON, per simulated second
 
 
-def prepare(r: RemoteVehicle, depth: float = DEPTH_M) -> dict:
-    """Arm in MANUAL, dive in ALT_HOLD to `depth` (true) and hold; returns the vehicle-to-truth offsets."""
-    r.wait_position_estimate(180.0)
-    r.link.set_mode("MANUAL")
-    r.link.arm()
-    r.link.set_mode("ALT_HOLD")
+def prepare(r, depth: float = DEPTH_M, hold_s: float = HOLD_S) -> dict:
+    """Arm in MANUAL, dive in ALT_HOLD to `depth` (true) and hold hold_s; returns the vehicle-to-truth offsets.
+    r: a RemoteVehicle (gcs_tools/lab/remote.py) or a LocalVehicle (gcs_tools/lab/local.py)."""
+    r.wait_ready(180.0)
+    r.set_mode("MANUAL")
+    r.arm()
+    r.set_mode("ALT_HOLD")
     dz = r.depth_offset()
     r.wait_until(lambda: abs(r.truth.latest()[1][2] - depth) < 0.1, 120.0,
                  every=lambda: r.send_depth_target(depth - dz), what=f"{depth:g} m")
-    r.run_for(HOLD_S, every=lambda: r.send_depth_target(depth - dz))
+    r.run_for(hold_s, every=lambda: r.send_depth_target(depth - dz))
     e, true, _ = r.estimate_and_truth()
     return {"depth_offset_m": dz, "position_offset_m": (true[:3] - np.array(e["position"])).tolist()}
 
 
-def _record(r: RemoteVehicle, seconds: float, every) -> tuple[np.ndarray, np.ndarray]:
+def _record(r, seconds: float, every) -> tuple[np.ndarray, np.ndarray]:
     start = r.time_s()
     r.run_for(seconds, every=every)
     t, rows = r.truth.since(start)
@@ -61,26 +64,37 @@ def _series(t, y, target) -> dict:
     return {"t": t[keep].tolist(), "y": np.asarray(y)[keep].tolist(), "target": float(target)}
 
 
-def fly_steps(r: RemoteVehicle) -> dict:
-    """The three steps (module docstring); {dof: {stepinfo..., series}} plus the offsets."""
-    offsets = prepare(r)
+def fly_steps(r, dofs=tuple(STEPS), step_s: float = STEP_S, hold_s: float = HOLD_S, depth: float = DEPTH_M) -> dict:
+    """The steps of `dofs` (module docstring; in the order z, yaw, x, each recorded step_s after the holds of
+    hold_s); {dof: {stepinfo..., series}} plus the offsets and settings."""
+    unknown = set(dofs) - set(STEPS)
+    if unknown or not dofs:
+        raise ValueError(f"steps must be some of {', '.join(STEPS)}, got {', '.join(dofs) or 'none'}")
+    offsets = prepare(r, depth, hold_s)
     dz = offsets["depth_offset_m"]
-    out = {"offsets": offsets}
-    z0 = float(r.truth.latest()[1][2])
-    t, rows = _record(r, STEP_S, lambda: r.send_depth_target(z0 + STEPS["z"] - dz))
-    out["z"] = _score(t, rows[:, 2], z0, z0 + STEPS["z"])
-    r.link.set_mode("GUIDED")
+    out = {"offsets": offsets, "settings": {"steps": [d for d in STEPS if d in dofs], "step_s": step_s,
+                                            "hold_s": hold_s, "depth_m": depth}}
+    if "z" in dofs:
+        z0 = float(r.truth.latest()[1][2])
+        t, rows = _record(r, step_s, lambda: r.send_depth_target(z0 + STEPS["z"] - dz))
+        out["z"] = _score(t, rows[:, 2], z0, z0 + STEPS["z"])
+    if "yaw" not in dofs and "x" not in dofs:
+        return out
+    r.set_mode("GUIDED")
     e = r.estimate()
-    hold, yaw0 = list(e["position"]), float(e["attitude"][2])
-    r.run_for(HOLD_S, every=lambda: r.send_position_target(*hold, yaw=yaw0))
-    psi0 = float(r.truth.latest()[1][5])
-    t, rows = _record(r, STEP_S, lambda: r.send_position_target(*hold, yaw=yaw0 + STEPS["yaw"]))
-    psi = psi0 + unwrap(angle_error(rows[:, 5], psi0))
-    out["yaw"] = _score(t, np.degrees(psi), math.degrees(psi0), math.degrees(psi0 + STEPS["yaw"]))
-    x0 = float(r.truth.latest()[1][0])
-    goal = [hold[0] + STEPS["x"], hold[1], hold[2]]
-    t, rows = _record(r, STEP_S, lambda: r.send_position_target(*goal, yaw=yaw0 + STEPS["yaw"]))
-    out["x"] = _score(t, rows[:, 0], x0, x0 + STEPS["x"])
+    hold, yaw = list(e["position"]), float(e["attitude"][2])
+    r.run_for(hold_s, every=lambda: r.send_position_target(*hold, yaw=yaw))
+    if "yaw" in dofs:
+        psi0 = float(r.truth.latest()[1][5])
+        yaw += STEPS["yaw"]
+        t, rows = _record(r, step_s, lambda: r.send_position_target(*hold, yaw=yaw))
+        psi = psi0 + unwrap(angle_error(rows[:, 5], psi0))
+        out["yaw"] = _score(t, np.degrees(psi), math.degrees(psi0), math.degrees(psi0 + STEPS["yaw"]))
+    if "x" in dofs:
+        x0 = float(r.truth.latest()[1][0])
+        goal = [hold[0] + STEPS["x"], hold[1], hold[2]]
+        t, rows = _record(r, step_s, lambda: r.send_position_target(*goal, yaw=yaw))
+        out["x"] = _score(t, rows[:, 0], x0, x0 + STEPS["x"])
     return out
 
 
@@ -96,19 +110,18 @@ def helix_points(radius: float, depth_per_rad: float, turns: float, n: int) -> n
     return np.column_stack([radius * np.cos(s), radius * np.sin(s), depth_per_rad * s])
 
 
-def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: float, speed: float) -> dict:
+def fly_helix(r, radius: float, depth_per_rad: float, turns: float, speed: float, hold_s: float = HOLD_S,
+              depth: float = DEPTH_M) -> dict:
     """The helix as a waypoint mission (module docstring); errors against the dense helix on the truth."""
     from gcs_tools.client import M
     from gcs_tools.waypoints import Waypoint
-    offsets = prepare(r)
-    r.link.wait_for(lambda s: "GLOBAL_POSITION_INT" in s, what="GLOBAL_POSITION_INT")
-    g = r.link.latest["GLOBAL_POSITION_INT"]
-    lat0, lon0 = g.lat / 1e7, g.lon / 1e7
-    start_true = r.truth_at(g.time_boot_ms / 1000.0)
+    offsets = prepare(r, depth, hold_s)
+    lat0, lon0, at = r.global_position()
+    start_true = r.truth_at(at)
     start_true = (start_true if start_true is not None else r.truth.latest()[1])[:3]
     centre_true = start_true - np.array([radius, 0.0, 0.0])
     path = centre_true + helix_points(radius, depth_per_rad, turns, int(WAYPOINTS_PER_TURN * turns) + 1)
-    items = [r.link.home_item(),
+    items = [r.home_item(),
              Waypoint(1, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=speed, param3=-1)]
     for k, p in enumerate(path[1:]):
         north, east = p[:2] - start_true[:2]          # from where the vehicle is: its GLOBAL_POSITION_INT
@@ -119,11 +132,11 @@ def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: floa
         # barometer depth (ALT_HOLD, LOCAL_POSITION_NED) is zeroed where the vehicle was at boot
         items.append(Waypoint(k + 2, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, x=lat, y=lon,
                               z=-p[2]))
-    r.link.mission_upload(items)
+    r.upload_mission(items)
     start = r.time_s()
-    r.link.set_mode("AUTO")
+    r.set_mode("AUTO")
     duration = 2 * math.pi * turns * math.hypot(radius, depth_per_rad) / speed
-    r.link.wait_mission_complete(timeout=r.timeout + 4.0 * duration)
+    r.wait_mission_complete(4.0 * duration + 30.0)
     t, rows = r.truth.since(start)
     dense = centre_true + helix_points(radius, depth_per_rad, turns, 20000)
     pos = rows[:, :3]
@@ -140,24 +153,37 @@ def fly_helix(r: RemoteVehicle, radius: float, depth_per_rad: float, turns: floa
                          "waypoints": len(path) - 1}}
 
 
+def vehicle_for(args):
+    """The vehicle a run flies: args.connect's over MAVLink and Zenoh, or with args.in_process our
+    SimulatedVehicle in this process on rov-vehicle's world options (gcs_tools/lab/local.py)."""
+    if getattr(args, "in_process", False):
+        from gcs_tools.lab.local import LocalVehicle
+        return LocalVehicle(args.vehicle, seed=args.seed, current=args.current or (0.0, 0.0, 0.0),
+                            params=args.params, depth=args.start_depth)
+    return RemoteVehicle(args.connect, args.zenoh, sysid=args.sysid, timeout=args.timeout)
+
+
 def run(args, what: str) -> dict:
-    """rov-lab step|helix --connect: fly it, write args.json and a short report in args.out."""
-    with RemoteVehicle(args.connect, args.zenoh, sysid=args.sysid, timeout=args.timeout) as r:
+    """rov-lab step|helix --connect (or --in-process): fly it, write args.json and a short report in args.out."""
+    where = "in-process" if getattr(args, "in_process", False) else "connected"
+    with vehicle_for(args) as r:
         if what == "step":
-            data = fly_steps(r)
+            data = fly_steps(r, args.steps or tuple(STEPS), args.step_s, args.hold_s, args.dive_depth)
         else:
-            data = fly_helix(r, args.radius, args.depth_per_rad, args.turns, args.speed)
-        data["label"] = args.label or args.connect
+            data = fly_helix(r, args.radius, args.depth_per_rad, args.turns, args.speed, args.hold_s,
+                             args.dive_depth)
+        data["label"] = args.label or (args.connect if where == "connected" else "in-process")
         data["experiment"] = what
-        hb = r.link.latest["HEARTBEAT"]
-        data["autopilot"] = {"mav_autopilot": int(hb.autopilot), "mav_type": int(hb.type)}
+        data["flown"] = where
+        data["autopilot"] = r.autopilot_id()
     write_json(args.json, data)
-    rep = Report(args.out, f"{what} on {data['label']} (connected, scored on the plant's truth)")
+    rep = Report(args.out, f"{what} on {data['label']} ({where}, scored on the plant's truth)")
     rep.text(__doc__.split("\n", 1)[1].strip())
     if what == "step":
         rep.table(["step", "rise s", "overshoot %", "settling s", "steady error %"],
                   [[d, f"{data[d]['rise_time_s']:.2f}", f"{data[d]['overshoot_pct']:.1f}",
-                    f"{data[d]['settling_time_s']:.2f}", f"{data[d]['steady_error_pct']:.2f}"] for d in STEPS])
+                    f"{data[d]['settling_time_s']:.2f}", f"{data[d]['steady_error_pct']:.2f}"]
+                   for d in STEPS if d in data])
     else:
         rep.table(["axis", "RMS m", "std m"], [[a, f"{data['rms_m'][a]:.3f}", f"{data['std_m'][a]:.3f}"]
                                                for a in ("x", "y", "z")])

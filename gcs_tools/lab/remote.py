@@ -26,25 +26,24 @@ RESET_BACK_S = 1.0          # truth time going back by more than this is a reset
 M = None                    # pymavlink's dialect, bound on first use (gcs_tools.client loads it)
 
 
-class TruthFeed:
-    """The plant's true state from Zenoh, kept as a time series: t [s] and eta, nu, current_ned rows."""
+class TruthSeries:
+    """The plant's true state as a time series: t [s] and [eta (6), nu (6), current_ned (3)] rows (NED m, rad,
+    body FRD m/s, rad/s; current NED m/s). Thread-safe: the Zenoh feed appends from its own thread."""
 
-    def __init__(self, endpoint: str, sysid: int = 1):
+    def __init__(self):
         self._lock = threading.Lock()
         self.t: list[float] = []
-        self.rows: list[np.ndarray] = []        # [eta (6), nu (6), current (3)] per frame
-        self._sub = telemetry.subscribe(sysid, endpoint, self._on, topics="truth")
+        self.rows: list[np.ndarray] = []
 
-    def _on(self, m) -> None:
-        f = m.fields
+    def append(self, t: float, row: np.ndarray) -> None:
         with self._lock:
-            if self.t and m.time_s <= self.t[-1]:
-                if m.time_s > self.t[-1] - RESET_BACK_S:     # a late or repeated frame: keep the series in order
+            if self.t and t <= self.t[-1]:
+                if t > self.t[-1] - RESET_BACK_S:            # a late or repeated frame: keep the series in order
                     return
                 self.t.clear()                               # the plant was reset (ArduPilot restarted): start over
                 self.rows.clear()
-            self.t.append(m.time_s)
-            self.rows.append(np.concatenate([f["eta"], f["nu"], f["current_ned"]]))
+            self.t.append(t)
+            self.rows.append(row)
 
     def latest(self) -> tuple[float, np.ndarray] | None:
         with self._lock:
@@ -68,6 +67,18 @@ class TruthFeed:
         with self._lock:
             i = bisect.bisect_left(self.t, t)
             return np.array(self.t[i:]), np.array(self.rows[i:]).reshape(-1, 15)
+
+
+class TruthFeed(TruthSeries):
+    """The truth from the plant's Zenoh telemetry (rov/<sysid>/truth at endpoint)."""
+
+    def __init__(self, endpoint: str, sysid: int = 1):
+        super().__init__()
+        self._sub = telemetry.subscribe(sysid, endpoint, self._on, topics="truth")
+
+    def _on(self, m) -> None:
+        f = m.fields
+        self.append(m.time_s, np.concatenate([f["eta"], f["nu"], f["current_ned"]]))
 
     def close(self) -> None:
         self._sub.close()
@@ -141,9 +152,17 @@ class RemoteVehicle:
                 "attitude_t": a.time_boot_ms / 1000.0 if a else None,
                 "attitude": (a.roll, a.pitch, a.yaw) if a else None}
 
-    def wait_position_estimate(self, seconds: float = 120.0) -> None:
-        """Wait until the EKF has an absolute position (LOCAL_POSITION_NED flows; ArduSub: ~42 s after boot)."""
-        self.wait_until(lambda: "LOCAL_POSITION_NED" in self.link.latest, seconds, what="an EKF position")
+    def wait_ready(self, seconds: float = 120.0) -> None:
+        """Wait until the vehicle would arm (SYS_STATUS: the PREARM_CHECK bit healthy, as MAVSDK's is_armable
+        reads it, where the vehicle reports that bit) and its EKF has an absolute position (LOCAL_POSITION_NED
+        flows; ArduSub: ~42 s after boot)."""
+        def ready() -> bool:
+            s = self.link.latest
+            if "LOCAL_POSITION_NED" not in s or "SYS_STATUS" not in s:
+                return False
+            status, bit = s["SYS_STATUS"], M.MAV_SYS_STATUS_PREARM_CHECK
+            return not status.onboard_control_sensors_present & bit or bool(status.onboard_control_sensors_health & bit)
+        self.wait_until(ready, seconds, what="the vehicle ready to arm with an EKF position")
 
     def truth_at(self, t: float) -> np.ndarray | None:
         """The true state at the vehicle's time t [s], waiting (wall timeout) for the truth to get there;
@@ -176,6 +195,34 @@ class RemoteVehicle:
         where the vehicle floats at boot); 0 for a vehicle that knows its true depth."""
         e, at_p, _ = self.estimate_and_truth()
         return float(at_p[2] - e["position"][2])
+
+    # ----- commands (each waits for the vehicle to confirm) ----------------------------------------------
+    def set_mode(self, name: str) -> None:
+        self.link.set_mode(name)
+
+    def arm(self) -> None:
+        self.link.arm()
+
+    def global_position(self) -> tuple[float, float, float]:
+        """The vehicle's estimated (lat deg, lon deg) and the time [s] of that estimate (GLOBAL_POSITION_INT)."""
+        self.link.wait_for(lambda s: "GLOBAL_POSITION_INT" in s, what="GLOBAL_POSITION_INT")
+        g = self.link.latest["GLOBAL_POSITION_INT"]
+        return g.lat / 1e7, g.lon / 1e7, g.time_boot_ms / 1000.0
+
+    def home_item(self):
+        return self.link.home_item()
+
+    def upload_mission(self, items) -> None:
+        self.link.mission_upload(items)
+
+    def wait_mission_complete(self, seconds: float) -> None:
+        """Until the mission completes, at most `seconds` of vehicle time (counted on the wall clock here, which
+        runs no faster than the vehicle at --speedup >= 1)."""
+        self.link.wait_mission_complete(timeout=self.timeout + seconds)
+
+    def autopilot_id(self) -> dict:
+        hb = self.link.latest["HEARTBEAT"]
+        return {"mav_autopilot": int(hb.autopilot), "mav_type": int(hb.type)}
 
     # ----- targets ----------------------------------------------------------------------------------------
     def send_depth_target(self, depth: float) -> None:

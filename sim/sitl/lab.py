@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from autopilot.control.allocation import Allocator
 from autopilot.control.controller import Controller
 from autopilot.control.setpoint import Setpoint
 from autopilot.estimator import Estimator
+from autopilot.mavlink.mission_protocol import item_from_message
 from autopilot.mission import MissionItem
 from autopilot.params import Params
 from sim import Plant, VehicleModel, load_vehicle
@@ -321,6 +323,13 @@ def hold_depth(depth: float, seconds: float, vehicle: str | Path | VehicleModel 
     t = np.array(rows["t"])
     return {"t": t - t[0], "pos": np.array(rows["pos"]), "ref": np.array(rows["ref"]), "complete": True,
             "failsafes": inst.failsafes(v), "energy_wh": inst.energy.wh}
+
+
+def mission_from_wire(fields: Sequence[dict]) -> list[MissionItem]:
+    """MissionItems from the MISSION_ITEM_INT fields a ground station uploads (gcs_tools.waypoints'
+    Waypoint.to_message_fields: lat/lon in 1e-7 deg, LOCAL_NED x, y in 1e-4 m), read by the MAVLink layer's own
+    item_from_message: the mission an upload through rov-vehicle's endpoint would store, without the link."""
+    return [item_from_message(SimpleNamespace(get_type=lambda: "MISSION_ITEM_INT", **f)) for f in fields]
 
 
 def helix_items(radius: float, depth_per_rad: float, turns: float, start_depth: float = 2.0) -> list[MissionItem]:
