@@ -28,8 +28,12 @@ for what in ${WHAT:-step helix}; do
     .venv/bin/rov-lab $what --connect udpin:127.0.0.1:14610 --zenoh tcp/127.0.0.1:7457 --label "connected, seed $SEED" \
         $extra --json "$OUT/connected-$what.json" --out "$OUT/connected-$what" --quiet
     cleanup
+    # from the vehicle time the connected run began at (its vehicle drifted, disarmed, until rov-lab was up)
+    start=$(.venv/bin/python -c 'import json, sys; print(json.load(open(sys.argv[1]))["offsets"]["start_time_s"])' \
+        "$OUT/connected-$what.json")
     for seed in $SEED ${SEEDS:-1 2 3}; do
-        .venv/bin/rov-lab $what --in-process --seed "$seed" $WORLD --label "in-process, seed $seed" $extra \
+        .venv/bin/rov-lab $what --in-process --seed "$seed" $WORLD --start-time "$start" \
+            --label "in-process, seed $seed" $extra \
             --json "$OUT/in-process-$what-$seed.json" --out "$OUT/in-process-$what-$seed" --quiet
     done
 done

@@ -69,6 +69,9 @@ def _connect(p: argparse.ArgumentParser) -> None:
                         "reference of a --connect run of our rov-vehicle (docs/ardupilot.md)")
     p.add_argument("--start-depth", type=float, default=0.0,
                    help="with --in-process: the start depth [m] (rov-vehicle --depth)")
+    p.add_argument("--start-time", type=float, default=0.0, metavar="S",
+                   help="with --in-process: idle until the vehicle's clock reads S [s] before flying, as the "
+                        "vehicle of a --connect run did until its client began (its JSON's offsets.start_time_s)")
     p.add_argument("--dive-depth", type=float, default=5.0,
                    help="with --connect/--in-process: the depth [m] dived to and held before the experiment")
     p.add_argument("--hold-s", type=float, default=15.0,

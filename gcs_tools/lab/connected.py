@@ -40,6 +40,7 @@ def prepare(r, depth: float = DEPTH_M, hold_s: float = HOLD_S) -> dict:
     """Arm in MANUAL, dive in ALT_HOLD to `depth` (true) and hold hold_s; returns the vehicle-to-truth offsets.
     r: a RemoteVehicle (gcs_tools/lab/remote.py) or a LocalVehicle (gcs_tools/lab/local.py)."""
     r.wait_ready(180.0)
+    start = r.time_s()              # the vehicle's clock at the start (an in-process twin idles until then)
     r.set_mode("MANUAL")
     r.arm()
     r.set_mode("ALT_HOLD")
@@ -48,7 +49,8 @@ def prepare(r, depth: float = DEPTH_M, hold_s: float = HOLD_S) -> dict:
                  every=lambda: r.send_depth_target(depth - dz), what=f"{depth:g} m")
     r.run_for(hold_s, every=lambda: r.send_depth_target(depth - dz))
     e, true, _ = r.estimate_and_truth()
-    return {"depth_offset_m": dz, "position_offset_m": (true[:3] - np.array(e["position"])).tolist()}
+    return {"depth_offset_m": dz, "position_offset_m": (true[:3] - np.array(e["position"])).tolist(),
+            "start_time_s": start}
 
 
 def _record(r, seconds: float, every) -> tuple[np.ndarray, np.ndarray]:
@@ -159,7 +161,7 @@ def vehicle_for(args):
     if getattr(args, "in_process", False):
         from gcs_tools.lab.local import LocalVehicle
         return LocalVehicle(args.vehicle, seed=args.seed, current=args.current or (0.0, 0.0, 0.0),
-                            params=args.params, depth=args.start_depth)
+                            params=args.params, depth=args.start_depth, start_time=args.start_time)
     return RemoteVehicle(args.connect, args.zenoh, sysid=args.sysid, timeout=args.timeout)
 
 

@@ -34,12 +34,15 @@ SEAFLOOR_M = 50.0
 
 class LocalVehicle:
     """RemoteVehicle's interface on an in-process SimulatedVehicle (module docstring). depth: the start depth
-    [m] (rov-vehicle --depth); seafloor [m] (0: none); home (lat, lon) [deg]; params: a .parm file."""
+    [m] (rov-vehicle --depth); seafloor [m] (0: none); home (lat, lon) [deg]; params: a .parm file.
+    start_time [s]: wait_ready idles (disarmed, drifting) until the vehicle's clock reads it, as the vehicle of
+    a connected run did until its client began (that run's offsets.start_time_s)."""
 
     timeout = math.inf              # RemoteVehicle's wall-clock bound: nothing here waits on a wall clock
 
     def __init__(self, vehicle: str = "bluerov2_heavy", seed: int = 0, current=(0.0, 0.0, 0.0), params=None,
-                 depth: float = 0.0, seafloor: float = SEAFLOOR_M, home=HOME):
+                 depth: float = 0.0, seafloor: float = SEAFLOOR_M, home=HOME, start_time: float = 0.0):
+        self.start_time = float(start_time)
         self.v = SimulatedVehicle(vehicle=vehicle, seed=seed, current=tuple(current), params=params,
                                   eta=[0.0, 0.0, depth, 0.0, 0.0, 0.0], home=(home[0], home[1], 0.0),
                                   seafloor_depth=seafloor if seafloor > 0 else None)
@@ -100,6 +103,8 @@ class LocalVehicle:
         self.wait_until(lambda: not self.v.autopilot.prearm_failure()
                         and bool(np.all(np.isfinite(self.v.estimate.position_ned))), seconds,
                         what="the vehicle ready to arm with an EKF position")
+        if self.v.time_s < self.start_time:
+            self.v.run(self.start_time - self.v.time_s)
 
     def truth_at(self, t: float) -> np.ndarray | None:
         """The true state at the vehicle's time t [s] (the last recorded tick's for t after it)."""
