@@ -36,10 +36,10 @@ HELIX = ["--radius", "2", "--depth-per-rad", "0.1", "--turns", "0.3", "--speed",
 # may differ by 5 mm. The settling time is 1.9 s or 2.85 s across seeds: the overshoot peaks on the 5 % band's
 # edge, so it is compared only where both overshoots are clear of the edge. Helix RMS std 0.034 m (x), 0.047 m
 # (y), 0.002 m (z): twice; its duration is 16.76 s every seed, but a connected client sees the end through
-# MISSION_CURRENT (2 Hz) after waiting for AUTO on the heartbeat: 1 s. Command latency: at most 0.3 s of
-# simulated time (ATTITUDE's period and a 10 ms wall latency at 5x, three times over).
+# MISSION_CURRENT (2 Hz) after waiting for AUTO on the heartbeat: 1 s. Command latency: at most 0.5 s of
+# simulated time (measured 0.04 s; a loaded machine's 100 ms of wall latency at 5x is 0.5 s).
 TOL = {"rise_time_s": 0.1, "overshoot_pct": 0.55, "steady_error_pct": 0.4, "response_rms_m": 0.005,
-       "settling_edge_pct": 0.5, "settling_time_s": 0.3, "latency_s": 0.3,
+       "settling_edge_pct": 0.5, "settling_time_s": 0.3, "latency_s": 0.5,
        "rms_m": {"x": 0.07, "y": 0.095, "z": 0.005}, "duration_s": 1.0}
 
 
@@ -89,7 +89,7 @@ def test_a_connected_depth_step_on_our_vehicle_agrees_with_the_same_step_in_proc
     for key in ("rise_time_s", "overshoot_pct", "steady_error_pct"):
         assert abs(c[key] - l[key]) <= TOL[key], (key, c[key], l[key])
     if min(abs(c["overshoot_pct"] - 5.0), abs(l["overshoot_pct"] - 5.0)) > TOL["settling_edge_pct"]:
-        assert abs(c["settling_time_s"] - l["settling_time_s"]) <= TOL["settling_time_s"]
+        assert abs(c["settling_time_s"] - l["settling_time_s"]) <= TOL["settling_time_s"], (c, l)
     shift, residual = latency(c, l)
     assert 0.0 <= shift <= TOL["latency_s"] and residual <= TOL["response_rms_m"], (shift, residual)
     # the holds before it: both at the dive depth on the truth, ALT_HOLD's depth zero the same
