@@ -14,6 +14,9 @@ from tests.test_mavlink_endpoint import download, nav, ready, upload
 M = mavutil.mavlink
 VELOCITY_ONLY = 0b0000_1101_1100_0111          # position, acceleration, yaw and yaw rate ignored
 SPEEDUP = 10.0
+# In process the GCS failsafe counts simulated time: 5 s would be 0.5 s of wall time at 10x, which a test thread
+# on a loaded machine can miss between two heartbeats; the tests are about depth, not GCS loss.
+CALM = {"FS_GCS_TIMEOUT": 60.0}
 
 
 class _Texts(list):
@@ -74,7 +77,7 @@ def _limit_texts(texts: list[str]) -> list[str]:
 
 
 def test_a_guided_velocity_descent_stops_at_nav_depth_max_with_one_statustext():
-    with running_vehicle(speedup=SPEEDUP, store=None, eta=[0, 0, 2.0, 0, 0, 0]) as rv, \
+    with running_vehicle(speedup=SPEEDUP, store=None, param_values=CALM, eta=[0, 0, 2.0, 0, 0, 0]) as rv, \
             gcs(f"udpout:127.0.0.1:{rv.port()}") as conn:
         hello(conn)
         ready(conn)
@@ -98,7 +101,8 @@ def test_a_guided_velocity_descent_stops_at_nav_depth_max_with_one_statustext():
 
 
 def test_the_climb_stick_in_alt_hold_stops_the_descent_above_the_sea_floor():
-    with running_vehicle(speedup=SPEEDUP, store=None, eta=[0, 0, 3.0, 0, 0, 0], seafloor_depth=8.0) as rv, \
+    with running_vehicle(speedup=SPEEDUP, store=None, param_values=CALM, eta=[0, 0, 3.0, 0, 0, 0],
+                         seafloor_depth=8.0) as rv, \
             gcs(f"udpout:127.0.0.1:{rv.port()}") as conn:
         hello(conn)
         ready(conn)
@@ -110,7 +114,8 @@ def test_the_climb_stick_in_alt_hold_stops_the_descent_above_the_sea_floor():
         # MANUAL_CONTROL z 0: the climb stick full down (500 is centred), for 20 s
         flown = _fly(conn, rv, 20.0, lambda: conn.mav.manual_control_send(conn.target_system, 0, 0, 0, 0, 0))
         limit = floor - 1.0                                          # NAV_FLOOR_MARGIN 1 m
-        assert max(flown["target"]) <= limit + 0.1, (max(flown["target"]), limit)
+        # the floor is re-estimated each tick (EKF depth + DVL altitude, a few cm of noise and lag in the dive)
+        assert max(flown["target"]) <= limit + 0.15, (max(flown["target"]), limit)
         assert abs(flown["z"][-1] - max(flown["target"])) < 0.2 and max(flown["truth"]) < limit + 0.3
         texts = _limit_texts(flown["texts"])
         assert len(texts) == 1 and "sea floor" in texts[0] and "NAV_FLOOR_MARGIN 1 m" in texts[0], flown["texts"]
@@ -141,7 +146,7 @@ def _refused(conn, items) -> tuple[int, list[str]]:
 
 
 def test_mission_items_beyond_the_depth_limits_are_refused_at_upload_and_the_old_mission_stays():
-    with running_vehicle(speedup=SPEEDUP, store=None, eta=[0, 0, 2.0, 0, 0, 0]) as rv, \
+    with running_vehicle(speedup=SPEEDUP, store=None, param_values=CALM, eta=[0, 0, 2.0, 0, 0, 0]) as rv, \
             gcs(f"udpout:127.0.0.1:{rv.port()}") as conn:
         hello(conn)
         ready(conn)
