@@ -175,3 +175,21 @@ def test_a_guided_attitude_targets_descent_stops_above_the_sea_floor():
     assert v.autopilot.last_setpoint.position_ned[2] <= floor - 1.0 + 0.05 and deepest < floor - 0.7
     texts = [e.text for e in v.autopilot.drain_events() if e.kind == "depth_limit"]
     assert len(texts) == 1 and "sea floor" in texts[0]
+
+
+def test_a_stored_mission_beyond_the_depth_limit_is_not_loaded_at_boot(tmp_path):
+    """The mission kept in the store is checked at boot as an upload is: after NAV_DEPTH_MAX was lowered below
+    its waypoint, the reboot does not fly it (the store moves it aside and says so)."""
+    from autopilot.mission import MavCmd, MavFrame, MissionItem
+    home = MissionItem(0, MavFrame.GLOBAL, MavCmd.NAV_WAYPOINT, x=473977420, y=85455940, z=0.0)
+    v = SimulatedVehicle(store=tmp_path / "store", eta=[0, 0, 2.0, 0, 0, 0])
+    v.autopilot.mission.set_items([home, MissionItem.waypoint_ned(1, 1.0, 0.0, 30.0)])
+    v.params["NAV_DEPTH_MAX"] = 20.0
+    v.reboot()
+    assert len(v.autopilot.mission) == 0
+    assert "Mission store corrupt, no mission" in [e.text for e in v.autopilot.drain_events()]
+    v.params["NAV_DEPTH_MAX"] = 100.0
+    v.autopilot.mission.set_items([home, MissionItem.waypoint_ned(1, 1.0, 0.0, 30.0)])
+    v.reboot()
+    assert len(v.autopilot.mission) == 2                       # within the limit it is kept across the reboot
+    v.params.close()
