@@ -81,6 +81,9 @@ class Missions:
                     continue
                 last_answer = time.monotonic()
                 if msg.get_type() == "MISSION_ACK":
+                    if msg.type == M.MAV_MISSION_INVALID_SEQUENCE:
+                        continue        # our resend of an item it already had (ArduPilot's answer to it): MAVLink
+                                        # counts out-of-sequence items recoverable, not errors
                     if msg.type == M.MAV_MISSION_ACCEPTED:
                         return {"command": "mission upload", "items": len(items)}
                     raise self._refusal(w, "mission upload", msg.type)
