@@ -6,12 +6,13 @@ issue asks for and whether each goal holds:
 - RSS growth of the vehicle process after the first simulated hour (goal < 5 %), from /proc/PID/status;
 - no NaN in any field of any message the vehicle sent, no error, traceback or NaN in its log (its warnings,
   such as the battery running low after some hours, are counted and shown);
-- every stream at its rate at the end: each default stream's rate over the last simulated 10 minutes
-  (counted against the vehicle's own time_boot_ms), within 5 % of ArduSub's default rate;
+- every stream at its rate at the end: each default stream's rate over the last complete 10 simulated
+  minutes (counted against the vehicle's own time_boot_ms), within 5 % of ArduSub's default rate;
 - every write in the store: after each PARAM_VALUE echo the store file (params.parm) holds the value
   written, and after the vehicle stops the store holds the last one.
 
     .venv/bin/python bench/soak.py --hours 0.5                     # a short run
+    .venv/bin/python bench/soak.py --wall-limit 60                 # at most an hour of wall time
     nice -n 10 .venv/bin/python bench/soak.py > soak.log 2>&1 &    # the full day (~40x real time: ~40 min)
 
 The ground station is the project's client (gcs_tools.client.Vehicle, on pymavlink) on udpin; the vehicle
@@ -23,6 +24,7 @@ import argparse
 import math
 import os
 import re
+import signal
 import sys
 import tempfile
 import time
@@ -34,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 from autopilot.mavlink.messages import BUILDERS  # noqa: E402
 from autopilot.mavlink.streams import default_intervals  # noqa: E402
-from autopilot.params import files  # noqa: E402
+from autopilot.params import files, registry  # noqa: E402
 from gcs_tools.client import GcsError, M, Vehicle  # noqa: E402
 from gcs_tools.waypoints import Waypoint  # noqa: E402
 from tests.gcs_helpers import free_port, start_vehicle, stop_vehicle  # noqa: E402
@@ -85,10 +87,13 @@ class SoakStation(Vehicle):
             if any(isinstance(v, float) and not math.isfinite(v) for v in values):
                 self.nan_fields[f"{kind}.{name}"] += 1
 
-    def open_rate_window(self) -> None:
+    def next_rate_window(self) -> tuple[dict, float]:
+        """Close the current rate window (its counts and span [simulated s]) and open the next one."""
         with self._cond:
+            closed = (dict(self.window_counts), self.sim_s - (self.window_start or 0.0))
             self.window_counts.clear()
             self.window_start = self.sim_s
+        return closed
 
 
 def rss_kb(pid: int) -> int:
@@ -98,13 +103,15 @@ def rss_kb(pid: int) -> int:
     raise RuntimeError(f"no VmRSS for pid {pid}")
 
 
-def stored_value(store: Path, name: str) -> float | None:
-    """The value the store file holds for name (None: not there, i.e. its default)."""
+def stored_value(store: Path, name: str) -> float:
+    """The value the store file holds for name (it keeps only values that differ from their defaults: a name
+    not there holds its default)."""
+    default = next(float(d.default) for d in registry.collect() if d.name == name)
     try:
         entries, _ = files.parse((store / "params.parm").read_bytes(), files.PARM)
     except FileNotFoundError:
-        return None
-    return next((float(e.value) for e in entries if e.name == name), None)
+        return default
+    return next((float(e.value) for e in entries if e.name == name), default)
 
 
 def helix_loop(v: Vehicle) -> list[Waypoint]:
@@ -117,8 +124,11 @@ def helix_loop(v: Vehicle) -> list[Waypoint]:
                      x=-RADIUS_M, y=0.0, z=BOTTOM_M)]
 
 
-def soak(hours: float, current: str, seed: int) -> int:
+def soak(hours: float, current: str, seed: int, wall_limit_s: float) -> int:
     end_s = hours * 3600.0
+    early = {"why": ""}             # SIGINT / SIGTERM or the wall limit end the run early, with the report
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _f: early.update(why=f"signal {signum}"))
     port = free_port()
     failures: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -142,7 +152,12 @@ def soak(hours: float, current: str, seed: int) -> int:
                 rss_start = rss_kb(proc.pid)
                 print(f"load average {os.getloadavg()[0]:.1f}; vehicle pid {proc.pid}, RSS {rss_start / 1024:.1f} MB "
                       f"at start; {hours:g} h of simulated time, current {current} m/s", flush=True)
-                while v.sim_s < end_s:
+                counts, window = {}, 0.0
+                v.next_rate_window()
+                while v.sim_s < end_s and not early["why"]:
+                    if time.monotonic() - wall0 > wall_limit_s:
+                        early["why"] = f"wall limit {wall_limit_s / 60:g} min"
+                        break
                     if proc.poll() is not None:
                         failures.append(f"the vehicle exited (code {proc.returncode}) at {v.sim_s:.0f} s")
                         break
@@ -168,8 +183,8 @@ def soak(hours: float, current: str, seed: int) -> int:
                             failures.append(f"param set at {v.sim_s:.0f} s: {e}")
                         writes += 1
                         next_write += 60.0
-                    if v.window_start is None and v.sim_s >= end_s - RATE_WINDOW_S:
-                        v.open_rate_window()
+                    if v.sim_s >= v.window_start + min(RATE_WINDOW_S, end_s / 3):
+                        counts, window = v.next_rate_window()
                     if v.sim_s >= next_hour:
                         rss = rss_kb(proc.pid)
                         if rss_first_hour is None:
@@ -181,8 +196,6 @@ def soak(hours: float, current: str, seed: int) -> int:
                               f"NaN fields {sum(v.nan_fields.values())}, load {os.getloadavg()[0]:.1f}", flush=True)
                         next_hour += 3600.0
                 rss_end = rss_kb(proc.pid) if proc.poll() is None else 0
-                window = v.sim_s - (v.window_start if v.window_start is not None else v.sim_s)
-                counts = dict(v.window_counts)
                 nan_fields = dict(v.nan_fields)
                 messages, gaps, sim_end = v.messages, v.seq_gaps, v.sim_s
                 v.disarm(force=True)
@@ -220,9 +233,10 @@ def soak(hours: float, current: str, seed: int) -> int:
         got = counts.get(name, 0) / window if window > 0 else 0.0
         ok = abs(got - expected) <= RATE_TOLERANCE * expected
         rows.append(f"{name} {got:.2f}/{expected:g}{'' if ok else ' LOW' if got < expected else ' HIGH'}")
-        if not ok:
+        if not ok and window > 0:
             failures.append(f"{name} at {got:.2f} Hz, default {expected:g} Hz")
-    print(f"stream rates over the last {window:.0f} simulated s (Hz got/default): " + ", ".join(rows))
+    print(f"stream rates over the last complete {window:.0f} simulated s (Hz got/default): " + ", ".join(rows)
+          if window > 0 else "stream rates: no complete rate window (run too short)")
     print(f"parameter writes: {writes} (one per simulated minute), {bad_writes} missing from the store after "
           f"their echo; after the stop the store holds {WRITE_PARAM} {final_value} (last written {last_value})")
     if bad_writes:
@@ -230,7 +244,10 @@ def soak(hours: float, current: str, seed: int) -> int:
     if final_value != last_value:
         failures.append(f"store holds {final_value}, last write {last_value}")
     print(f"helix loops completed: {loops}")
-    print("goals: " + ("all hold" if not failures else "FAILED: " + "; ".join(failures)))
+    if early["why"]:
+        print(f"STOPPED EARLY ({early['why']}) at {sim_end / 3600:.2f} of {hours:g} simulated hours")
+    print("goals: " + ("all hold" if not failures else "FAILED: " + "; ".join(failures))
+          + (" (over the hours run)" if early["why"] else ""))
     return 1 if failures else 0
 
 
@@ -239,10 +256,12 @@ def main() -> int:
     p.add_argument("--hours", type=float, default=24.0, help="simulated hours (default 24)")
     p.add_argument("--current", default="0.2,0.1,0", help="water current N,E,D [m/s]")
     p.add_argument("--seed", type=int, default=16)
+    p.add_argument("--wall-limit", type=float, default=math.inf, metavar="MIN",
+                   help="stop after this many wall minutes, with the report (as SIGINT does)")
     args = p.parse_args()
     if not (math.isfinite(args.hours) and args.hours > 0):
         p.error(f"--hours must be > 0, got {args.hours}")
-    return soak(args.hours, args.current, args.seed)
+    return soak(args.hours, args.current, args.seed, args.wall_limit * 60.0)
 
 
 if __name__ == "__main__":
