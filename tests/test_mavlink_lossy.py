@@ -3,25 +3,29 @@ ground-station flow finishes, or fails with one clear line, and nothing is half-
 
 The vehicle is in-process (tests/mavlink_fixtures.py: rov-vehicle's own pacing loop at 1x, its endpoint on two
 udpout links, each through its own relay), so what it holds is read from the vehicle itself, under its lock:
-the parameters, the mode and the stored mission. Link 0 is for the gcs_tools client, link 1 for rov-gcs runs.
+the parameters, the mode and the stored mission. Link 0 is for the gcs_tools client, link 1 for rov-gcs runs
+and MAVProxy.
 """
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink.mission_protocol import UPLOAD_TIMEOUT_S, message_from_item
-from gcs_tools import waypoints
+from gcs_tools import paramfile, waypoints
 from gcs_tools.client import Vehicle
 from gcs_tools.client.errors import TimedOut
 from tests.gcs_helpers import Gcs, free_port
 from tests.impaired_vehicle import Frames, mission, same_items
 from tests.impairment import ImpairmentRelay
 from tests.mavlink_fixtures import running_vehicle
+from tests.mavproxy_process import MavProxy
 
 pytestmark = pytest.mark.slow
 
@@ -94,6 +98,28 @@ def test_parameter_list_and_set_at_30_percent_loss_finish_or_fail_in_one_line(lo
     else:
         one_line_failure(code, err)
         assert now in (held["WPNAV_SPEED"], 80.0)    # the old value or the new one, nothing else
+
+
+def test_mavproxy_param_fetch_at_30_percent_loss_gets_the_full_list_with_the_vehicles_values(lossy, tmp_path):
+    mp = MavProxy(f"udpin:127.0.0.1:{lossy.ports[1]}", tmp_path)
+    try:
+        mp.expect(r"online system 1", timeout=60)
+        t0 = time.monotonic()
+        mp.send("param fetch")
+        n = int(mp.expect(r"Received (\d+) parameters", timeout=90).group(1))
+        took = time.monotonic() - t0
+        saved = tmp_path / "mavproxy.parm"
+        mp.send(f"param save {saved}")
+        assert int(mp.expect(r"Saved (\d+) parameters to " + re.escape(str(saved))).group(1)) == n
+    finally:
+        mp.close()
+    with lossy.rv.lock:
+        held = dict(lossy.rv.vehicle.params.items())
+    got = {e.name: e.value for e in paramfile.read(saved)}
+    assert set(got) == set(held)
+    assert all(got[n] == pytest.approx(float(np.float32(v)), rel=1e-6, abs=1e-6)
+               for n, v in held.items() if not n.startswith("STAT_"))
+    print(f"\nMAVProxy param fetch at 30 % loss: {n} parameters in {took:.1f} s")
 
 
 def test_commands_at_30_percent_loss_are_acknowledged_after_retries_or_fail_in_one_line(lossy):
