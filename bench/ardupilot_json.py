@@ -7,7 +7,8 @@
    and the UDP server's whole turn (recvfrom_into, serve, sendto) on loopback.
 2. With ../shared/tools/ardusub present: the real-time factor (ArduSub's simulated seconds per wall second)
    of ArduSub on our plant (`rov-vehicle --ardupilot-json --no-zenoh`) at --speedup 1000 with SIM_RATE_HZ
-   1200 and 400, beside ArduSub on its own built-in physics (`--model vectored`) in the same run.
+   1200 and 400, beside ArduSub on its own built-in physics (`--model vectored`) in the same run (REPEATS runs
+   of each, interleaved; the best is printed last).
    ardusub binds every interface, so this part re-runs the script inside in-netns.
 Figures are minima over repeats (interleaved where they compete), on the noisy shared machine; the load
 average (/proc/loadavg) is printed before and after each part.
@@ -36,6 +37,7 @@ CHUNKS = 40
 PWM = [1500, 1540, 1460, 1500, 1620, 1620, 1600, 1600] + [1000] * 8     # a descent with a little yaw
 WINDOW_S = 60.0             # simulated seconds of ArduSub's clock measured, after BOOT_S
 BOOT_S = 8.0
+REPEATS = 2                 # runs of each ArduSub configuration, interleaved
 
 
 def lockstep() -> Lockstep:
@@ -196,12 +198,22 @@ def main() -> int:
         return subprocess.call([str(tools / "in-netns"), sys.executable, __file__, "--ardusub-only"])
     print(f"ArduSub SITL at --speedup 1000, over {WINDOW_S:g} s of its clock: real-time factor (simulated s per "
           f"wall s) and CPU per physics frame of ArduSub and of our physics process; {load_average()}", flush=True)
+    configs = [(rate, model, label) for rate in (1200, 400)
+               for model, label in (("JSON", "our plant (--model JSON)"), ("vectored", "its own physics (vectored)"))]
+    best: dict[tuple, tuple] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for rate in (1200, 400):
-            for model, label in (("JSON", "our plant (--model JSON)"), ("vectored", "its own physics (vectored)")):
+        for rep in range(REPEATS):          # interleaved: the machine's load falls on every configuration alike
+            for rate, model, label in configs:
                 rtf, sitl_us, ours_us = ardusub_rtf(tools, model, rate, Path(tmp))
-                print(f"  SIM_RATE_HZ {rate:4d}  {label:<28s} {rtf:6.1f}x   ArduSub {sitl_us:5.1f} us/frame"
-                      + (f"   ours {ours_us:5.1f} us/frame" if ours_us == ours_us else ""), flush=True)
+                print(f"  run {rep + 1}: SIM_RATE_HZ {rate:4d}  {label:<28s} {rtf:6.1f}x   ArduSub {sitl_us:5.1f} "
+                      f"us/frame" + (f"   ours {ours_us:5.1f} us/frame" if ours_us == ours_us else ""), flush=True)
+                old = best.get((rate, model))
+                best[(rate, model)] = (rtf, sitl_us, ours_us) if old is None or rtf > old[0] else old
+    print(f"best of {REPEATS} (highest real-time factor):")
+    for rate, model, label in configs:
+        rtf, sitl_us, ours_us = best[(rate, model)]
+        print(f"  SIM_RATE_HZ {rate:4d}  {label:<28s} {rtf:6.1f}x   ArduSub {sitl_us:5.1f} us/frame"
+              + (f"   ours {ours_us:5.1f} us/frame" if ours_us == ours_us else ""))
     print(f"  ({load_average()})")
     return 0
 
