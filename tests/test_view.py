@@ -154,11 +154,10 @@ def test_saved_positions_equal_the_zenoh_truth_at_the_same_times(flight):
     order = np.argsort(flight["truth"]["truth.t"])
     t_zen, eta = flight["truth"]["truth.t"][order], flight["truth"]["truth.eta"][order]
     assert len(t_rrd) > 500
-    i = np.searchsorted(t_zen, t_rrd).clip(0, len(t_zen) - 1)
-    same = np.abs(t_zen[i] - t_rrd) < 1e-6
-    assert same.sum() > 500                                             # both heard the same frames (a loaded
+    common, i_rrd, i_zen = np.intersect1d(np.round(t_rrd * 1e6), np.round(t_zen * 1e6), return_indices=True)
+    assert len(common) > 500                                            # both heard the same frames (a loaded
     # machine may drop a few frames in either subscriber: zenoh congestion control is "drop")
-    np.testing.assert_array_equal(p_rrd[same], eta[i[same], :3].astype(np.float32))
+    np.testing.assert_array_equal(p_rrd[i_rrd], eta[i_zen, :3].astype(np.float32))
     assert np.ptp(p_rrd[:, 0]) > 1.0                                    # the helix moved it
 
 

@@ -86,7 +86,11 @@ def test_two_vehicles_on_their_own_ports_in_one_view_each_with_its_own_truth(tmp
     batches = rrd_batches(rrd)
     depths = {}
     for sysid in (1, 2):
-        assert {f"/world/rov{sysid}/truth", f"/world/rov{sysid}/estimate", f"/rov{sysid}/dof/z/truth"} <= set(batches)
+        assert {f"/world/rov{sysid}/truth", f"/world/rov{sysid}/estimate", f"/rov{sysid}/dof/z/truth",
+                f"/rov{sysid}/ekf/innovations/height", f"/rov{sysid}/ekf/innovations/velocity"} <= set(batches)
+        height = [v for b in batches[f"/rov{sysid}/ekf/innovations/height"] for row in b.get("Scalars:scalars", [])
+                  if row is not None for v in row if v is not None and math.isfinite(v)]
+        assert height and np.all(np.abs(height) < 0.5), height[:5]   # the EKF's depth innovations, drawn
         t_rrd, p_rrd = translations(batches[f"/world/rov{sysid}/truth"])
         truth = recorders[sysid].arrays()
         order = np.argsort(truth["truth.t"])

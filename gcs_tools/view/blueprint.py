@@ -1,6 +1,6 @@
 """The layout `rov-gcs view` opens with (a Rerun blueprint, sent with the data and saved in --save files).
 
-Left: the 3-D world, the camera following the first vehicle. Right, in tabs: per-DOF set-point against
+Left: the 3-D scene, as a chase view of the first vehicle and (second tab) the whole world in NED. Right, in tabs: per-DOF set-point against
 estimate and truth, the PID terms, thrusters, EKF and battery; below them the events log. With several
 vehicles each gets its own tab per group (entity trees `rov<N>/...` of series.py).
 """
@@ -39,22 +39,30 @@ def _vehicle_tabs(sysid: int) -> list:
     ]
 
 
-EYE_OFFSET_M = (-2.0, -2.0, -1.2)   # camera start: behind (north-west of) and above the vehicle, NED [m]
+EYE_OFFSET_M = (-2.0, -2.0, -1.2)   # world view's camera start: behind (north-west of) and above the vehicle, NED [m]
+CHASE_EYE_M = (-2.5, -1.5, -1.2)    # chase view's camera in the vehicle's body FRD: behind, to port, above [m]
 
 
 def blueprint(sysids: list[int], start_ned=None) -> rrb.Blueprint:
-    """The layout; with start_ned (the first vehicle's first position) the camera starts near it and follows."""
+    """The layout. Left, in tabs: a chase view of the first vehicle (the space's origin is its true pose, so the
+    camera sits in its body frame and the vehicle stays framed however far it flies, the NED world drawn around
+    it), then the whole world in NED (with start_ned, the first vehicle's first position, its camera starts
+    near it and follows it)."""
     first = f"/world/rov{sysids[0]}/truth"
+    chase = rrb.Spatial3DView(origin=first, contents=["/world/**"], name=f"rov{sysids[0]} (chase view)",
+                              eye_controls=rrb.EyeControls3D(position=list(CHASE_EYE_M), look_target=[0.0, 0.0, 0.0],
+                                                             eye_up=[0.0, 0.0, -1.0]))
     eye = rrb.EyeControls3D(tracking_entity=first, eye_up=[0.0, 0.0, -1.0])
     if start_ned is not None:
         look = [float(v) for v in start_ned]
         eye = rrb.EyeControls3D(tracking_entity=first, eye_up=[0.0, 0.0, -1.0], look_target=look,
                                 position=[a + b for a, b in zip(look, EYE_OFFSET_M)])
-    scene = rrb.Spatial3DView(origin="world", name="world (NED, down is down)", eye_controls=eye)
+    world = rrb.Spatial3DView(origin="world", name="world (NED, down is down)", eye_controls=eye)
     tabs = [tab for sysid in sysids for tab in _vehicle_tabs(sysid)]
     logs = rrb.TextLogView(origin="/", contents=[f"rov{s}/events" for s in sysids], name="events")
     return rrb.Blueprint(
-        rrb.Horizontal(scene, rrb.Vertical(rrb.Tabs(*tabs), logs, row_shares=[3, 1]), column_shares=[3, 2]),
+        rrb.Horizontal(rrb.Tabs(chase, world), rrb.Vertical(rrb.Tabs(*tabs), logs, row_shares=[3, 1]),
+                       column_shares=[3, 2]),
         collapse_panels=True)
 
 
