@@ -52,3 +52,14 @@ def test_compare_refuses_a_file_that_is_not_a_run(tmp_path, capsys):
     assert cli.main(["compare", str(bad), "--out", str(tmp_path / "cmp")]) == 1
     assert "not a rov-lab step/helix --connect run" in capsys.readouterr().err
     assert not (tmp_path / "cmp").exists()
+
+
+@pytest.mark.parametrize("what, option, value", [("step", "--step-s", "0"), ("helix", "--dive-depth", "-1"),
+                                                 ("step", "--hold-s", "nan")])
+def test_a_connected_flight_refuses_bad_timings_in_one_line(tmp_path, capsys, what, option, value):
+    out = tmp_path / "out"
+    assert cli.main([what, "--in-process", option, value, "--json", str(tmp_path / "r.json"), "--out", str(out),
+                     "--quiet"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"rov-lab {what}: {option} must be finite and") and "\n" not in err
+    assert not out.exists() and not (tmp_path / "r.json").exists()

@@ -68,17 +68,17 @@ def _connect(p: argparse.ArgumentParser) -> None:
                         "world (--vehicle, --params, --seed, --current, --start-depth): the like-for-like "
                         "reference of a --connect run of our rov-vehicle (docs/ardupilot.md)")
     p.add_argument("--start-depth", type=float, default=0.0,
-                   help="with --in-process: the start depth [m] (rov-vehicle --depth)")
+                   help="with --in-process: the start depth [m] (rov-vehicle --depth; default 0)")
     p.add_argument("--start-time", type=float, default=0.0, metavar="S",
                    help="with --in-process: idle until the vehicle's clock reads S [s] before flying, as the "
-                        "vehicle of a --connect run did until its client began (its JSON's offsets.start_time_s)")
+                        "vehicle of a --connect run did until its client began (its JSON's offsets.start_time_s; default 0)")
     p.add_argument("--dive-depth", type=float, default=5.0,
-                   help="with --connect/--in-process: the depth [m] dived to and held before the experiment")
+                   help="with --connect/--in-process: the depth [m] dived to and held before the experiment (default 5)")
     p.add_argument("--hold-s", type=float, default=15.0,
-                   help="with --connect/--in-process: seconds of each hold before a step (and the helix)")
+                   help="with --connect/--in-process: seconds of each hold before a step and the helix (default 15)")
     p.add_argument("--zenoh", default="tcp/127.0.0.1:7447", help="with --connect: the plant's Zenoh endpoint (truth)")
     p.add_argument("--sysid", type=int, default=1, help="with --connect: the plant's telemetry sysid")
-    p.add_argument("--label", default=None, help="with --connect: the run's name in reports")
+    p.add_argument("--label", default=None, help="with --connect/--in-process: the run's name in reports")
     p.add_argument("--timeout", type=float, default=120.0, help="with --connect: wall seconds for each wait")
 
 
@@ -108,7 +108,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", nargs="+", choices=("z", "yaw", "x"), default=None,
                    help="with --connect/--in-process: only these steps (default z yaw x)")
     p.add_argument("--step-s", type=float, default=30.0,
-                   help="with --connect/--in-process: seconds recorded after each step")
+                   help="with --connect/--in-process: seconds recorded after each step (default 30)")
     p.add_argument("--current", nargs="+", action=_Vector3, default=None, metavar="N,E,D",
                    help="with --in-process: the water current [m/s NED] (rov-vehicle --current)")
     p = sub.add_parser("sweep", help="Table 4: settling error over many set points")

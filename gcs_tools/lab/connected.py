@@ -168,6 +168,13 @@ def vehicle_for(args):
 def run(args, what: str) -> dict:
     """rov-lab step|helix --connect (or --in-process): fly it, write args.json and a short report in args.out."""
     where = "in-process" if getattr(args, "in_process", False) else "connected"
+    checks = [("--hold-s", args.hold_s, ">= 0", args.hold_s >= 0), ("--dive-depth", args.dive_depth, "> 0",
+                                                                       args.dive_depth > 0)]
+    if what == "step":
+        checks.append(("--step-s", args.step_s, "> 0", args.step_s > 0))
+    for name, value, rule, ok in checks:
+        if not (ok and math.isfinite(value)):
+            raise ValueError(f"{name} must be finite and {rule}, got {value:g}")
     with vehicle_for(args) as r:
         if what == "step":
             data = fly_steps(r, args.steps or tuple(STEPS), args.step_s, args.hold_s, args.dive_depth)
