@@ -33,6 +33,7 @@ _FAILSAFE_SOURCES = {"gcs": "gcs", "ekf": "ekf", "depth_sensor": "depth", "leak"
 MATCH_REFRESH_S = 0.5
 _TICK_TOPICS = ("truth", "estimate", "innovations", *(f"control/{dof}" for dof in DOFS), "control/tau", "thrusters",
                 "status")
+_CONTROL_TOPICS = tuple(f"control/{dof}" for dof in DOFS)
 _SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro, *s.accel, s.dt)),
                   hal.MagSample: ("sensors/mag", lambda s: tuple(s.field)),
                   hal.PressureSample: ("sensors/pressure", lambda s: (s.pressure_pa, s.temperature_c)),
@@ -89,25 +90,28 @@ class VehicleTelemetry:
         for ev in events:
             pub.publish_event(ev.t, ev.severity, ev.text)
         pub.flush()          # the bundle: the samples since the last tick and this tick's frames, one put
+
     @staticmethod
     def _publish_state(t, vehicle, ap, wanted, pub) -> None:
         truth = vehicle.truth
         if "truth" in wanted:
             pub.publish("truth", t, (*truth.eta, *truth.nu, *truth.nu_dot, *truth.current_ned))
         est = ap.estimate
+        eta = est.eta.tolist()         # once: Estimate.eta concatenates on every access
         if "estimate" in wanted:
             flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
-            pub.publish("estimate", t, (*est.eta, *est.nu, *est.gyro_bias, *est.accel_bias, *est.position_std,
+            pub.publish("estimate", t, (*eta, *est.nu, *est.gyro_bias, *est.accel_bias, *est.position_std,
                                         *est.velocity_std, *est.attitude_std, est.velocity_test_ratio,
                                         est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags))
         if "innovations" in wanted:
             inn = ap.estimator.innovations
             pub.publish("innovations", t, (*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]))
-        if any(f"control/{dof}" in wanted for dof in DOFS):
+        if not wanted.isdisjoint(_CONTROL_TOPICS):
             out = ap.controller.outputs
-            for k, dof in enumerate(DOFS):
-                pub.publish(f"control/{dof}", t, (out.target[k], est.eta[k], out.error[k], out.p[k], out.i[k],
-                                                  out.d[k], out.ff[k], ap.tau[k]))
+            rows = zip(out.target.tolist(), eta, out.error.tolist(), out.p.tolist(), out.i.tolist(), out.d.tolist(),
+                       out.ff.tolist(), list(ap.tau))
+            for name, row in zip(_CONTROL_TOPICS, rows):
+                pub.publish(name, t, row)
         if "control/tau" in wanted:
             pub.publish("control/tau", t, (*ap.tau, *ap.allocator.delivered))
         if "thrusters" in wanted:
