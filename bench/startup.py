@@ -27,14 +27,10 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+from gcs_tools.processes import free_port, stop
+
 ROOT = Path(__file__).resolve().parents[1]
 WATCH_S = 5.0
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def cpu_seconds(pid: int) -> float:
@@ -82,12 +78,7 @@ def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
                     behind = max(behind, (time.monotonic() - first) - sim)
             return to_heartbeat, cpu, behind
         finally:
-            proc.terminate()
-            try:
-                proc.wait(20)
-            except subprocess.TimeoutExpired:     # still compiling (no warm-up): it hears SIGTERM only after
-                proc.kill()
-                proc.wait()
+            stop(proc, grace_s=20)     # still compiling (no warm-up): it hears SIGTERM only after
             gcs.close()
 
 

@@ -25,18 +25,13 @@ import sys
 import time
 from pathlib import Path
 
+from gcs_tools.processes import free_port, start_logged, stop
+
 BIN = Path(sys.executable).parent
 
 
 class DemoFailed(Exception):
     """A step that did not work; str() is the one-line reason."""
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    """A loopback port nobody holds now (the kernel's choice)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def check_quiet(port: int, listen_s: float = 1.5) -> None:
@@ -78,14 +73,12 @@ class Demo:
 
     # ----- the vehicle ----------------------------------------------------------------------------
     def start_vehicle(self) -> None:
-        log = open(self.out / "vehicle.log", "w")
         cmd = [_tool("rov-vehicle"), "--speedup", f"{self.speedup:g}", "--store", str(self.out / "store"),
                "--sysid", str(self.sysid), "--zenoh-listen", self.zenoh,
                "--mavlink", f"udpout:127.0.0.1:{self.port}", "--mavlink", f"udpout:127.0.0.1:{self.record_port}"]
         self.say(f"vehicle sysid {self.sysid}: MAVLink to udp 127.0.0.1:{self.port} (commands) and "
                  f":{self.record_port} (recorder), zenoh on {self.zenoh}, log {self.out / 'vehicle.log'}")
-        self.vehicle = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-        log.close()
+        self.vehicle = start_logged(cmd, self.out / "vehicle.log")
 
     def check_vehicle(self) -> None:
         """DemoFailed if the demo's own vehicle has exited (with the last line of its log)."""
@@ -152,14 +145,7 @@ class Demo:
         return meta
 
     def close(self) -> None:
-        for proc in (self.recorder, self.vehicle):
-            if proc is not None and proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+        stop(self.recorder, self.vehicle)
 
 
 def fly(demo: Demo, radius: float, depth_per_turn: float, turns: float, speed: float) -> dict:

@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from gcs_tools.processes import stop
+
 ROOT = Path(__file__).resolve().parents[1]
 ZENOH = "tcp/127.0.0.1:7447"
 MAVLINK = "tcp:127.0.0.1:5760"
@@ -84,13 +86,6 @@ class World:
         self.sitl_log.close()
 
     def close(self) -> None:
-        for proc in (self.sitl, self.plant):
-            if proc is not None and proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait(10)
+        stop(self.sitl, self.plant)
         self.sitl_log.close()
         self.plant_log.close()

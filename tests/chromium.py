@@ -10,6 +10,8 @@ import shutil
 import subprocess
 import tempfile
 
+from gcs_tools.processes import stop
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -71,10 +73,5 @@ class Chromium:
                 os.close(fd)
             except OSError:
                 pass
-        self.proc.terminate()
-        try:
-            self.proc.wait(10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        stop(self.proc)
         shutil.rmtree(self.profile, ignore_errors=True)

@@ -2,40 +2,28 @@
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
+from gcs_tools.processes import free_port, start_logged, stop  # noqa: F401 (free_port: the tests import it from here)
+
 VENV_BIN = Path(sys.executable).parent
 ROV_VEHICLE = str(VENV_BIN / "rov-vehicle")
 ROV_GCS = str(VENV_BIN / "rov-gcs")
 
 
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def start_vehicle(store: Path, port: int, *extra: str, speedup: float = 10) -> subprocess.Popen:
     """rov-vehicle sending MAVLink to udp 127.0.0.1:port, its log in store/../vehicle.log; stop_vehicle stops it."""
-    log = open(Path(store).parent / "vehicle.log", "w")
-    proc = subprocess.Popen([ROV_VEHICLE, "--mavlink", f"udpout:127.0.0.1:{port}", "--speedup", str(speedup),
-                             "--store", str(store), *extra], stdout=log, stderr=subprocess.STDOUT)
-    log.close()
-    return proc
+    return start_logged([ROV_VEHICLE, "--mavlink", f"udpout:127.0.0.1:{port}", "--speedup", str(speedup),
+                         "--store", str(store), *extra], Path(store).parent / "vehicle.log")
 
 
 def stop_vehicle(proc: subprocess.Popen) -> None:
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+    """SIGTERM, then SIGKILL after 10 s (gcs_tools.processes.stop)."""
+    stop(proc)
 
 
 class Gcs:

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from gcs_tools import telemetry as gcs
+from gcs_tools.processes import free_port
 from sim.ardupilot_json import (FRAMES, MAX_DT_S, FrameMismatch, JsonServer, Lockstep, commands_from_pwm,
                                 encode_reply, format_reply, motor_map, parse_address, servo_packet)
 from sim.kinematics import rotation_from_quat
@@ -265,12 +266,6 @@ def test_addresses_parse_or_fail_clearly():
 
 
 # ----- the process: rov-vehicle --ardupilot-json -------------------------------------------------------------
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_rov_vehicle_refuses_a_vehicle_that_is_not_an_ardusub_frame():
     proc = subprocess.run([sys.executable, "-m", "sim.sitl", "--ardupilot-json", f"127.0.0.1:{free_port()}",

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -10,17 +9,13 @@ import time
 import pytest
 from pymavlink import mavutil
 
+from gcs_tools.processes import free_port
+
 pytestmark = pytest.mark.slow    # rov-vehicle subprocesses
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def start(tmp_path, *extra):
-    port = free_udp_port()
+    port = free_port()
     cmd = [sys.executable, "-m", "sim.sitl", "--no-zenoh", "--speedup", "5", "--store", str(tmp_path / "store"),
            "--mavlink", f"udpout:127.0.0.1:{port}", *extra]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True), port

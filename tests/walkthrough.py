@@ -35,15 +35,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs_tools.processes import free_port
+
 REPO = Path(__file__).resolve().parents[1]
 VENV = Path(sys.executable).parents[1]
 STEP_TIMEOUT_S = 900.0
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
