@@ -15,6 +15,7 @@ import pytest
 
 from gcs_tools.lab.campaign import results, runs, spec
 from gcs_tools.lab.campaign.cli import main as campaign
+from gcs_tools.processes import stop
 
 DASK = str(Path(sys.executable).parent / "dask")
 ROV_LAB = str(Path(sys.executable).parent / "rov-lab")
@@ -174,15 +175,19 @@ class DaskCluster:
             time.sleep(0.1)
 
     def close(self) -> None:
-        for p in reversed(self.procs):
-            if p.poll() is None:
-                p.terminate()
-        for p in self.procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop(*reversed(self.procs), grace_s=20)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The 12 s campaign run once, uninterrupted, on a local cluster of 2 workers: (spec path, its table), the
+    reference the real scheduler, the killed worker and the resumed campaign must each reproduce to the bit."""
+    tmp = tmp_path_factory.mktemp("uninterrupted")
+    path = _spec(tmp, seconds=12.0)
+    assert campaign([str(path), "--out", str(tmp / "local"), "--workers", "2", "--quiet"]) == 0
+    table = results.load(tmp / "local" / "results")
+    _assert_each_run_once(table, 20)
+    return path, table
 
 
 @pytest.fixture
@@ -195,11 +200,8 @@ def dask_cluster(tmp_path):
 
 
 @pytest.mark.slow
-def test_real_scheduler_gives_the_same_table_and_survives_a_killed_worker(tmp_path, dask_cluster):
-    path = _spec(tmp_path, seconds=12.0)
-    assert campaign([str(path), "--out", str(tmp_path / "local"), "--workers", "2", "--quiet"]) == 0
-    local = results.load(tmp_path / "local" / "results")
-    _assert_each_run_once(local, 20)
+def test_real_scheduler_gives_the_same_table_and_survives_a_killed_worker(tmp_path, dask_cluster, uninterrupted):
+    path, local = uninterrupted
     assert campaign([str(path), "--out", str(tmp_path / "real"), "--scheduler", dask_cluster.address,
                      "--quiet"]) == 0
     assert _bits(results.load(tmp_path / "real" / "results")) == _bits(local)
@@ -223,7 +225,7 @@ def test_real_scheduler_gives_the_same_table_and_survives_a_killed_worker(tmp_pa
 
 
 @pytest.mark.slow
-def test_resume_after_an_interrupted_campaign_runs_only_what_is_missing(tmp_path, capsys):
+def test_resume_after_an_interrupted_campaign_runs_only_what_is_missing(tmp_path, capsys, uninterrupted):
     path = _spec(tmp_path, seconds=12.0)
     out = tmp_path / "out"
     folder = out / "results"
@@ -253,8 +255,8 @@ def test_resume_after_an_interrupted_campaign_runs_only_what_is_missing(tmp_path
         assert _bits_row(resumed[r["run"]]) == _bits_row(r)
     assert not any(folder.glob("part-*.parquet"))        # compacted into runs.parquet once complete
     # and the resumed table is the uninterrupted one
-    assert campaign([str(path), "--out", str(tmp_path / "whole"), "--workers", "2", "--quiet"]) == 0
-    assert _bits(results.load(tmp_path / "whole" / "results")) == _bits(table)
+    assert uninterrupted[0].read_text() == path.read_text()
+    assert _bits(uninterrupted[1]) == _bits(table)
 
 
 def _bits_row(row: dict) -> dict:
