@@ -1,5 +1,7 @@
-"""Every script in examples/ runs, in a short variant, against its own rov-vehicle (own store, own port), and
-prints figures that are true of the flight; bad input is one line and changes nothing."""
+"""Every script in examples/ runs, in a short variant, and prints figures that are true of the flight; bad input
+is one line and changes nothing. The scripts fly one after the other against one rov-vehicle of this module's
+own (own store, own port), as a user runs them against `make run`: each arms, flies and disarms, so each
+starts from where the one before left the vehicle, which is part of what they must handle."""
 from __future__ import annotations
 
 import re
@@ -18,12 +20,13 @@ NUMBER = r"([-+]?\d+(?:\.\d+)?)"
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture
-def vehicle(tmp_path):
-    """A rov-vehicle of its own (own store) at 10x on a free port, up and heard before the example starts
-    (a loaded machine can take tens of seconds to start one); yields the udpin URL the examples --connect to."""
+@pytest.fixture(scope="module")
+def vehicle(tmp_path_factory):
+    """A rov-vehicle of the module's own (own store) at 10x on a free port, up and heard before the first example
+    starts (a loaded machine can take tens of seconds to start one); yields the udpin URL the examples
+    --connect to."""
     port = free_port()
-    proc = start_vehicle(tmp_path / "store", port, "--no-zenoh")
+    proc = start_vehicle(tmp_path_factory.mktemp("examples") / "store", port, "--no-zenoh")
     url = f"udpin:127.0.0.1:{port}"
     try:
         with Vehicle(url, timeout=120) as v:
