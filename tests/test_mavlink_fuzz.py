@@ -8,6 +8,7 @@ from __future__ import annotations
 import gc
 import logging
 import math
+import random
 import socket
 import time
 import tracemalloc
@@ -34,62 +35,89 @@ class Out:
         self.frames.append(bytes(b))
 
 
-def hostile_messages(rng):
-    """Well-formed frames with hostile contents: NaN targets, broken missions, bad parameter writes."""
-    nan, inf = math.nan, math.inf
-    f = lambda: float(rng.choice([nan, inf, -inf, 1e38, -1e38, 0.0, rng.normal() * 1e3]))  # noqa: E731
-    i32 = lambda: int(rng.integers(-2**31, 2**31))  # noqa: E731
-    return [
-        M.MAVLink_set_position_target_local_ned_message(0, 1, 1, int(rng.integers(0, 30)), int(rng.integers(0, 65536)),
-                                                        f(), f(), f(), f(), f(), f(), f(), f(), f(), f(), f()),
-        M.MAVLink_set_position_target_global_int_message(0, 1, 1, int(rng.integers(0, 30)), int(rng.integers(0, 65536)),
-                                                         i32(), i32(), f(), f(), f(), f(), 0, 0, 0, f(), f()),
-        M.MAVLink_set_attitude_target_message(0, 1, 1, int(rng.integers(0, 256)), [f(), f(), f(), f()], f(), f(), f(), f()),
-        M.MAVLink_manual_control_message(1, int(rng.integers(-32768, 32768)), int(rng.integers(-32768, 32768)),
-                                         int(rng.integers(-32768, 32768)), int(rng.integers(-32768, 32768)), 0),
-        M.MAVLink_param_set_message(1, 1, bytes(rng.integers(0, 256, 16, dtype=np.uint8)), f(),
-                                    int(rng.integers(0, 12))),
-        # a real name with values out of its range (a value in range would rightly be set)
-        M.MAVLink_param_set_message(1, 1, b"FS_GCS_TIMEOUT", float(rng.choice([nan, inf, -inf, 1e38, -1.0])), 9),
-        M.MAVLink_param_set_message(1, 1, b"SYSID_SW_TYPE", f(), 2),
-        M.MAVLink_mission_count_message(1, 1, int(rng.integers(0, 65536)), int(rng.integers(0, 4))),
-        M.MAVLink_mission_item_int_message(1, 1, int(rng.integers(0, 65536)), int(rng.integers(0, 40)),
-                                           int(rng.integers(0, 65536)), 0, 1, f(), f(), f(), f(), i32(), i32(), f(), 0),
-        M.MAVLink_mission_request_int_message(1, 1, int(rng.integers(0, 65536)), int(rng.integers(0, 256))),
-        M.MAVLink_mission_set_current_message(1, 1, int(rng.integers(0, 65536))),
-        M.MAVLink_command_long_message(1, 1, int(rng.choice([176, 178, 115, 245, 511, 512, 510, 300, 17, 21,
-                                                             int(rng.integers(0, 65536))])),
-                                       0, f(), f(), f(), f(), f(), f(), f()),
-        M.MAVLink_request_data_stream_message(1, 1, int(rng.integers(0, 256)), int(rng.integers(0, 65536)), 1),
-        M.MAVLink_file_transfer_protocol_message(0, 1, 1, list(rng.integers(0, 256, 251, dtype=np.uint8))),
-        M.MAVLink_set_mode_message(1, int(rng.integers(0, 256)), int(rng.integers(0, 2**32))),
-        M.MAVLink_command_long_message(7, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0),     # another system's arm
-    ]
+class Draw:
+    """The fuzz's seeded draws (Python's random.Random: a scalar draw costs ~0.1 us, numpy's Generator ~2 us, and
+    the flood makes about two million of them)."""
+    EXTREMES = (math.nan, math.inf, -math.inf, 1e38, -1e38, 0.0)
+
+    def __init__(self, seed: int):
+        self.r = random.Random(seed)
+
+    def u(self, n: int) -> int:
+        """An integer in [0, n)."""
+        return self.r.randrange(n)
+
+    def i32(self) -> int:
+        return self.r.randrange(-2**31, 2**31)
+
+    def f(self) -> float:
+        """A float field: NaN, +-inf, +-1e38, 0 or an ordinary value, each kind equally likely."""
+        k = self.r.randrange(len(self.EXTREMES) + 1)
+        return self.EXTREMES[k] if k < len(self.EXTREMES) else self.r.gauss(0.0, 1e3)
+
+    def pick(self, values):
+        return values[self.r.randrange(len(values))]
+
+    def bytes(self, n: int) -> bytes:
+        return self.r.randbytes(n)
 
 
-def _ftp_open(rng) -> list:
+# Well-formed frames with hostile contents: NaN targets, broken missions, bad parameter writes. Each is a builder,
+# so a datagram draws only the messages it sends.
+HOSTILE = [
+    lambda d: M.MAVLink_set_position_target_local_ned_message(0, 1, 1, d.u(30), d.u(65536), *(d.f() for _ in range(11))),
+    lambda d: M.MAVLink_set_position_target_global_int_message(0, 1, 1, d.u(30), d.u(65536), d.i32(), d.i32(), d.f(),
+                                                               d.f(), d.f(), d.f(), 0, 0, 0, d.f(), d.f()),
+    lambda d: M.MAVLink_set_attitude_target_message(0, 1, 1, d.u(256), [d.f(), d.f(), d.f(), d.f()], d.f(), d.f(),
+                                                    d.f(), d.f()),
+    lambda d: M.MAVLink_manual_control_message(1, *(d.u(65536) - 32768 for _ in range(4)), 0),
+    lambda d: M.MAVLink_param_set_message(1, 1, d.bytes(16), d.f(), d.u(12)),
+    # a real name with values out of its range (a value in range would rightly be set)
+    lambda d: M.MAVLink_param_set_message(1, 1, b"FS_GCS_TIMEOUT", d.pick((math.nan, math.inf, -math.inf, 1e38, -1.0)), 9),
+    lambda d: M.MAVLink_param_set_message(1, 1, b"SYSID_SW_TYPE", d.f(), 2),
+    lambda d: M.MAVLink_mission_count_message(1, 1, d.u(65536), d.u(4)),
+    lambda d: M.MAVLink_mission_item_int_message(1, 1, d.u(65536), d.u(40), d.u(65536), 0, 1, d.f(), d.f(), d.f(),
+                                                 d.f(), d.i32(), d.i32(), d.f(), 0),
+    lambda d: M.MAVLink_mission_request_int_message(1, 1, d.u(65536), d.u(256)),
+    lambda d: M.MAVLink_mission_set_current_message(1, 1, d.u(65536)),
+    lambda d: M.MAVLink_command_long_message(1, 1, d.pick((176, 178, 115, 245, 511, 512, 510, 300, 17, 21, d.u(65536))),
+                                             0, *(d.f() for _ in range(7))),
+    lambda d: M.MAVLink_request_data_stream_message(1, 1, d.u(256), d.u(65536), 1),
+    lambda d: M.MAVLink_file_transfer_protocol_message(0, 1, 1, list(d.bytes(251))),
+    lambda d: M.MAVLink_set_mode_message(1, d.u(256), d.u(2**32)),
+    lambda d: M.MAVLink_command_long_message(7, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0),     # another system's arm
+]
+
+
+def _ftp_open(d: Draw) -> list:
     """An FTP OpenFileRO of a random path in a random session, never terminated."""
-    path = rng.choice([b"@PARAM/param.pck", b"@MISSION/mission.dat", b"/etc/passwd", b"\xff" * 40])
-    header = bytes([0, 0, int(rng.integers(0, 256)), 4, len(path), 0, 0, 0, 0, 0, 0, 0])
+    path = d.pick((b"@PARAM/param.pck", b"@MISSION/mission.dat", b"/etc/passwd", b"\xff" * 40))
+    header = bytes([0, 0, d.u(256), 4, len(path), 0, 0, 0, 0, 0, 0, 0])
     return list((header + path).ljust(251, b"\0"))
 
 
-def hostile_sequences(rng, names: list[str]):
-    """Protocol steps out of order: a lying MISSION_COUNT then items from the wrong end, FTP sessions opened
-    and never closed, PARAM_SET of every MAV_PARAM_TYPE for a real name, SETUP_SIGNING with a junk key."""
-    name = names[int(rng.integers(0, len(names)))].encode()
-    return [
-        M.MAVLink_mission_count_message(1, 1, int(rng.integers(1, 65536)), 0),
-        M.MAVLink_mission_item_int_message(1, 1, int(rng.integers(0, 65536)), 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 1.0, 0),
-        M.MAVLink_mission_ack_message(1, 1, int(rng.integers(0, 256)), 0),
-        M.MAVLink_file_transfer_protocol_message(0, 1, 1, _ftp_open(rng)),
-        M.MAVLink_param_set_message(1, 1, name, float(rng.choice([math.nan, math.inf, -math.inf, 1e38, -1e38])),
-                                    int(rng.integers(1, 11))),
-        M.MAVLink_setup_signing_message(1, 1, list(rng.integers(0, 256, 32, dtype=np.uint8)),
-                                        int(rng.integers(0, 2**48))),
-        M.MAVLink_param_request_list_message(1, 1),
-        M.MAVLink_mission_request_list_message(1, 1, 0),
-    ]
+# Protocol steps out of order: a lying MISSION_COUNT then items from the wrong end, FTP sessions opened and never
+# closed, PARAM_SET of every MAV_PARAM_TYPE for a real name (`name`), SETUP_SIGNING with a junk key.
+SEQUENCES = [
+    lambda d, name: M.MAVLink_mission_count_message(1, 1, 1 + d.u(65535), 0),
+    lambda d, name: M.MAVLink_mission_item_int_message(1, 1, d.u(65536), 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 1.0, 0),
+    lambda d, name: M.MAVLink_mission_ack_message(1, 1, d.u(256), 0),
+    lambda d, name: M.MAVLink_file_transfer_protocol_message(0, 1, 1, _ftp_open(d)),
+    lambda d, name: M.MAVLink_param_set_message(1, 1, name, d.pick((math.nan, math.inf, -math.inf, 1e38, -1e38)),
+                                                1 + d.u(10)),
+    lambda d, name: M.MAVLink_setup_signing_message(1, 1, list(d.bytes(32)), d.u(2**48)),
+    lambda d, name: M.MAVLink_param_request_list_message(1, 1),
+    lambda d, name: M.MAVLink_mission_request_list_message(1, 1, 0),
+]
+
+
+def hostile_messages(d: Draw) -> list:
+    return [build(d) for build in HOSTILE]
+
+
+def hostile_sequences(d: Draw, names: list[str]) -> list:
+    name = d.pick(names).encode()
+    return [build(d, name) for build in SEQUENCES]
 
 
 class FreshGroundStation:
@@ -133,27 +161,26 @@ class FreshGroundStation:
         return None
 
 
-def _flood(rng, mav, out, good, names, send) -> int:
+def _flood(d: Draw, mav, out, good, names, send) -> int:
     """Send one hostile datagram through send(data); returns how many were sent (1)."""
-    kind = rng.integers(0, 5)
+    kind = d.u(5)
     if kind == 0:                                      # random bytes
-        return send(rng.integers(0, 256, int(rng.integers(0, 300)), dtype=np.uint8).tobytes())
+        return send(d.bytes(d.u(300)))
     if kind == 1:                                      # a valid frame with flipped bits
-        frame = bytearray(good[int(rng.integers(0, len(good)))])
-        for _ in range(int(rng.integers(1, 4))):
-            frame[int(rng.integers(0, len(frame)))] ^= 1 << int(rng.integers(0, 8))
+        frame = bytearray(d.pick(good))
+        for _ in range(1 + d.u(3)):
+            frame[d.u(len(frame))] ^= 1 << d.u(8)
         return send(bytes(frame))
     if kind == 2:                                      # valid frames, hostile content
-        pool = hostile_messages(rng)
-        for i in rng.integers(0, len(pool), 4):
-            mav.send(pool[int(i)])
+        for _ in range(4):
+            mav.send(d.pick(HOSTILE)(d))
     elif kind == 3:                                    # protocol steps out of order
-        pool = hostile_sequences(rng, names)
-        for i in rng.integers(0, len(pool), 3):
-            mav.send(pool[int(i)])
+        name = d.pick(names).encode()
+        for _ in range(3):
+            mav.send(d.pick(SEQUENCES)(d, name))
     else:                                              # truncated or concatenated frames
-        frame = good[int(rng.integers(0, len(good)))]
-        return send(frame[:int(rng.integers(0, len(frame)))] + good[0])
+        frame = d.pick(good)
+        return send(frame[:d.u(len(frame))] + good[0])
     data = b"".join(out.frames)
     out.frames.clear()
     return send(data)
@@ -164,7 +191,7 @@ def test_fuzz_flood_changes_nothing_and_a_fresh_ground_station_still_flies_it(ca
     """100,000 hostile datagrams, every one read (the endpoint is drained after each batch, so the kernel
     drops none), with numpy's warnings as errors: a NaN reaching arithmetic would be a handler error."""
     caplog.set_level(logging.WARNING)
-    rng = np.random.default_rng(20240604)
+    d = Draw(20240604)
     v = SimulatedVehicle(eta=[0, 0, 2.0, 0, 0, 0])
     ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
     v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
@@ -181,7 +208,7 @@ def test_fuzz_flood_changes_nothing_and_a_fresh_ground_station_still_flies_it(ca
         out = Out()
         mav = M.MAVLink(out, 255, 190)
         good = []
-        for m in hostile_messages(rng) + hostile_sequences(rng, names):
+        for m in hostile_messages(d) + hostile_sequences(d, names):
             mav.send(m)
             good.append(out.frames.pop())
 
@@ -193,7 +220,7 @@ def test_fuzz_flood_changes_nothing_and_a_fresh_ground_station_still_flies_it(ca
         sent = 0
         while sent < N_DATAGRAMS:
             for _ in range(BATCH):
-                sent += _flood(rng, mav, out, good, names, send)
+                sent += _flood(d, mav, out, good, names, send)
             while ep.wait(0.0):                      # drain: every datagram of the batch is read
                 ep.poll(v.time_s)
             v.run(0.02)                               # one control tick and its poll
@@ -250,10 +277,9 @@ def test_ten_thousand_spoofed_source_ports_do_not_grow_memory():
     v = SimulatedVehicle()
     ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
     address = ep.links[0].local_address
-    rng = np.random.default_rng(7)
     out = Out()
     mav = M.MAVLink(out, 255, 190)
-    for m in (M.MAVLink_file_transfer_protocol_message(0, 1, 1, _ftp_open(rng)),
+    for m in (M.MAVLink_file_transfer_protocol_message(0, 1, 1, _ftp_open(Draw(7))),
               M.MAVLink_param_request_list_message(1, 1),
               M.MAVLink_mission_count_message(1, 1, 50, 0)):
         mav.send(m)
