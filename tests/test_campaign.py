@@ -277,12 +277,16 @@ def test_the_results_refuse_another_spec(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_local_cluster_listens_on_loopback_only():
+def test_the_local_cluster_listens_on_loopback_only_and_its_workers_start_with_the_experiments_loaded():
     import psutil
 
     from gcs_tools.lab.campaign.engine import Engine
     with Engine(workers=2) as engine:
         assert list(engine.map_unordered(abs, [-3, -4])) in ([(0, True, 3), (1, True, 4)], [(1, True, 4), (0, True, 3)])
+        # forked from the fork server that imported them (WORKER_PRELOAD), not importing them again (eval, a
+        # builtin, so the task itself imports nothing of ours)
+        loaded = engine.map_unordered(eval, ["'gcs_tools.lab.campaign.runs' in __import__('sys').modules"] * 2)
+        assert [value for _, _, value in loaded] == [True, True]
         me = psutil.Process()
         listening = [c.laddr for p in [me, *me.children(recursive=True)] for c in p.net_connections(kind="inet")
                      if c.status == psutil.CONN_LISTEN]

@@ -56,8 +56,15 @@ class Engine:
             # machine). The fork server is a fresh single-threaded process that imports the experiment's modules
             # once (WORKER_PRELOAD) and forks each worker from that clean state.
             if "forkserver" in multiprocessing.get_all_start_methods():
-                multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
                 dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"})
+                # distributed sets the fork server's preload list on its first get_mp_context() and would
+                # replace ours with its own (its packages only: each worker then imported the experiments
+                # itself, 2.2 s of CPU per worker measured): let it, then add ours to its list.
+                from multiprocessing import forkserver
+                from distributed.utils import get_mp_context
+                ctx = get_mp_context()
+                theirs = getattr(forkserver._forkserver, "_preload_modules", None) or []
+                ctx.set_forkserver_preload(list(dict.fromkeys([*theirs, *WORKER_PRELOAD])))
             self.cluster = LocalCluster(n_workers=self.workers or local_cores(), threads_per_worker=1,
                                         processes=True, host="127.0.0.1", scheduler_port=0,
                                         # the scheduler's HTTP server (health, and the dashboard if asked)
