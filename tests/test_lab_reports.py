@@ -8,11 +8,11 @@ import sys
 
 import pytest
 
-from gcs_tools.lab.cli import main
+from gcs_tools.lab.cli import main, parser
 from gcs_tools.lab.metrics import DEFINITIONS, ERROR_SIGN
 from gcs_tools.lab.paper import DOFS, fmt
-from gcs_tools.lab.report import DEFAULTS_LABEL, run_all
-from gcs_tools.lab.sweep import not_settled_cell, summary, sweep_run
+from gcs_tools.lab.report import DEFAULTS_LABEL, finite_json, run_all
+from gcs_tools.lab.sweep import jobs_for, not_settled_cell, summary, sweep_run
 
 
 def _run(tmp_path, name, *extra):
@@ -56,8 +56,15 @@ def test_sweep_report_json_and_rerun(tmp_path):
     assert data["not_settled"]["yaw"] == [r["size"] for r in data["runs"] if not r["settled"]]
     assert all(r["error_pct"] <= 1.0 for r in data["runs"] if r["settled"])
     assert f"{len(data['not_settled']['yaw'])} of 36" in text
-    _, again, _ = _run(tmp_path / "again", "sweep", *args)
-    assert again["avg_error_pct"] == data["avg_error_pct"]
+    # Reruns reproduce it: the averages are those of its rows, and every ninth set point flown again, here in
+    # this process and in the reverse order (nothing carried over from the run before it or from the worker
+    # that ran it), gives its row to the last bit.
+    assert summary({"yaw": data["runs"]})["avg_error_pct"] == data["avg_error_pct"]
+    rows = {r["size"]: r for r in data["runs"]}
+    again = jobs_for(parser().parse_args(["sweep", *args]))[::-9]
+    assert len(again) == 4
+    for job in again:
+        assert finite_json(sweep_run(job)) == rows[job["size"]], job["size"]
 
 
 def test_helix_report_and_json(tmp_path):
