@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import select
 import shutil
 import signal
 import socket
@@ -34,22 +35,29 @@ class DemoFailed(Exception):
     """A step that did not work; str() is the one-line reason."""
 
 
-def check_quiet(port: int, listen_s: float = 1.5) -> None:
-    """DemoFailed if udp 127.0.0.1:port is held by another program or already receives MAVLink (another
-    vehicle sending there): the demo's vehicle must be the only one its ground station hears."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError as e:
-            raise DemoFailed(f"udp port {port} is in use by another program ({e.strerror}); choose another --port "
-                             f"or leave it out for a free one") from None
-        s.settimeout(listen_s)
-        try:
+def check_quiet(ports: list[int], listen_s: float = 1.5) -> None:
+    """DemoFailed if a udp 127.0.0.1 port of `ports` is held by another program or already receives MAVLink
+    (another vehicle sending there): the demo's vehicle must be the only one its ground station hears. All the
+    ports are listened to at once, for listen_s (a vehicle sends its heartbeat every second)."""
+    socks = []
+    try:
+        for port in ports:
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            socks.append(s)
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError as e:
+                raise DemoFailed(f"udp port {port} is in use by another program ({e.strerror}); choose another "
+                                 f"--port or leave it out for a free one") from None
+        readable, _, _ = select.select(socks, [], [], listen_s)
+        if readable:
+            s = readable[0]
             _, sender = s.recvfrom(65535)
-        except TimeoutError:
-            return
-    raise DemoFailed(f"udp port {port} already receives from {sender[0]}:{sender[1]} (another vehicle?); choose "
-                     f"another --port or leave it out for a free one")
+            raise DemoFailed(f"udp port {s.getsockname()[1]} already receives from {sender[0]}:{sender[1]} "
+                             f"(another vehicle?); choose another --port or leave it out for a free one")
+    finally:
+        for s in socks:
+            s.close()
 
 
 def _tool(name: str) -> str:
@@ -150,8 +158,7 @@ class Demo:
 
 def fly(demo: Demo, radius: float, depth_per_turn: float, turns: float, speed: float) -> dict:
     """The steps: ready, record, GUIDED, arm, dive to 2 m, the helix, disarm, stop recording, plot."""
-    for port in (demo.port, demo.record_port):
-        check_quiet(port)
+    check_quiet([demo.port, demo.record_port])
     demo.start_vehicle()
     # A first start after installing compiles the vehicle's kernels before its first heartbeat: allow minutes.
     demo.say("waiting for the vehicle (its first start after an install compiles for a minute or more)")

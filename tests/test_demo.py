@@ -22,11 +22,12 @@ SMALL = ["--radius", "1", "--depth-per-turn", "0.3", "--speed", "0.4"]
 
 @pytest.fixture(scope="module")
 def other(tmp_path_factory):
-    """A vehicle already running: MAVLink to udp PORT, zenoh on ZENOH."""
+    """A vehicle already running as `make run` runs it (real time): MAVLink to udp PORT, zenoh on ZENOH. Up is
+    enough (its heartbeat): the demo must refuse or avoid it, not fly it."""
     port, zenoh = free_port(), f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
-    proc = start_vehicle(tmp_path_factory.mktemp("other") / "store", port, "--zenoh-listen", zenoh)
+    proc = start_vehicle(tmp_path_factory.mktemp("other") / "store", port, "--zenoh-listen", zenoh, speedup=1)
     gcs = Gcs(port)
-    gcs.wait_up()
+    gcs.ok("--timeout", "300", "status", timeout=330)        # its first heartbeat (a loaded machine: minutes)
     timeout_before = gcs.ok("param", "get", "FS_GCS_TIMEOUT")["value"]
     try:
         yield {"port": port, "zenoh": zenoh, "gcs": gcs, "fs_gcs_timeout": timeout_before}
