@@ -139,8 +139,12 @@ class Missions:
 
     def start(self, timeout: float | None = None) -> dict:
         """MISSION_START (armed only; the vehicle switches to AUTO from item 1). Sent once: a resent one arriving
-        later would restart the mission from item 1."""
-        return self.vehicle.command(M.MAV_CMD_MISSION_START, 0, 0, name="mission start", timeout=timeout, retry=False)
+        later would restart the mission from item 1. The MISSION_CURRENT heard before its ACK is forgotten: it
+        may be the previous mission's COMPLETE (the vehicle reports one until it starts the next), which
+        wait_mission_complete would take for this one's; every one sent after the ACK is about this start."""
+        result = self.vehicle.command(M.MAV_CMD_MISSION_START, 0, 0, name="mission start", timeout=timeout, retry=False)
+        self.vehicle.latest.pop("MISSION_CURRENT", None)
+        return result
 
     def home_item(self) -> Waypoint:
         """Item 0 for an upload: home from HOME_POSITION (GLOBAL frame, degrees, altitude m)."""
