@@ -131,8 +131,11 @@ def mavproxy_flows(loss: float, timeout: float) -> str:
                         while not mp._new.empty():           # what MAVProxy printed since the last expect
                             mp.lines.append(mp._new.get_nowait() or "")
                         said = [line for line in mp.lines if "waypoint" in line.lower() or "mission" in line.lower()]
+                        console = [line.split(" INFO ")[-1] for line in
+                                   (Path(tmp) / "vehicle.log").read_text().splitlines() if "ission" in line]
                         raise Failed(f"the vehicle did not store {N_ITEMS} items within {timeout:g} s; MAVProxy's "
-                                     f"last word on it: {said[-1].strip() if said else 'none'!r}")
+                                     f"last word on it: {said[-1].strip() if said else 'none'!r}; the vehicle's "
+                                     f"console: {console[-3:]}")
                     time.sleep(0.02)
             figures = [first, timed("params", fetch), timed("mission up", upload)]
             return (f"MAVProxy loss {loss * 100:3.0f} %: " + ", ".join(figures)
