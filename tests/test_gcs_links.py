@@ -6,6 +6,7 @@ Real rov-vehicle processes at --speedup 10 on loopback, real rov-gcs runs, a rea
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import subprocess
 import time
@@ -145,6 +146,7 @@ def _armed_after_recording(tmp_path, *record_options: str) -> tuple[bool, dict, 
         gcs.ok("arm")
         time.sleep(5.0)                      # only the recorder on the air
         armed = gcs.ok("status")["armed"]    # asked while the recorder still runs
+        rec.send_signal(signal.SIGINT)       # Ctrl-C: it stops, saves and prints its result (--duration is the cap)
         out = rec.stdout.read()
         rec.wait(60)
         return armed, (json.loads(out) if rec.returncode == 0 else {}), "".join(said.lines)
