@@ -78,7 +78,7 @@ def test_a_corrupt_file_is_moved_aside_and_reported(tmp_path, content):
 def test_a_stored_mission_the_checks_refuse_is_moved_aside(tmp_path):
     MissionStore(tmp_path).save(items(2)[:1] + (MissionItem.waypoint_ned(1, 0.0, 0.0, -3.0),))
     store = MissionStore(tmp_path)
-    assert len(Mission(ORIGIN, store)) == 0 and store.messages == ["Mission store corrupt, no mission"]
+    assert len(Mission(ORIGIN, store)) == 0 and store.messages == ["Stored mission refused by the checks, no mission"]
 
 
 def test_a_temp_file_left_by_a_killed_writer_is_removed_and_the_old_mission_kept(tmp_path):

@@ -187,7 +187,7 @@ def test_a_stored_mission_beyond_the_depth_limit_is_not_loaded_at_boot(tmp_path)
     v.params["NAV_DEPTH_MAX"] = 20.0
     v.reboot()
     assert len(v.autopilot.mission) == 0
-    assert "Mission store corrupt, no mission" in [e.text for e in v.autopilot.drain_events()]
+    assert "Stored mission refused by the checks, no mission" in [e.text for e in v.autopilot.drain_events()]
     v.params["NAV_DEPTH_MAX"] = 100.0
     v.autopilot.mission.set_items([home, MissionItem.waypoint_ned(1, 1.0, 0.0, 30.0)])
     v.reboot()

@@ -102,7 +102,9 @@ class Mission:
         items = store.load()
         problems = self.problems(items)
         if problems:
-            store.set_aside("holds a mission the checks refuse: " + "; ".join(r for r, _ in problems[:3]))
+            # a readable file the checks now refuse (e.g. NAV_DEPTH_MAX lowered since): not a corrupt store
+            store.set_aside("holds a mission the checks refuse: " + "; ".join(r for r, _ in problems[:3]),
+                            "Stored mission refused by the checks, no mission")
             return
         self.items = items
         self.current = 1 if len(items) > 1 else 0

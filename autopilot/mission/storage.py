@@ -72,7 +72,8 @@ class MissionStore:
             return
         fsync_directory(self.directory)
 
-    def set_aside(self, why: str) -> None:
-        """Move the file out of the way and report why."""
+    def set_aside(self, why: str, text: str = "Mission store corrupt, no mission") -> None:
+        """Move the file out of the way and report why: `why` in the log, `text` (a STATUSTEXT, <= 50
+        characters) to the ground station."""
         log.warning("%s: %s; %s; starting with no mission", self.path, why, move_aside(self.path))
-        self.messages.append("Mission store corrupt, no mission")
+        self.messages.append(text)
