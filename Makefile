@@ -22,6 +22,10 @@ install: $(STAMP)
 run: $(STAMP)
 	$(VENV)/bin/rov-vehicle $(ARGS)
 
+# The suite spends most of its time waiting on protocols paced in wall time (lossy links, GCS timeouts, vehicles
+# at 1x): one process used about one core of two (16 min). Three pytest-xdist workers, each running whole files
+# (module fixtures stay on one worker), take about 7.5 min on 2 cores. PYTEST_ARGS= runs it in one process.
+PYTEST_ARGS ?= -n 3 --dist loadfile
 test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
