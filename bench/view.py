@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from gcs_tools import processes
+
 BIN = Path(sys.executable).parent
 
 
@@ -37,13 +39,8 @@ def vehicle(tmp: Path, zenoh: str, speedup: str, duration: float | None = None) 
 
 
 def wait_listening(port: int, timeout: float = 120) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.2)
-    raise RuntimeError(f"nothing listens on {port}")
+    if not processes.wait_listening(port, timeout):
+        raise RuntimeError(f"nothing listens on {port}")
 
 
 def cpu_s(pid: int) -> float:

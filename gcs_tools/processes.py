@@ -3,6 +3,7 @@
     port = free_port()                                 # udp; free_port(socket.SOCK_STREAM) for tcp
     proc = start_logged([...], out / "vehicle.log")    # stdout and stderr into the log file
     stop(proc, recorder)                               # SIGTERM to all, then SIGKILL what is left after grace_s
+    wait_listening(port, timeout_s)                    # until a tcp server accepts on 127.0.0.1:port
 
 One home for these, because the demo (gcs_tools/demo.py), the viewer (gcs_tools/view/cli.py), the tests and
 the bench scripts all start and stop such processes.
@@ -20,6 +21,26 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def listening(port: int) -> bool:
+    """Whether something accepts TCP connections on 127.0.0.1:port now."""
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def wait_listening(port: int, timeout_s: float, poll_s: float = 0.2,
+                   proc: subprocess.Popen | None = None) -> bool:
+    """Until something accepts TCP connections on 127.0.0.1:port (True), timeout_s [s] passes or proc exits
+    (False)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc is not None and proc.poll() is not None:
+            return False
+        if listening(port):
+            return True
+        time.sleep(poll_s)
+    return False
 
 
 def start_logged(cmd: list[str], log_path: Path, **popen) -> subprocess.Popen:

@@ -16,7 +16,7 @@ import pytest
 
 from autopilot.geo import GeoOrigin
 from autopilot.telemetry import TelemetryPublisher
-from gcs_tools import record
+from gcs_tools import processes, record
 from tests.gcs_helpers import ROV_GCS, Lines, free_port, start_vehicle, stop_vehicle
 
 HOME = (47.397742, 8.545594, 0.0)
@@ -32,13 +32,8 @@ def rrd_batches(path) -> dict[str, list]:
 
 def wait_listening(port: int, timeout: float = 300) -> None:
     """Until something accepts TCP connections on 127.0.0.1:port (a vehicle's zenoh; a first start compiles)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.2)
-    raise AssertionError(f"nothing listens on port {port} within {timeout} s")
+    if not processes.wait_listening(port, timeout):
+        raise AssertionError(f"nothing listens on port {port} within {timeout} s")
 
 
 def translations(batches) -> tuple[np.ndarray, np.ndarray]:

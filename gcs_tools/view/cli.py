@@ -24,7 +24,7 @@ from pathlib import Path
 import rerun as rr
 import rerun_cli
 
-from gcs_tools import telemetry
+from gcs_tools import processes, telemetry
 from gcs_tools.view import blueprint, mission, scene, series
 from gcs_tools.view.columns import Columns
 
@@ -67,15 +67,11 @@ def _rerun_binary() -> str:
 
 
 def _wait_listening(proc: subprocess.Popen, port: int, log_path: Path) -> None:
-    deadline = time.monotonic() + VIEWER_START_S
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            lines = log_path.read_text(errors="replace").strip().splitlines() if log_path.exists() else []
-            raise ViewError(f"the Rerun viewer exited ({proc.returncode}): {lines[-1] if lines else 'no output'}")
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.1)
+    if processes.wait_listening(port, VIEWER_START_S, poll_s=0.1, proc=proc):
+        return
+    if proc.poll() is not None:
+        lines = log_path.read_text(errors="replace").strip().splitlines() if log_path.exists() else []
+        raise ViewError(f"the Rerun viewer exited ({proc.returncode}): {lines[-1] if lines else 'no output'}")
     proc.kill()
     raise ViewError(f"the Rerun viewer did not listen on port {port} within {VIEWER_START_S:.0f} s")
 
