@@ -19,6 +19,9 @@ import numpy as np
 from gcs_tools.client import DEFAULT_URL, GcsError, Vehicle
 
 
+SETTLED_M = 0.02    # depth span [m] over one vehicle second that counts as settled
+
+
 def sample_depth(v: Vehicle, seconds: float) -> np.ndarray:
     """Depth [m] from VFR_HUD (10 Hz of vehicle time: alt = -depth) for `seconds` of vehicle time."""
     v.wait_for(lambda s: "VFR_HUD" in s and "ATTITUDE" in s, what="telemetry")
@@ -46,6 +49,12 @@ def main() -> int:
             v.arm()
             v.set_depth(args.depth)
             v.wait_depth(args.depth, tol=0.1, timeout=300)
+            # The first reading inside the tolerance can come while the vehicle still descends (at --speedup 10
+            # on a loaded machine it went on to 0.13 m past it): let GUIDED settle, at most 30 vehicle seconds.
+            for _ in range(30):
+                recent = sample_depth(v, 1.0)
+                if np.ptp(recent) <= SETTLED_M and abs(recent[-1] - args.depth) <= 0.1:
+                    break
             entry = -v.latest["VFR_HUD"].alt       # the depth ALT_HOLD will hold
             v.set_mode("ALT_HOLD")                 # holds the depth it has on entry
             d = sample_depth(v, args.hold)
