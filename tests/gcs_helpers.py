@@ -2,11 +2,15 @@
 from __future__ import annotations
 
 import json
+import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
+
+from gcs_tools.client import Vehicle
 
 from gcs_tools.processes import free_port, start_logged, stop  # noqa: F401 (free_port: the tests import it from here)
 
@@ -65,3 +69,62 @@ class Lines:
                     return line
             time.sleep(0.1)
         raise AssertionError(f"no {text!r} within {timeout} s; got {self.lines}")
+
+
+class RecordedFlight:
+    """A rov-vehicle at --speedup 10 (depth 1 m, its store in `tmp`) on a command link and a second link, with
+    `rov-gcs record OUT --zenoh EP --tlog TLOG` on the second link, as the README's recipe has it:
+
+        with RecordedFlight(tmp, tmp / "flight.mcap", tmp / "flight.tlog") as f:
+            f.v.set_mode("GUIDED") ...        # gcs_tools.client.Vehicle on the command link
+            meta = f.stop_recorder()          # the recorder's --json summary, after SIGINT and exit 0
+
+    On entry the recorder is subscribed ("recording to"); on exit whatever still runs is stopped."""
+
+    def __init__(self, tmp: Path, out: Path, tlog_path: Path, connect_timeout: float = 20):
+        self.tmp, self.out, self.tlog = Path(tmp), Path(out), Path(tlog_path)
+        self.cmd_port, self.tlog_port = free_port(), free_port()
+        self.zenoh = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+        self.connect_timeout = connect_timeout
+        self.vehicle = self.recorder = self.v = None
+
+    def __enter__(self) -> "RecordedFlight":
+        self.vehicle = start_vehicle(self.tmp / "store", self.cmd_port, "--mavlink",
+                                     f"udpout:127.0.0.1:{self.tlog_port}", "--zenoh-listen", self.zenoh,
+                                     "--depth", "1")
+        try:
+            self.v = Vehicle(f"udpin:127.0.0.1:{self.cmd_port}", timeout=self.connect_timeout).connect()
+            self.recorder = subprocess.Popen([ROV_GCS, "--connect", f"udpin:127.0.0.1:{self.tlog_port}", "--json",
+                                              "record", str(self.out), "--zenoh", self.zenoh, "--tlog",
+                                              str(self.tlog)],
+                                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            self.err = Lines(self.recorder.stderr)
+            self.err.wait_for("recording to", 120)   # its session is up (it prints that once subscribed)
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def stop_recorder(self, timeout: float = 60) -> dict:
+        """Close the command link, SIGINT the recorder, assert it exits 0; its last stdout line (JSON)."""
+        self._close_link()
+        self.recorder.send_signal(signal.SIGINT)
+        self.recorder.wait(timeout)
+        self.err._thread.join(5)
+        out = self.recorder.stdout.read()
+        assert self.recorder.returncode == 0, self.err.lines
+        return json.loads(out.strip().splitlines()[-1])
+
+    def _close_link(self) -> None:
+        if self.v is not None:
+            v, self.v = self.v, None
+            v.close()
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self._close_link()
+        finally:
+            if self.recorder is not None and self.recorder.poll() is None:
+                self.recorder.kill()
+                self.recorder.wait()
+            stop_vehicle(self.vehicle)

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
-import socket
 import subprocess
 import sys
 import time
@@ -17,8 +15,7 @@ from matplotlib.image import imread
 from pymavlink import mavutil
 
 from gcs_tools import plot, record, tlog
-from gcs_tools.client import Vehicle
-from tests.gcs_helpers import ROV_GCS, Lines, free_port, start_vehicle, stop_vehicle
+from tests.gcs_helpers import ROV_GCS, RecordedFlight
 
 
 pytestmark = pytest.mark.slow    # rov-vehicle and rov-gcs subprocesses
@@ -29,36 +26,18 @@ RADIUS, DEPTH_PER_TURN = 1.0, 0.5
 def flight(tmp_path_factory):
     """Fly a helix while `rov-gcs record` runs; returns the paths of the recording and the tlog."""
     tmp = tmp_path_factory.mktemp("flight")
-    cmd_port, tlog_port, zenoh_port = free_port(), free_port(), free_port(socket.SOCK_STREAM)
-    zenoh = f"tcp/127.0.0.1:{zenoh_port}"
-    vehicle = start_vehicle(tmp / "store", cmd_port, "--mavlink", f"udpout:127.0.0.1:{tlog_port}",
-                            "--zenoh-listen", zenoh, "--depth", "1")
     rec_path, tlog_path = tmp / "flight.npz", tmp / "flight.tlog"
-    recorder = None
-    try:
-        with Vehicle(f"udpin:127.0.0.1:{cmd_port}", timeout=20) as v:
-            recorder = subprocess.Popen([ROV_GCS, "--connect", f"udpin:127.0.0.1:{tlog_port}", "--json", "record",
-                                         str(rec_path), "--zenoh", zenoh, "--tlog", str(tlog_path)],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            Lines(recorder.stderr).wait_for("recording to", 120)   # its session is up (the line it prints once
-            time.sleep(0.5)                                          # subscribed) before the flight
-            v.set_mode("GUIDED")
-            time.sleep(2.0)                        # GUIDED long enough to be recorded by a slow-starting recorder
-            v.arm()
-            helix = v.helix(radius=RADIUS, depth_per_turn=DEPTH_PER_TURN, turns=1, speed=0.3)
-            v.wait_mission_complete(timeout=60)
-            v.disarm()
-            time.sleep(0.5)
-        recorder.send_signal(signal.SIGINT)
-        out, err = recorder.communicate(timeout=30)
-        assert recorder.returncode == 0, err
-        yield {"rec": rec_path, "tlog": tlog_path, "meta": json.loads(out.strip().splitlines()[-1]),
-               "helix": helix, "dir": tmp}
-    finally:
-        if recorder is not None and recorder.poll() is None:
-            recorder.kill()
-            recorder.wait()
-        stop_vehicle(vehicle)
+    with RecordedFlight(tmp, rec_path, tlog_path) as f:
+        time.sleep(0.5)
+        f.v.set_mode("GUIDED")
+        time.sleep(2.0)                        # GUIDED long enough to be recorded by a slow-starting recorder
+        f.v.arm()
+        helix = f.v.helix(radius=RADIUS, depth_per_turn=DEPTH_PER_TURN, turns=1, speed=0.3)
+        f.v.wait_mission_complete(timeout=60)
+        f.v.disarm()
+        time.sleep(0.5)
+        meta = f.stop_recorder()
+        yield {"rec": rec_path, "tlog": tlog_path, "meta": meta, "helix": helix, "dir": tmp}
 
 
 def test_recording_holds_the_flight(flight):

@@ -4,8 +4,6 @@ both opened by Rerun's own `rerun mcap convert`; bad tlogs refused or converted 
 from __future__ import annotations
 
 import json
-import signal
-import socket
 import subprocess
 import time
 from pathlib import Path
@@ -18,8 +16,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from pymavlink import mavutil
 
 from gcs_tools import plot, record
-from gcs_tools.client import Vehicle
-from tests.gcs_helpers import ROV_GCS, Lines, free_port, start_vehicle, stop_vehicle
+from tests.gcs_helpers import ROV_GCS, RecordedFlight
 
 pytestmark = pytest.mark.slow
 RERUN = str(Path(rerun_cli.__file__).parent / "rerun")
@@ -36,40 +33,22 @@ def messages(path: Path) -> list[tuple]:
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("mcap")
-    cmd_port, tlog_port, zenoh_port = free_port(), free_port(), free_port(socket.SOCK_STREAM)
-    zenoh = f"tcp/127.0.0.1:{zenoh_port}"
-    vehicle = start_vehicle(tmp / "store", cmd_port, "--mavlink", f"udpout:127.0.0.1:{tlog_port}",
-                            "--zenoh-listen", zenoh, "--depth", "1")
     mcap_path, tlog_path = tmp / "flight.mcap", tmp / "flight.tlog"
-    truth = record.Recorder(1, zenoh)
-    recorder = None
-    try:
-        with Vehicle(f"udpin:127.0.0.1:{cmd_port}", timeout=30) as v:
-            recorder = subprocess.Popen([ROV_GCS, "--connect", f"udpin:127.0.0.1:{tlog_port}", "--json", "record",
-                                         str(mcap_path), "--zenoh", zenoh, "--tlog", str(tlog_path)],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            err = Lines(recorder.stderr)
-            err.wait_for("recording to", 120)
-            truth.start()
+    with RecordedFlight(tmp, mcap_path, tlog_path, connect_timeout=30) as f:
+        truth = record.Recorder(1, f.zenoh)
+        truth.start()
+        try:
             time.sleep(1.0)
-            v.set_mode("GUIDED")
-            v.arm()
-            v.helix(radius=1.0, depth_per_turn=0.5, turns=1, speed=0.3)
+            f.v.set_mode("GUIDED")
+            f.v.arm()
+            f.v.helix(radius=1.0, depth_per_turn=0.5, turns=1, speed=0.3)
             time.sleep(6.0)                               # some 60 s of flight at --speedup 10
-            v.disarm()                                    # an event the recorder has surely heard
+            f.v.disarm()                                  # an event the recorder has surely heard
             time.sleep(1.0)
-        recorder.send_signal(signal.SIGINT)
-        out, rest = recorder.communicate(timeout=60)
-        truth.stop()
-        assert recorder.returncode == 0, (err.lines, rest)
-        yield {"mcap": mcap_path, "tlog": tlog_path, "meta": json.loads(out.strip().splitlines()[-1]),
-               "truth": truth.arrays(), "tmp": tmp}
-    finally:
-        if recorder is not None and recorder.poll() is None:
-            recorder.kill()
-            recorder.wait()
-        truth.stop()
-        stop_vehicle(vehicle)
+            meta = f.stop_recorder()
+        finally:
+            truth.stop()
+        yield {"mcap": mcap_path, "tlog": tlog_path, "meta": meta, "truth": truth.arrays(), "tmp": tmp}
 
 
 def test_every_channel_has_a_foxglove_or_telemetry_schema_and_decodes(flight):
