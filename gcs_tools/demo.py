@@ -157,8 +157,8 @@ class Demo:
 
 
 def fly(demo: Demo, radius: float, depth_per_turn: float, turns: float, speed: float) -> dict:
-    """The steps: ready, record, GUIDED, arm, dive to 2 m, the helix, disarm, stop recording, plot."""
-    check_quiet([demo.port, demo.record_port])
+    """The steps: ready, record, GUIDED, arm, dive to 2 m, the helix, disarm, stop recording, plot. The ports
+    were found quiet (check_quiet) before the output directory was emptied."""
     demo.start_vehicle()
     # A first start after installing compiles the vehicle's kernels before its first heartbeat: allow minutes.
     demo.say("waiting for the vehicle (its first start after an install compiles for a minute or more)")
@@ -186,7 +186,8 @@ def fly(demo: Demo, radius: float, depth_per_turn: float, turns: float, speed: f
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m gcs_tools.demo", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory, emptied first (default demo-out)")
+    p.add_argument("--out", type=Path, default=Path("demo-out"),
+                   help="output directory, emptied once the ports are found free (default demo-out)")
     p.add_argument("--port", type=int, default=0, help="udp port the vehicle sends commands' MAVLink to "
                                                        "(default 0: a free one); the recorder's is a second free one")
     p.add_argument("--zenoh", default=None, metavar="ENDPOINT", help="the vehicle's zenoh endpoint (default: a free port)")
@@ -206,13 +207,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"demo: --sysid must be 1..255, got {args.sysid}", file=sys.stderr)
         return 2
     out = args.out
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
     port = args.port or free_port()
     record_port = free_port()
     while record_port == port:
         record_port = free_port()
+    try:
+        check_quiet([port, record_port])       # before anything changes: a refusal leaves the last demo's output
+    except DemoFailed as e:
+        print(f"demo: {e}", file=sys.stderr)
+        return 1
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
     zenoh = args.zenoh or f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
     demo = Demo(out, port, record_port, zenoh, args.sysid, args.speedup)
     previous = signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))

@@ -53,11 +53,16 @@ def test_make_demo_on_the_other_vehicles_zenoh_fails_loudly(other, tmp_path):
     _untouched(other)
 
 
-def test_demo_on_the_other_vehicles_port_refuses(other, tmp_path):
+def test_demo_on_the_other_vehicles_port_refuses_and_keeps_the_last_demos_output(other, tmp_path):
+    last = tmp_path / "d" / "plots" / "trajectory.png"     # what a demo before this one wrote
+    last.parent.mkdir(parents=True)
+    last.write_bytes(b"the last demo's figure")
     p = subprocess.run([sys.executable, "-m", "gcs_tools.demo", "--out", str(tmp_path / "d"), "--port",
                         str(other["port"]), *SMALL], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert p.returncode == 1
     assert f"udp port {other['port']} already receives from" in p.stderr and "--port" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert last.read_bytes() == b"the last demo's figure"  # a refusal changes nothing
     _untouched(other)
 
 
