@@ -29,7 +29,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,7 +40,7 @@ from gcs_tools.waypoints import Waypoint  # noqa: E402
 from tests.gcs_helpers import free_port, start_vehicle, stop_vehicle  # noqa: E402
 from tests.impairment import ImpairmentRelay  # noqa: E402
 from tests.test_mavlink_clients import MavProxy  # noqa: E402
-from tests.test_mavlink_fuzz import M, Out, _flood, hostile_messages, hostile_sequences  # noqa: E402
+from tests.test_mavlink_receive_budget import flood_pool  # noqa: E402
 
 LOCAL_NED, NAV_WAYPOINT = 1, 16
 N_ITEMS = 50
@@ -147,22 +146,6 @@ def mavproxy_flows(loss: float, timeout: float) -> str:
 
 
 # ---- the hostile peer --------------------------------------------------------------------------------------
-def flood_pool(n: int, seed: int = 16) -> list[bytes]:
-    """n hostile datagrams from the fuzz test's generator (seeded)."""
-    rng = np.random.default_rng(seed)
-    out = Out()
-    mav = M.MAVLink(out, 255, 190)
-    good = []
-    names = ["FS_GCS_TIMEOUT", "WPNAV_SPEED", "SYSID_SW_TYPE", "MAV_LINK_BPS", "STAT_BOOTCNT"]
-    for m in hostile_messages(rng) + hostile_sequences(rng, names):
-        mav.send(m)
-        good.append(out.frames.pop())
-    pool: list[bytes] = []
-    while len(pool) < n:
-        _flood(rng, mav, out, good, names, lambda data: pool.append(data) or 1)
-    return pool
-
-
 class SimClock:
     """Reads the vehicle's ATTITUDE time_boot_ms from the raw MAVLink 2 frames of a udpout link (no full
     parse: at --speedup max the link carries thousands of messages per wall second)."""

@@ -194,6 +194,7 @@ def test_fuzz_flood_changes_nothing_and_a_fresh_ground_station_still_flies_it(ca
     d = Draw(20240604)
     v = SimulatedVehicle(eta=[0, 0, 2.0, 0, 0, 0])
     ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    v.params.set("MAV_RX_PEER_MAX", 0)         # every datagram parsed: the receive budget would drop most
     v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -276,6 +277,7 @@ def test_ten_thousand_spoofed_source_ports_do_not_grow_memory():
     the per-peer state stays capped, so traced memory after 10,000 ports is what it was after 1,000."""
     v = SimulatedVehicle()
     ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    v.params.set("MAV_RX_PEER_MAX", 0)         # every port becomes a peer (the budget would drop most)
     address = ep.links[0].local_address
     out = Out()
     mav = M.MAVLink(out, 255, 190)
@@ -342,6 +344,7 @@ def test_at_max_speed_frames_are_read_within_the_simulated_time_bound(monkeypatc
     monkeypatch.setattr(endpoint_module, "RECEIVE_INTERVAL_S", 1e9)
     v = SimulatedVehicle()
     ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    v.params.set("MAV_RX_PEER_MAX", 0)         # every datagram parsed: the receive budget would drop most
     v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))

@@ -7,8 +7,8 @@ parameters, missions and MAVFTP.
 
 `host` offers `autopilot` (replaced on reboot), `time_s` (simulated seconds since boot) and `reboot()`.
 `poll(t)` never blocks and does bounded work: at most RECEIVE_BUDGET frames per link (the sockets looked at
-as RECEIVE_INTERVAL_S and RECEIVE_MAX_SIM_S say), PARAMS_PER_POLL
-parameter values, and the telemetry that fell due at simulated time t. `wait(timeout)` lets a paced host
+as RECEIVE_INTERVAL_S and RECEIVE_MAX_SIM_S say; a source sending more than a ground station does is parsed
+at most MAV_RX_PEER_MAX frames per wall second, receive_budget.py), PARAMS_PER_POLL parameter values, and the telemetry that fell due at simulated time t. `wait(timeout)` lets a paced host
 answer a ground station between control ticks (at the current simulated time) instead of sleeping. Anything a client sends that is
 malformed, aimed at another system, unsigned (when signing is on), out of range or NaN is dropped or
 refused with an answer saying why; it never raises into the control loop and never changes state.
@@ -46,6 +46,7 @@ RECEIVE_MAX_SIM_S = 0.1
 STATUSTEXT_LEN = 50
 STATUSTEXT_MAX_CHUNKS = 4
 REFUSAL_REPEAT_S = 1.0       # the same refusal text at most once a second (wall time)
+THROTTLE_REPORT_S = 10.0     # "datagrams dropped over MAV_RX_PEER_MAX" at most this often per link (wall time)
 # Allowed without a valid signature when signing is on (ArduPilot's accept_unsigned_callback lets
 # RADIO_STATUS through; a heartbeat only makes the peer known, it does not reset the GCS failsafe).
 UNSIGNED_OK = frozenset({"HEARTBEAT", "RADIO_STATUS"})
@@ -86,6 +87,7 @@ class MavlinkEndpoint:
             raise
         self.streams = {link: StreamScheduler(messages.BUILDERS) for link in self.links}
         self.budgets = {link: LinkBudget() for link in self.links}     # MAV_LINK_BPS, one bucket per link
+        self._throttle_reported = {link: (-float("inf"), 0) for link in self.links}   # wall time, throttled
         self.params_protocol = ParamProtocol()
         self.missions = MissionProtocol(self.system, COMPONENT, clock)
         self.ftp = FtpServer()
@@ -155,13 +157,27 @@ class MavlinkEndpoint:
                 link.flush()
 
     def _receive(self, t: float) -> None:
+        rate = self.params["MAV_RX_PEER_MAX"]
         for link in self.links:
+            link.receive_budget.set_rate(rate)
             for peer, msg, trusted in link.receive(RECEIVE_BUDGET):
                 try:
                     self._dispatch(link, peer, msg, trusted, t)
                 except Exception as exc:   # noqa: BLE001 - a bad message must never stop the vehicle
                     self.counts["handler_errors"] += 1
                     self.last_error = f"{msg.get_type()}: {exc!r}"
+            if link.stats.throttled != self._throttle_reported[link][1]:
+                self._report_throttling(link)
+
+    def _report_throttling(self, link) -> None:
+        """A WARNING STATUSTEXT to every link: this link dropped datagrams over its receive budget."""
+        now = self.clock()
+        at, reported = self._throttle_reported[link]
+        if now - at < THROTTLE_REPORT_S:
+            return
+        self._throttle_reported[link] = (now, link.stats.throttled)
+        self.statustext(M.MAV_SEVERITY_WARNING, f"{link.url}: {link.stats.throttled - reported} datagrams over "
+                        f"MAV_RX_PEER_MAX dropped ({link.stats.throttled} in all)")
 
     def wait(self, timeout: float) -> bool:
         """Block up to timeout [s, wall time] until some link has bytes to read; True if one has.

@@ -16,8 +16,10 @@ at once.
 
 Everything here is non-blocking and bounded: `receive(budget)` handles at most `budget` frames per call;
 what a flooding peer sends beyond that waits in (or overflows) the kernel's socket buffer, so a flood
-cannot stall the control loop. Malformed frames, bad CRCs, unknown message ids and bad signatures are
-counted in `LinkStats` and dropped.
+cannot stall the control loop. Per wall second, `receive_budget` (receive_budget.py, MAV_RX_PEER_MAX) parses
+only so many frames from sources that send more than a ground station does; their other datagrams are read
+and dropped unparsed (`LinkStats.throttled`), so a flood cannot take the vehicle's CPU either. Malformed
+frames, bad CRCs, unknown message ids and bad signatures are counted in `LinkStats` and dropped.
 
 Signing (MAVLink 2 message signing, signing.py): with a key, every frame we send is signed; incoming
 signed frames are checked by the shared `Signing` state (hash first, then the timestamp). Frames whose
@@ -37,10 +39,12 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink.framing import FrameEncoder
+from autopilot.mavlink.receive_budget import ReceiveBudget, SourceBucket
 from autopilot.mavlink.signing import Signing
 
 SCHEMES = ("udpout", "udpin", "tcpin")
-MAX_PEERS_PER_LINK = 16          # a spoofing flood of source addresses evicts the stalest peer
+MAX_PEERS_PER_LINK = 16          # a spoofing flood of source addresses evicts the stalest peer without standing
+MAX_WAITING_SOURCES = 256        # unknown UDP sources earning standing before they become peers (oldest forgotten)
 UDP_PEER_TIMEOUT_S = 60.0        # an udpin peer silent this long (wall time) is forgotten
 TCP_SEND_BUFFER_MAX = 256 * 1024  # bytes queued for a slow TCP peer before frames are dropped
 TCP_READ_CHUNK = 16 * 1024
@@ -52,7 +56,8 @@ class LinkStats:
     """What a link has seen since it opened. datagrams and bytes_in count what was read, the rest count
     frames: sent, dropped_frames (socket or TCP queue full, peer forgotten while its frames were queued) and
     send_errors (the message could not be packed, or the write failed) whether a frame went alone or in a
-    held datagram."""
+    held datagram. throttled counts datagrams read and dropped unparsed, and TCP reads put off, because
+    their source was over its receive budget (MAV_RX_PEER_MAX, receive_budget.py)."""
     datagrams: int = 0
     bytes_in: int = 0
     messages: int = 0
@@ -64,6 +69,7 @@ class LinkStats:
     bytes_out: int = 0
     send_errors: int = 0
     dropped_frames: int = 0
+    throttled: int = 0
 
 
 def parse_url(url: str) -> tuple[str, str, int]:
@@ -91,7 +97,8 @@ def parse_url(url: str) -> tuple[str, str, int]:
 class Peer:
     """One ground station on one link: its parser, the encoder that packs our frames for it, what it speaks."""
 
-    def __init__(self, link: "Link", address, system: int, component: int, signing: Signing | None):
+    def __init__(self, link: "Link", address, system: int, component: int, signing: Signing | None,
+                 bucket: SourceBucket | None = None):
         self.link = link
         self.address = address
         self.parser = mavlink.MAVLink(None)
@@ -100,6 +107,9 @@ class Peer:
         self.mavlink1 = False     # True while the peer's last frame was MAVLink 1
         self.gcs_system: int | None = None   # the source system id the peer uses
         self.last_heard = time.monotonic()
+        self.bucket = bucket if bucket is not None else SourceBucket(self.last_heard)   # its receive budget
+        self.deferred = False     # TCP: its last read was put off by the receive budget
+        self.paid_by = 1          # TCP: who paid for its last read (receive_budget.OWN or SHARED)
         self.closed = False
 
     def send(self, msg) -> bool:
@@ -146,6 +156,7 @@ class Link:
         self.component = component
         self.signing = signing
         self.stats = LinkStats()
+        self.receive_budget = ReceiveBudget()     # off until the endpoint sets MAV_RX_PEER_MAX
         self.peers: list[Peer] = []
         self.held = False          # between hold() and flush(): frames are queued, not yet written
 
@@ -232,6 +243,7 @@ class _UdpLink(Link):
         super().__init__(url, system, component, signing)
         self.sock = sock
         self._by_address: dict = {}
+        self._waiting: dict = {}                 # address -> SourceBucket of a source not yet admitted
         self._outbox: dict[Peer, list] = {}      # peer -> [frames queued while held, how many]
         # Asked before reading: most polls find nothing, and poll(0) says so for a third of the cost of a
         # recvfrom that raises BlockingIOError. It also reports POLLERR (a pending ICMP error) unasked.
@@ -242,12 +254,15 @@ class _UdpLink(Link):
     def local_address(self):
         return self.sock.getsockname()
 
-    def _peer(self, address) -> Peer:
+    def _peer(self, address, bucket: SourceBucket | None = None) -> Peer:
         peer = self._by_address.get(address)
         if peer is None:
             if len(self.peers) >= MAX_PEERS_PER_LINK:
-                self._forget(min(self.peers, key=lambda p: p.last_heard))
-            peer = Peer(self, address, self.system, self.component, self.signing)
+                # a flood of spoofed addresses evicts its own peers first: a quiet ground station has standing
+                now = time.monotonic()
+                flooders = [p for p in self.peers if not self.receive_budget.has_standing(p.bucket, now)]
+                self._forget(min(flooders or self.peers, key=lambda p: p.last_heard))
+            peer = Peer(self, address, self.system, self.component, self.signing, bucket)
             self.peers.append(peer)
             self._by_address[address] = peer
         return peer
@@ -309,11 +324,37 @@ class _UdpLink(Link):
                 continue
             self.stats.datagrams += 1
             self.stats.bytes_in += len(data)
-            peer = self._peer(address)
-            taken += max(1, self._parse(peer, data, budget - taken, out))
+            peer = self._by_address.get(address)
+            rb = self.receive_budget
+            if rb.rate:
+                bucket = self._waiting.get(address) if peer is None else peer.bucket
+                if bucket is None:
+                    bucket = SourceBucket(time.monotonic())
+                paid_by = rb.admit(bucket)
+                if not paid_by:
+                    self.stats.throttled += 1
+                    taken += 1
+                    if peer is None:
+                        self._wait(address, bucket)
+                    continue
+                if peer is None:
+                    self._waiting.pop(address, None)
+                    peer = self._peer(address, bucket)
+                n = max(1, self._parse(peer, data, budget - taken, out))
+                rb.charge(bucket, n, paid_by)
+            else:
+                peer = peer or self._peer(address)
+                n = max(1, self._parse(peer, data, budget - taken, out))
+            taken += n
             _reset_parser(peer.parser)
         self._expire()
         return out
+
+    def _wait(self, address, bucket: SourceBucket) -> None:
+        """Remember an unknown source's bucket while it earns standing (bounded: the oldest is forgotten)."""
+        if address not in self._waiting and len(self._waiting) >= MAX_WAITING_SOURCES:
+            del self._waiting[next(iter(self._waiting))]
+        self._waiting[address] = bucket
 
     def _expire(self) -> None:
         pass
@@ -443,6 +484,12 @@ class TcpInLink(Link):
             if taken >= budget:
                 break
             self._flush(peer)
+            rb = self.receive_budget
+            peer.paid_by = rb.admit(peer.bucket, charge_refused=False)
+            peer.deferred = not peer.paid_by
+            if peer.deferred:          # left in the kernel: TCP's flow control slows the sender down
+                self.stats.throttled += 1
+                continue
             try:
                 data = self._conn[peer].recv(TCP_READ_CHUNK)
             except (BlockingIOError, InterruptedError):
@@ -455,17 +502,23 @@ class TcpInLink(Link):
                 self._drop(peer)
                 continue
             self.stats.bytes_in += len(data)
-            taken += self._parse(peer, data, budget - taken, out)
+            n = self._parse(peer, data, budget - taken, out)
+            rb.charge(peer.bucket, n, peer.paid_by)
+            taken += n
             # Frames past the budget stay in the parser; drain them next call without new bytes.
         for peer in list(self.peers):
             if taken >= budget:
                 break
-            if peer.parser.buf_len() > 0:
-                taken += self._parse(peer, b"", budget - taken, out)
+            if peer.parser.buf_len() > 0 and not peer.deferred:
+                n = self._parse(peer, b"", budget - taken, out)
+                self.receive_budget.charge(peer.bucket, n, peer.paid_by)
+                taken += n
         return out
 
     def sockets(self) -> list:
-        return [self.sock, *self._conn.values()]
+        """The listening socket and every connection but those put off by the receive budget (a poll
+        looks at them again anyway; select() on them would wake the loop for bytes it must not read)."""
+        return [self.sock, *(conn for peer, conn in self._conn.items() if not peer.deferred)]
 
     def close(self) -> None:
         for peer in list(self.peers):

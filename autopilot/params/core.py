@@ -40,6 +40,13 @@ PARAMS: tuple[ParamDef, ...] = (
              description="Bytes per second each MAVLink link may carry (0: no cap; 960 is a 9600-baud radio). "
                          "Telemetry streams are throttled to fit; HEARTBEAT, command ACKs and protocol replies "
                          "are always sent and count against the budget."),
+    # No ArduPilot counterpart (its links are serial ports: a flood is bounded by the baud rate). Over UDP a
+    # peer can send 10,000 datagrams a second; see autopilot/mavlink/receive_budget.py.
+    ParamDef(name="MAV_RX_PEER_MAX", type=INT32, default=500, min=0, max=1_000_000, units="Hz",
+             description="Frames per wall second the vehicle parses from one MAVLink source (UDP address or TCP "
+                         "connection) that sends more than a ground station does (0: no cap). A quiet source is "
+                         "served in full; sources over it share this many frames per second per link, and the "
+                         "rest are dropped unparsed, counted and reported by STATUSTEXT."),
     # Older ArduPilot (ArduSub 3.x/4.0) had SYSID_SW_TYPE, 40 for ArduSub; QGC's APM plugin names it as the
     # parameter that marks the autopilot component (getDefaultComponentIdParam). Harmless, so kept.
     ParamDef(name="SYSID_SW_TYPE", type=INT8, default=40, min=0, max=127, units="",
