@@ -108,9 +108,20 @@ def test_mavproxy_param_fetch_at_30_percent_loss_gets_the_full_list_with_the_veh
         mp.send("param fetch")
         n = int(mp.expect(r"Received (\d+) parameters", timeout=90).group(1))
         took = time.monotonic() - t0
+        # MAVProxy keeps one parameter table per (sysid, compid) and fetches on its own at connect too, so the
+        # "Received" line seen may belong to another table or fetch than the one `param save` writes (seen once
+        # in CI: "Saved 0"). Ask the table that is saved; if it is short, fetch again, as a MAVProxy user would.
+        for _ in range(2):
+            mp.send("param status")
+            have, count = map(int, mp.expect(r"Have (\d+)/(\d+) params").groups())
+            if have == count == n:
+                break
+            print(f"\nMAVProxy's table holds {have}/{count} after 'Received {n}': fetching again\n" + mp.tail(40))
+            mp.send("param fetch")
+            n = int(mp.expect(r"Received (\d+) parameters", timeout=90).group(1))
         saved = tmp_path / "mavproxy.parm"
         mp.send(f"param save {saved}")
-        assert int(mp.expect(r"Saved (\d+) parameters to " + re.escape(str(saved))).group(1)) == n
+        assert int(mp.expect(r"Saved (\d+) parameters to " + re.escape(str(saved))).group(1)) == n, mp.tail(60)
     finally:
         mp.close()
     with lossy.rv.lock:
