@@ -450,10 +450,11 @@ def test_a_sample_batch_hook_changes_nothing_in_the_run():
     assert len(imu) == pytest.approx(7.0 * 50, abs=2) and imu == sorted(imu)
 
 
-def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_tick():
-    """rov-gcs record and view subscribe to the bundle key: the vehicle then puts one bundle per control tick
-    (plus the events on their key) instead of one frame per topic, and the frames in it are the topics' own,
-    every sequence number in order."""
+def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_bundle_period():
+    """rov-gcs record and view subscribe to the bundle key: the vehicle then puts one bundle per BUNDLE_PERIOD_S of
+    simulated time (five control ticks; plus the events on their key) instead of one frame per topic, and the
+    frames in it are the topics' own, every sequence number in order."""
+    from autopilot.telemetry.publisher import BUNDLE_PERIOD_S
     from sim.sitl import SimulatedVehicle
     from sim.sitl.telemetry import MATCH_REFRESH_S, attach_telemetry
     endpoint = free_endpoint()
@@ -478,8 +479,8 @@ def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_tick():
     finally:
         sub.close()
         close()
-    assert bundles == pytest.approx(200, abs=2) and puts <= bundles + 10     # events go on their key too
-    assert frames > 12 * bundles                                               # ~14 frames a tick in one put
+    assert bundles == pytest.approx(4.0 / BUNDLE_PERIOD_S, abs=1) and puts <= bundles + 10   # events: own key too
+    assert frames > 12 * 200                                                   # ~14 frames a tick, 200 ticks
     by_topic: dict = {}
     for m in got:
         by_topic.setdefault(m.topic, []).append(m.seq)

@@ -23,12 +23,13 @@ import numpy as np
 
 from autopilot.control.allocation import DOF_NAMES
 from autopilot.control.control_law import BAD_SHAPE, N_CFG, OK, control_law
-from autopilot.control.pid import N_GAINS, N_STATE, PID
+from autopilot.control.pid import N_GAINS, N_STATE, PID, S_D, S_INTEG, S_P
 from autopilot.control.setpoint import _NAN6
 
 _TRANS_AXES = ("X", "Y", "Z")
 _ROT_AXES = ("RLL", "PIT", "YAW")
 _ROT_RATE_MAX = ("ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX")
+_PID_TERMS = [S_P, S_INTEG, S_D]      # PID.p, .i, .d in a state row
 
 
 @dataclass(frozen=True)
@@ -158,9 +159,12 @@ class Controller:
     @property
     def outputs(self) -> ControlOutputs:
         """Per-DOF telemetry of the last update (built on demand, off the hot path); nan where a loop is idle."""
-        pids = self.pids
+        states = self._rows[self.structure][1]           # the rows of self.pids' states, (6, N_STATE)
         m = np.where(self._active, self._M, np.nan)      # wrench scale of the active loops, nan elsewhere
-        return ControlOutputs(target=np.array(self._target), error=m / m * np.array(self._error),
-                              p=m * np.array([p.p for p in pids]), i=m * np.array([p.i for p in pids]),
-                              d=m * np.array([p.d for p in pids]), ff=m / m * np.array(self._ff),
-                              tau=np.array(self._tau))
+        rows = np.empty((7, 6))                          # one fresh array, handed out as its rows
+        rows[0] = self._target
+        np.multiply(m / m, self._error, out=rows[1])
+        np.multiply(m, states[:, _PID_TERMS].T, out=rows[2:5])
+        np.multiply(m / m, self._ff, out=rows[5])
+        rows[6] = self._tau
+        return ControlOutputs(*rows)

@@ -14,6 +14,7 @@ import atexit
 import json
 import logging
 import math
+import struct
 import weakref
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,13 +22,16 @@ from typing import Sequence
 
 import zenoh
 
-from .encoding import FrameWriter, encode_bundle
+from .block import FrameBlock
+from .encoding import BUNDLE_HEADER, BUNDLE_MAGIC, BUNDLE_VERSION, FrameWriter
 from .topics import BY_NAME, TOPICS, bundle_key, key, topic as lookup
 
 log = logging.getLogger(__name__)
 
 DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
 _LOGGED_ERRORS = 5  # per topic; later failures are only counted
+_LENGTH = struct.Struct("<I")   # a bundled frame's length (encoding.encode_bundle)
+BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (docs/telemetry.md, "The bundle")
 _RATE_SLACK = 1e-3  # fraction of a period: samples due "at" the period boundary are not lost to rounding
 
 
@@ -107,12 +111,13 @@ class TelemetryPublisher:
     sysid: the MAVLink system id, 1..255; it keeps several vehicles on one zenoh network apart.
     listen, connect: zenoh endpoints; config_file: a zenoh JSON5 file (see build_config).
     enabled=False opens nothing: publish() returns False, close() does nothing.
+    bundle_period_s: simulated seconds of frames per bundle put (flush with a time; 0 = a put per flush).
     Use as a context manager or call close(); an atexit hook closes a session left open, because an
     open zenoh session can keep the interpreter from exiting.
     """
 
     def __init__(self, sysid: int, listen: Sequence[str] = DEFAULT_LISTEN, connect: Sequence[str] = (),
-                 config_file: str | Path | None = None, enabled: bool = True):
+                 config_file: str | Path | None = None, enabled: bool = True, bundle_period_s: float = BUNDLE_PERIOD_S):
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be an integer 1..255, got {sysid!r}")
         self.sysid = sysid
@@ -120,7 +125,10 @@ class TelemetryPublisher:
         self._session = None
         self._channels: dict[str, _Channel] = {}
         self._bundle_pub = None
-        self._bundle: list[bytes] | None = None     # frames waiting for flush() while bundling
+        self._bundle: list[bytes] | None = None     # length-prefixed frames waiting for flush() while bundling
+        self._bundle_count = 0                      # frames in it
+        self._bundle_t0 = math.nan                  # simulated time of the first flush() call it has waited
+        self.bundle_period_s = bundle_period_s
         self.bundles_sent = 0
         self.puts = 0            # zenoh puts so far (a frame on its key or a bundle): what a subscriber costs
         if not self.enabled:
@@ -158,25 +166,63 @@ class TelemetryPublisher:
             if topic not in BY_NAME:
                 lookup(topic)  # raises the ValueError that names the known topics
             return False  # disabled or closed
-        if ch.period and time_s >= ch.last_t and time_s < ch.next_due - _RATE_SLACK * ch.period:
-            ch.stats.skipped += 1
+        if self._skip(ch, time_s):
             return False
         if ch.writer.topic.text:
             *numbers, text = values
             payload = ch.writer.encode(time_s, ch.seq, numbers, str(text))
         else:
             payload = ch.writer.encode(time_s, ch.seq, values)
+        self._advance(ch, time_s)
+        if self._bundle is not None:
+            self._bundle += (_LENGTH.pack(len(payload)), payload)
+            self._bundle_count += 1
+        return self._send(ch, time_s, payload)
+
+    def publish_block(self, block: FrameBlock, time_s: float) -> int:
+        """Send the frames of block's topics at simulated time_s [s], each as publish() would (rate limit, sequence,
+        own key and bundle); the caller has written their values into the block. The frames are encoded together
+        (FrameBlock.encode) when every topic is due, as at every control tick; otherwise the due ones are encoded
+        one by one from the block's values. Returns the number of frames sent."""
+        channels = [self._channels.get(name) for name in block.names]
+        if None in channels:
+            for name in block.names:
+                lookup(name)            # an unknown topic raises; a known one means disabled or closed
+            return 0
+        skip = [self._skip(ch, time_s) for ch in channels]
+        if any(skip):
+            return sum(self.publish(name, time_s, block.view(name)) for name, s in zip(block.names, skip) if not s)
+        entries = block.encode(time_s, [ch.seq for ch in channels])
+        for ch in channels:
+            self._advance(ch, time_s)
+        if self._bundle is not None:
+            self._bundle.append(entries)
+            self._bundle_count += len(channels)
+        return sum(self._send(ch, time_s, block.frame(k) if ch.direct else b"") for k, ch in enumerate(channels))
+
+    @staticmethod
+    def _skip(ch: _Channel, time_s: float) -> bool:
+        """Whether the topic's rate limit holds back a frame at time_s (counted as skipped)."""
+        if ch.period and time_s >= ch.last_t and time_s < ch.next_due - _RATE_SLACK * ch.period:
+            ch.stats.skipped += 1
+            return True
+        return False
+
+    @staticmethod
+    def _advance(ch: _Channel, time_s: float) -> None:
+        """A frame at time_s was encoded: the topic's schedule moves on."""
         # Keep the average rate when samples come faster than it, restart the schedule after a gap
         # or when time goes backwards (a reset of the simulation).
         due = ch.next_due + ch.period
         ch.next_due = due if ch.last_t <= time_s < due else time_s + ch.period
         ch.last_t = time_s
-        if self._bundle is not None:
-            self._bundle.append(payload)
-            if not ch.direct:
-                ch.seq = (ch.seq + 1) & 0xFFFFFFFF
-                ch.stats.sent += 1
-                return True
+
+    def _send(self, ch: _Channel, time_s: float, payload: bytes) -> bool:
+        """Count an encoded frame as sent: put it on its own key when ch.direct (the bundle already has it)."""
+        if self._bundle is not None and not ch.direct:
+            ch.seq = (ch.seq + 1) & 0xFFFFFFFF
+            ch.stats.sent += 1
+            return True
         self.puts += 1
         try:
             ch.publisher.put(payload)
@@ -205,21 +251,33 @@ class TelemetryPublisher:
         for name, ch in self._channels.items():
             ch.direct = name in direct or name == "events" or not bundle
         if bundle and self._bundle is None:
-            self._bundle = []
+            self._bundle, self._bundle_count, self._bundle_t0 = [], 0, math.nan
         elif not bundle:
             self._bundle = None
 
-    def flush(self) -> bool:
-        """Put the frames collected since the last flush as one bundle (nothing when not bundling or empty)."""
-        frames = self._bundle
-        if not frames or self._bundle_pub is None:
+    def flush(self, time_s: float | None = None) -> bool:
+        """Put the frames collected since the last put as one bundle (nothing when not bundling or empty).
+
+        time_s: the simulated time [s] of the caller's tick; the bundle is then put only once bundle_period_s has
+        passed since the last put (at once when time went backwards: a reset). None puts it now (close() does)."""
+        parts = self._bundle
+        if not parts or self._bundle_pub is None:
             return False
-        self._bundle = []
+        if time_s is not None:
+            t0, period = self._bundle_t0, self.bundle_period_s
+            if math.isnan(t0):
+                self._bundle_t0 = time_s
+                if period > 0:
+                    return False
+            elif t0 <= time_s < t0 + period * (1.0 - _RATE_SLACK):
+                return False
+        count, self._bundle, self._bundle_count = self._bundle_count, [], 0
+        self._bundle_t0 = math.nan if time_s is None else time_s       # the next bundle's period starts here
         self.puts += 1
         try:
-            self._bundle_pub.put(encode_bundle(frames))
+            self._bundle_pub.put(b"".join((BUNDLE_HEADER.pack(BUNDLE_MAGIC, BUNDLE_VERSION, count), *parts)))
         except Exception as e:
-            log.warning("zenoh put of a bundle of %d frames failed: %s", len(frames), e)
+            log.warning("zenoh put of a bundle of %d frames failed: %s", count, e)
             return False
         self.bundles_sent += 1
         return True

@@ -25,8 +25,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from autopilot import hal
+from autopilot.telemetry.block import FrameBlock
 from autopilot.telemetry.publisher import TelemetryPublisher
-from autopilot.telemetry.topics import DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
+from autopilot.telemetry.topics import BY_NAME, DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
 
 # Failsafe names of autopilot/failsafe.py for each status.failsafe bit of the telemetry schema.
 _FAILSAFE_SOURCES = {"gcs": "gcs", "ekf": "ekf", "depth_sensor": "depth", "leak": "leak", "battery": "battery"}
@@ -34,6 +35,7 @@ MATCH_REFRESH_S = 0.5
 _TICK_TOPICS = ("truth", "estimate", "innovations", *(f"control/{dof}" for dof in DOFS), "control/tau", "thrusters",
                 "status")
 _CONTROL_TOPICS = tuple(f"control/{dof}" for dof in DOFS)
+_BLOCK_TOPICS = ("truth", "estimate", "innovations", *_CONTROL_TOPICS, "control/tau", "thrusters")   # 50 Hz
 _SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro, *s.accel, s.dt)),
                   hal.MagSample: ("sensors/mag", lambda s: tuple(s.field)),
                   hal.PressureSample: ("sensors/pressure", lambda s: (s.pressure_pa, s.temperature_c)),
@@ -53,6 +55,9 @@ class VehicleTelemetry:
         self._event_cursor = 0
         self._wanted: set[str] = set()
         self._wanted_until = -math.inf
+        self.fast = True            # False: always the readable per-topic path (the test's reference)
+        self._block: FrameBlock | None = None
+        self._control_table = None
 
     def _refresh(self, t: float) -> None:
         """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S), and the sample
@@ -84,12 +89,16 @@ class VehicleTelemetry:
         t = vehicle.time_s
         self._refresh(t)
         wanted, pub, ap = self._wanted, self.pub, vehicle.autopilot
-        if wanted:
+        if self.fast and wanted.issuperset(_BLOCK_TOPICS):
+            self._publish_block(t, vehicle, ap, pub)
+            if "status" in wanted:
+                self._publish_status(t, ap, pub)
+        elif wanted:
             self._publish_state(t, vehicle, ap, wanted, pub)
         events, self._event_cursor = ap.events_since(self._event_cursor)
         for ev in events:
             pub.publish_event(ev.t, ev.severity, ev.text)
-        pub.flush()          # the bundle: the samples since the last tick and this tick's frames, one put
+        pub.flush(t)          # the bundle: the samples and frames of the last BUNDLE_PERIOD_S in one put
 
     @staticmethod
     def _publish_state(t, vehicle, ap, wanted, pub) -> None:
@@ -117,13 +126,41 @@ class VehicleTelemetry:
         if "thrusters" in wanted:
             pub.publish("thrusters", t, (*ap.last_command.u, *truth.thrust_n, *truth.current_a))
         if "status" in wanted:
-            bits = sum(1 << i for i, name in enumerate(FAILSAFE_BITS)
-                       if ap.failsafes.active[_FAILSAFE_SOURCES[name]])
-            capacity_ah = ap.params["BATT_CAPACITY"] / 1000.0
-            remaining = (100.0 * max(0.0, 1.0 - ap.battery.consumed_ah / capacity_ah)
-                         if capacity_ah > 0 and math.isfinite(ap.battery.voltage_v) else math.nan)
-            pub.publish("status", t, (ap.mode.number, float(ap.armed), ap.system_status, bits,
-                                      ap.battery.voltage_v, ap.battery.current_a, remaining))
+            VehicleTelemetry._publish_status(t, ap, pub)
+
+    @staticmethod
+    def _publish_status(t, ap, pub) -> None:
+        bits = sum(1 << i for i, name in enumerate(FAILSAFE_BITS) if ap.failsafes.active[_FAILSAFE_SOURCES[name]])
+        capacity_ah = ap.params["BATT_CAPACITY"] / 1000.0
+        remaining = (100.0 * max(0.0, 1.0 - ap.battery.consumed_ah / capacity_ah)
+                     if capacity_ah > 0 and math.isfinite(ap.battery.voltage_v) else math.nan)
+        pub.publish("status", t, (ap.mode.number, float(ap.armed), ap.system_status, bits,
+                                  ap.battery.voltage_v, ap.battery.current_a, remaining))
+
+    def _publish_block(self, t, vehicle, ap, pub) -> None:
+        """The topics of _BLOCK_TOPICS with the values _publish_state gives them, written into the block's buffer
+        (numpy arrays copied in place: no tuple of Python floats per topic) and encoded in one call."""
+        block = self._block
+        truth = vehicle.truth
+        if block is None:
+            n = len(truth.thrust_n)
+            block = self._block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS])
+            self._control_table = block.table(_CONTROL_TOPICS)
+        cat = np.concatenate
+        cat((truth.eta, truth.nu, truth.nu_dot, truth.current_ned), out=block.view("truth"))
+        est = ap.estimate
+        flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
+        cat((est.position_ned, est.euler, est.velocity_body, est.omega_body, est.biases, est.std[0:9],
+             (est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags)),
+            out=block.view("estimate"))
+        inn = ap.estimator.innovations
+        cat((inn["dvl"], inn["position"], inn["depth"], inn["mag"]), out=block.view("innovations"))
+        out = ap.controller.outputs
+        np.stack((out.target, cat((est.position_ned, est.euler)), out.error, out.p, out.i, out.d, out.ff, ap.tau),
+                 axis=1, out=self._control_table)
+        cat((ap.tau, ap.allocator.delivered), out=block.view("control/tau"))
+        cat((ap.last_command.u, truth.thrust_n, truth.current_a), out=block.view("thrusters"))
+        pub.publish_block(block, t)
 
     def reboot(self) -> None:
         """The autopilot was replaced: its event counter starts again."""

@@ -1,0 +1,119 @@
+"""The fast twin of the frame encoder (autopilot/telemetry/block.py) and of the per-topic telemetry path
+(sim/sitl/telemetry.py, _publish_block) held equal, byte for byte, to the readable ones: FrameWriter.encode with
+encode_bundle's length prefixes, and _publish_state on a flying vehicle seen by a real bundle subscriber."""
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from autopilot.telemetry import TOPICS, build_config
+from autopilot.telemetry.block import FrameBlock
+from autopilot.telemetry.encoding import BUNDLE_HEADER, FrameWriter, encode_bundle, split_bundle
+from autopilot.telemetry.topics import BY_NAME, bundle_key
+
+N_THRUSTERS = 8
+CONTROL = tuple(f"control/{d}" for d in ("x", "y", "z", "roll", "pitch", "yaw"))
+
+
+def block_of(names):
+    return FrameBlock([(BY_NAME[n], BY_NAME[n].n_values(N_THRUSTERS)) for n in names])
+
+
+def test_a_block_encodes_every_topic_as_the_frame_writer_does():
+    names = [t.name for t in TOPICS if not t.text]
+    block = block_of(names)
+    rng = np.random.default_rng(4)
+    for time_s, seqs in ((0.0, range(len(names))), (1234.5678, [2**32 - 1, 7, *range(len(names) - 2)]),
+                         (-3.25, [0] * len(names))):
+        values = {n: np.append(rng.normal(0, 100, len(block.view(n)) - 1), np.nan) for n in names}
+        for n in names:
+            block.view(n)[:] = values[n]
+        entries = block.encode(time_s, seqs)
+        frames = [FrameWriter(BY_NAME[n]).encode(time_s, s, values[n].tolist()) for n, s in zip(names, seqs)]
+        assert entries == encode_bundle(frames)[BUNDLE_HEADER.size:]
+        assert [block.frame(k) for k in range(len(names))] == frames
+        assert split_bundle(BUNDLE_HEADER.pack(b"ROVB", 1, len(names)) + entries) == frames
+
+
+def test_a_table_is_the_rows_of_consecutive_topics():
+    block = block_of(("truth", *CONTROL, "control/tau"))
+    table = block.table(CONTROL)
+    table[:] = np.arange(48.0).reshape(6, 8)
+    for k, name in enumerate(CONTROL):
+        np.testing.assert_array_equal(block.view(name), np.arange(8.0) + 8 * k)
+    np.testing.assert_array_equal(block.view("truth"), 0.0)          # the neighbours are untouched
+    np.testing.assert_array_equal(block.view("control/tau"), 0.0)
+    with pytest.raises(ValueError, match="consecutive"):
+        block.table(("control/x", "control/z"))
+    with pytest.raises(ValueError, match="consecutive"):
+        block.table(("control/yaw", "control/tau"))
+
+
+def test_bad_blocks_and_times_are_refused():
+    with pytest.raises(ValueError, match="text topic"):
+        FrameBlock([(BY_NAME["events"], 1)])
+    with pytest.raises(ValueError, match="takes 21 values"):
+        FrameBlock([(BY_NAME["truth"], 20)])
+    with pytest.raises(ValueError, match="at least one"):
+        FrameBlock([])
+    block = block_of(("truth",))
+    block.view("truth")[:] = 1.0
+    before = block.encode(1.0, [3])
+    with pytest.raises(ValueError, match="finite"):
+        block.encode(float("nan"), [4])
+    with pytest.raises(ValueError):
+        block.encode(2.0, [4, 5])                                      # one sequence number per topic
+    assert block.frame(0) == before[4:]
+
+
+def _free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def _bundled_frames(fast: bool) -> tuple[list[bytes], int]:
+    """Every frame a real bundle subscriber receives from a seeded vehicle that arms, holds a GUIDED target and
+    turns (controller outputs, innovations and thrusters all moving), with the fast or the readable path."""
+    from sim.sitl import SimulatedVehicle
+    from sim.sitl.telemetry import attach_telemetry
+    endpoint = _free_endpoint()
+    v = SimulatedVehicle(seed=5)
+    close = attach_telemetry(v, listen=(endpoint,))
+    tele = next(h.__self__ for h in v.control_hooks)
+    tele.fast = fast
+    payloads: list[bytes] = []
+    session = zenoh.open(build_config(listen=(), connect=(endpoint,)))
+    try:
+        sub = session.declare_subscriber(bundle_key(1), lambda s: payloads.append(s.payload.to_bytes()))
+        deadline = time.monotonic() + 20.0
+        while not tele.pub.bundle_has_subscribers():
+            assert time.monotonic() < deadline, "the bundle subscriber never matched"
+            time.sleep(0.05)
+        v.run(3.0)
+        v.arm()
+        v.set_mode("GUIDED")
+        v.set_target(position=(1.0, -0.5, 1.5), yaw=2.5)
+        v.run(3.0)
+        close()                                                # puts the last bundle
+        sent = tele.pub.bundles_sent
+        deadline = time.monotonic() + 20.0
+        while len(payloads) < sent and time.monotonic() < deadline:
+            time.sleep(0.05)
+        sub.undeclare()
+    finally:
+        session.close()
+    return [f for p in payloads for f in split_bundle(p)], sent
+
+
+@pytest.mark.slow    # two vehicles flying 6 s each with real zenoh sessions
+def test_the_fast_tick_path_sends_the_same_bytes_as_the_readable_one():
+    fast, fast_sent = _bundled_frames(fast=True)
+    readable, readable_sent = _bundled_frames(fast=False)
+    assert fast_sent == readable_sent and fast_sent >= 55           # 6 s in 0.1 s bundles
+    assert len(fast) > 13 * 300                                      # every topic of 300 ticks, sensors too
+    assert fast == readable
