@@ -10,7 +10,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from gcs_tools import plot, tlog
-from gcs_tools.angles import angle_error, unwrap, unwrap_beside, wrap_pi
+from gcs_tools.angles import Unwrapper, angle_error, unwrap, unwrap_beside, wrap_pi
 from gcs_tools.record import Recording
 
 DEG = math.pi / 180.0
@@ -98,3 +98,17 @@ def test_rov_gcs_plot_of_a_tlog_draws_the_yaw_through_180_deg_without_a_jump(tmp
     line = fig.axes[2].get_lines()[0]
     assert _biggest_step_deg(line) == pytest.approx(8.0, abs=1e-3)
     assert np.asarray(line.get_ydata())[-1] == pytest.approx(150.0 - 8.0 * 59, abs=1e-3)
+
+
+def test_the_streaming_unwrapper_gives_what_unwrap_gives_on_the_whole_series():
+    """rov-gcs view unwraps sample by sample (angles.Unwrapper): the same result as unwrap() on the whole series,
+    nan kept, for random turns of either sign and several full turns."""
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        turn = np.cumsum(rng.uniform(-3.0, 3.0, 400))              # steps below pi (one answer): many turns
+        wrapped = wrap_pi(turn)
+        wrapped[rng.integers(0, len(wrapped), 10)] = np.nan
+        stream = Unwrapper()
+        got = np.array([stream(a) for a in wrapped])
+        np.testing.assert_allclose(got, unwrap(wrapped), rtol=0, atol=1e-9)
+        assert np.nanmax(np.abs(np.diff(got[np.isfinite(got)]))) < math.pi

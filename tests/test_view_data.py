@@ -175,3 +175,49 @@ def test_a_waypoints_file_gives_the_same_path_as_the_same_plan(tmp_path):
     offset = GeoOrigin(HOME[0] - 1e-4, HOME[1]).ned_from_geo(HOME[0], HOME[1], 0.0)
     delta = shifted - planned_path(items, home)[0]
     np.testing.assert_allclose(delta, np.broadcast_to(offset, delta.shape), atol=2e-3)
+
+
+def test_the_view_draws_the_yaw_through_180_deg_without_a_jump(tmp_path):
+    """A vehicle turning from 150 to 250 deg: its truth and control/yaw frames (the wire format, decoded by the
+    ground decoder) go through the view's series into a real .rrd; the yaw estimate and truth read back are the
+    continuous turn with the set-point drawn beside the estimate; positions are drawn as they are."""
+    import uuid
+
+    import rerun as rr
+
+    from autopilot.telemetry.encoding import FrameWriter
+    from autopilot.telemetry.topics import BY_NAME
+    from gcs_tools import telemetry
+    from gcs_tools.angles import wrap_pi
+    from gcs_tools.view.columns import Columns
+    from gcs_tools.view.series import VehicleSeries
+    path = tmp_path / "turn.rrd"
+    rec = rr.RecordingStream("rov-test", recording_id=str(uuid.uuid4()))
+    rec.set_sinks(rr.FileSink(str(path)))
+    columns = Columns(rec)
+    series = VehicleSeries(1, tuple(f"t{k}" for k in range(8)), columns)
+    turn = np.radians(np.arange(150.0, 250.0, 2.0))
+    times = 0.02 * np.arange(len(turn))
+    truth_w, yaw_w = FrameWriter(BY_NAME["truth"]), FrameWriter(BY_NAME["control/yaw"])
+    for k, (t, psi) in enumerate(zip(times, turn)):
+        eta = [1.0, 2.0, 3.0, 0.1, -0.1, float(wrap_pi(psi))]
+        series.on_message(telemetry.decode("rov/1/truth", truth_w.encode(t, k, eta + [0.0] * 15)))
+        loop = [float(wrap_pi(psi + 0.05)), float(wrap_pi(psi)), 0.05, 1.0, 0.0, 0.0, 0.0, 1.0]
+        series.on_message(telemetry.decode("rov/1/control/yaw", yaw_w.encode(t, k, loop)))
+    columns.flush()
+    rec.flush()
+    rec.disconnect()
+    batches = rrd_batches(path)
+
+    def rows(entity):
+        got = sorted((t.value / 1e9, row) for b in batches[entity] if "Scalars:scalars" in b
+                     for t, row in zip(b["sim_time"], b["Scalars:scalars"]))
+        return np.array([t for t, _ in got]), np.array([r for _, r in got])
+    t, truth = rows("/rov1/dof/yaw/truth")
+    np.testing.assert_allclose(t, times, atol=1e-9)
+    np.testing.assert_allclose(truth[:, 0], turn, atol=1e-6)          # continuous through 180 deg
+    t, loop = rows("/rov1/dof/yaw/loop")
+    np.testing.assert_allclose(loop[:, 1], turn, atol=1e-6)           # the estimate
+    np.testing.assert_allclose(loop[:, 0], turn + 0.05, atol=1e-6)    # the set-point on the same turn
+    _, x = rows("/rov1/dof/x/truth")
+    np.testing.assert_allclose(x[:, 0], 1.0)                          # positions as they are

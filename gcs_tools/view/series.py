@@ -11,17 +11,24 @@ docs/telemetry.md: SI, radians, NED, body FRD; time is the vehicle's simulated c
     battery                              voltage [V], current [A], remaining [%]
     sensors/<name>                       every sensor sample's values
     events                               the vehicle's events, and mode, arming and failsafe changes, as text
+Angles (roll, pitch, yaw of the loops and of the truth) are drawn unwrapped, continuous through +-180 deg as
+`rov-gcs plot` draws them (gcs_tools/angles.py): each series sample by sample (angles.Unwrapper), the set-point on
+the turn nearest the estimate. The 3-D poses keep the wrapped angles (a rotation is the same either way).
 The EKF is shown by its raw innovations (topic `innovations`), their test ratios (innovation over its gate)
 and its standard deviations.
 """
 from __future__ import annotations
 
+import math
+
 import rerun as rr
 
+from gcs_tools.angles import Unwrapper, unwrap_beside
 from gcs_tools.client import MODE_NAMES as MODES
 from gcs_tools.view.columns import TIMELINE, Columns
 
 DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
+ANGLES = ("roll", "pitch", "yaw")
 FAILSAFES = ("gcs", "ekf", "depth_sensor", "leak", "battery")
 # MAV_SEVERITY -> Rerun's text-log levels
 LEVELS = {0: "CRITICAL", 1: "CRITICAL", 2: "CRITICAL", 3: "ERROR", 4: "WARN", 5: "INFO", 6: "INFO", 7: "DEBUG"}
@@ -54,6 +61,8 @@ class VehicleSeries:
         self.sysid, self.columns, self.rec = sysid, columns, columns.recording
         self.root = f"rov{sysid}"
         self._status: dict | None = None
+        # one continuous series per angle: the loop's estimate and the truth (the set-point follows the estimate)
+        self._unwrap = {(kind, dof): Unwrapper() for kind in ("loop", "truth") for dof in ANGLES}
         self._static(thruster_names)
 
     def _names(self, entity: str, names) -> None:
@@ -86,11 +95,16 @@ class VehicleSeries:
                 add(f"{r}/tau/command", t, f["tau_command"])
                 add(f"{r}/tau/delivered", t, f["tau_delivered"])
             else:
-                add(f"{r}/dof/{dof}/loop", t, (f["setpoint"], f["measurement"]))
+                setpoint, measurement = f["setpoint"], f["measurement"]
+                if dof in ANGLES:
+                    measurement = self._unwrap[("loop", dof)](measurement)
+                    setpoint = float(unwrap_beside(setpoint, measurement)) if math.isfinite(measurement) else setpoint
+                add(f"{r}/dof/{dof}/loop", t, (setpoint, measurement))
                 add(f"{r}/pid/{dof}", t, (f["p"], f["i"], f["d"], f["ff"], f["output"]))
         elif topic == "truth":
+            eta = f["eta"]
             for i, dof in enumerate(DOFS):
-                add(f"{r}/dof/{dof}/truth", t, (f["eta"][i],))
+                add(f"{r}/dof/{dof}/truth", t, (self._unwrap[("truth", dof)](eta[i]) if i >= 3 else eta[i],))
         elif topic == "estimate":
             add(f"{r}/ekf/test_ratios", t, f["test_ratios"])
             add(f"{r}/ekf/position_std", t, f["position_std"])
