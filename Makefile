@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 ARGS   ?=
 
-.PHONY: run test bench soak kill9 install clean
+.PHONY: run test bench soak kill9 install kernels clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -17,16 +17,25 @@ $(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install -q --no-deps 'MAVProxy==1.8.75'
 	touch $(STAMP)
 
-install: $(STAMP)
+# rov-vehicle's numba kernels compiled ahead of time (numba.pycc; gcc and Python's headers): the vehicle then starts
+# without importing numba (compiled/__init__.py). Rebuilt when a source changes; until then the vehicle uses the JIT
+# and says so. Written last: the manifest.
+AOT := compiled/_aot.json
+$(AOT): $(STAMP) compiled/__init__.py $(wildcard sim/*.py sim/*/*.py autopilot/*.py autopilot/*/*.py)
+	$(PY) -m sim.sitl.aot
 
-run: $(STAMP)
+kernels: $(AOT)
+
+install: $(STAMP) $(AOT)
+
+run: $(STAMP) $(AOT)
 	$(VENV)/bin/rov-vehicle $(ARGS)
 
 # The suite spends most of its time waiting on protocols paced in wall time (lossy links, GCS timeouts, vehicles
 # at 1x): one process used about one core of two (16 min). Three pytest-xdist workers, each running whole files
 # (module fixtures stay on one worker), take about 7.5 min on 2 cores. PYTEST_ARGS= runs it in one process.
 PYTEST_ARGS ?= -n 3 --dist loadfile
-test: $(STAMP)
+test: $(STAMP) $(AOT)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 # soak.py (24 simulated hours, ~40 min) and kill9.py (100 kill -9s) are long runs of their own: make soak, make kill9
@@ -40,7 +49,7 @@ kill9: $(STAMP)
 	$(PY) bench/kill9.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info compiled/_aot.*
 
 # the paper's helix (paper eq. 16 shape, a tenth of its size) flown with rov-gcs, recorded and plotted, on a
 # vehicle of the demo's own: free ports (or DEMO_PORT, DEMO_ZENOH), its own store; see gcs_tools/demo.py.

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-import numba
+from compiled import njit
 
 
 def skew(a, out: np.ndarray | None = None) -> np.ndarray:
@@ -111,8 +111,8 @@ def wrap_pi(angle: float) -> float:
 
 
 # ----- compiled twins (numba, cache=True): the definitions above, for the kernels and the hot paths -----------
-quat_multiply_fast = numba.njit(cache=True)(quat_multiply)
-quat_from_rotvec_fast = numba.njit(cache=True)(quat_from_rotvec)
-quat_normalize_fast = numba.njit(cache=True)(quat_normalize)
-rotation_into_fast = numba.njit(cache=True)(rotation_into)
-wrap_pi_fast = numba.njit(cache=True)(wrap_pi)
+quat_multiply_fast = njit(cache=True)(quat_multiply)
+quat_from_rotvec_fast = njit(cache=True)(quat_from_rotvec)
+quat_normalize_fast = njit(cache=True)(quat_normalize)
+rotation_into_fast = njit(cache=True)(rotation_into)
+wrap_pi_fast = njit(cache=True)(wrap_pi)

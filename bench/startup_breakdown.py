@@ -3,10 +3,12 @@ import chain and of the warm-up, in the order rov-vehicle meets them.
 
     .venv/bin/python bench/startup_breakdown.py
 
+    ROV_KERNELS=jit .venv/bin/python bench/startup_breakdown.py     # numba's JIT instead of compiled/_aot
+
 bench/startup.py measures the whole start (launch to the first HEARTBEAT); this splits it. Third-party stages
-first (numpy, numba, scipy.linalg, which numba imports for its BLAS whenever scipy is installed, and numba's
-registries, built at the first kernel load), then ours. Run it twice: the first run after an edit fills the
-caches (.pyc, numba).
+first (numpy; with the JIT also numba, scipy.linalg, which numba imports for its BLAS whenever scipy is
+installed, and numba's registries, built at the first kernel load), then ours. Run it twice: the first run after
+an edit fills the caches (.pyc, numba).
 """
 from __future__ import annotations
 
@@ -34,19 +36,23 @@ import argparse, logging, socket  # noqa: E401,E402,F401 - the stdlib rov-vehicl
 mark("stdlib (argparse, logging, socket)")
 import numpy  # noqa: E402,F401
 mark("numpy")
-import numba  # noqa: E402,F401
-mark("numba")
-import scipy.linalg.cython_blas  # noqa: E402,F401
-mark("scipy.linalg (numba.np.arraymath._check_blas)")
-from numba.core.registry import cpu_target  # noqa: E402
-cpu_target.target_context.refresh()
-mark("numba registries (first kernel load)")
+import compiled  # noqa: E402
+kernels = compiled.mode()
+mark(f"compiled: {kernels} kernels (manifest checked)")
+if kernels == "jit":       # ROV_KERNELS=jit or compiled/_aot not built: numba's JIT, as before compiled/
+    import numba  # noqa: E402,F401
+    mark("numba")
+    import scipy.linalg.cython_blas  # noqa: E402,F401
+    mark("scipy.linalg (numba.np.arraymath._check_blas)")
+    from numba.core.registry import cpu_target  # noqa: E402
+    cpu_target.target_context.refresh()
+    mark("numba registries (first kernel load)")
 import pymavlink.dialects.v20.ardupilotmega  # noqa: E402,F401
 mark("pymavlink dialect (ardupilotmega)")
 import sim  # noqa: E402,F401
 mark("sim (plant)")
 import autopilot.autopilot  # noqa: E402,F401
-mark("autopilot (eager kernels loaded from the cache)")
+mark("autopilot (kernels: JIT ones with a signature compile or load now)")
 import sim.sitl.vehicle  # noqa: E402,F401
 mark("sim.sitl.vehicle")
 import autopilot.mavlink  # noqa: E402,F401

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from compiled import njit
 
 # Parameter vector layout (pack_params writes it).
 P_MINV, P_MA, P_DLIN, P_DQ, P_IB = 0, 36, 72, 108, 114

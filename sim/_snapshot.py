@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from compiled import njit
 
 from sim import _rk4
 from sim.truth import CURRENT, ETA, NU, NU_DOT, QUAT, SEAFLOOR, THRUST, T

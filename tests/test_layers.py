@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-OURS = {"sim", "autopilot", "gcs_tools"}
+OURS = {"sim", "autopilot", "gcs_tools", "compiled"}
 # The one bridge rule: nothing in sim/ outside the package sim/sitl/ imports autopilot.
 BRIDGE_PACKAGE = "sim/sitl/"
 # The lab (gcs_tools/lab) reproduces the paper's experiments on the plant itself: it may use sim's public
@@ -34,12 +34,14 @@ def files(package: str) -> list[Path]:
 
 def allowed(rel: str) -> set[str]:
     if rel.startswith(BRIDGE_PACKAGE):
-        return {"sim", "autopilot"}
+        return {"sim", "autopilot", "compiled"}
     top = rel.split("/")[0]
+    if top == "compiled":
+        return {"compiled"}             # the kernels' loader, beneath sim and autopilot: imports nothing of ours
     if top == "sim":
-        return {"sim"}
+        return {"sim", "compiled"}
     if top == "autopilot":
-        return {"autopilot"}
+        return {"autopilot", "compiled"}
     if top == "gcs_tools":
         return {"gcs_tools", "sim"}     # sim only through sim.sitl, for the lab: checked below
     raise AssertionError(rel)

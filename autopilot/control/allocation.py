@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from compiled import njit
 import numpy as np
 
 from autopilot.control.frames import Frame, frame as nominal_frame
@@ -48,13 +48,14 @@ def _scale_limit(f0: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
     return 1.0 / worst if worst > 1.0 else 1.0
 
 
-_VEC = numba.types.Array(numba.float64, 1, "A", readonly=True)   # any layout: views and read-only arrays pass
-_MAT = numba.types.Array(numba.float64, 2, "A", readonly=True)
-_OUT = numba.types.Array(numba.float64, 1, "C")
+# numba type signatures as strings (numba.types names), so importing this module does not import numba
+_VEC = "Array(float64, 1, 'A', readonly=True)"   # any layout: views and read-only arrays pass
+_MAT = "Array(float64, 2, 'A', readonly=True)"
+_OUT = "Array(float64, 1, 'C')"
 
 
-@numba.njit(numba.types.Tuple((_OUT, _OUT, _OUT, numba.float64, numba.float64))(
-    *(numba.float64,) * 6, _MAT, _MAT, _VEC, _VEC, _VEC, _VEC, numba.float64), cache=True)
+@njit(f"Tuple(({_OUT}, {_OUT}, {_OUT}, float64, float64))"
+      f"({', '.join(['float64'] * 6)}, {_MAT}, {_MAT}, {_VEC}, {_VEC}, {_VEC}, {_VEC}, float64)", cache=True)
 def _allocate(X, Y, Z, K, M, N, P, B, hi, lo, inv_fwd, inv_rev, d2):
     """Wrench -> (u, thrust f [N], delivered wrench B f, s_lin, s_rot): the module docstring's steps 2 and 3.
 

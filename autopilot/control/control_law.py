@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import math
 
-import numba
-from numba import types
+from compiled import njit
 
 from autopilot.control.pid import pid_reset, pid_saturated, pid_step, pid_step_from
 from autopilot.rotations import wrap_pi_fast
@@ -34,38 +33,39 @@ F_M, F_D_LIN, F_D_QUAD, F_LIMITS, F_FREE = range(5)
 # What control_law() reports besides tau.
 OK, BAD_SHAPE, NOT_FINITE = 0, 1, 2
 
-_IN = types.Array(types.float64, 1, "A", readonly=True)     # read-only views and frozen defaults are accepted
-_VEC = types.Array(types.float64, 1, "C")
-_MAT = types.Array(types.float64, 2, "C")
-_MAT_IN = types.Array(types.float64, 2, "C", readonly=True)
-_BOOLS = types.Array(types.boolean, 1, "C")
-_SIGNATURE = types.Tuple((types.UniTuple(types.float64, 6), types.int64))(
-    types.float64,                                  # dt
+# The signature in numba.types' names, as a string: importing this module does not import numba (compiled/).
+_IN = "Array(float64, 1, 'A', readonly=True)"     # read-only views and frozen defaults are accepted
+_VEC = "Array(float64, 1, 'C')"
+_MAT = "Array(float64, 2, 'C')"
+_MAT_IN = "Array(float64, 2, 'C', readonly=True)"
+_BOOLS = "Array(boolean, 1, 'C')"
+_SIGNATURE = "Tuple((UniTuple(float64, 6), int64))(" + ", ".join((
+    "float64",                                      # dt
     _IN, _IN, _IN, _IN, _IN,                        # quaternion, euler, position_ned, velocity_ned, omega_body
-    _IN, _IN, _IN, _IN, _IN, _IN, types.boolean,    # set-point: position, velocity, accel, attitude, rates,
+    _IN, _IN, _IN, _IN, _IN, _IN, "boolean",        # set-point: position, velocity, accel, attitude, rates,
                                                     # manual, and whether manual holds any axis
     _IN, _MAT_IN, _MAT_IN, _MAT,                    # cfg, frame6, PID gains, PID states
     _BOOLS, _VEC, _VEC, _VEC,                       # active, target, error, ff (written)
-    _IN, _IN, types.boolean)                        # last tau, allocator's delivered wrench, learn from it
+    _IN, _IN, "boolean")) + ")"                     # last tau, allocator's delivered wrench, learn from it
 
 
 _wrap_pi = wrap_pi_fast     # the autopilot's one angle wrap (autopilot/rotations.py), compiled
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _limit(v, lim):
     # max(-lim, min(lim, v)) with Python's semantics.
     v = v if v < lim else lim
     return v if v > -lim else -lim
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _to_body(r, a, b, c):
     """R^T v for R = r (row-major 9-tuple, body -> NED)."""
     return (r[0] * a + r[3] * b + r[6] * c, r[1] * a + r[4] * b + r[7] * c, r[2] * a + r[5] * b + r[8] * c)
 
 
-@numba.njit(_SIGNATURE, cache=True)
+@njit(_SIGNATURE, cache=True)
 def control_law(dt, q, eul, p_ned, v_ned, omega, pos, vel, acc, att, rates, manual, has_manual,
                 cfg, frame6, G, S, active, target, error, ffs, last_tau, delivered, learn):
     """One tick; returns (tau as a 6-tuple [N, N m], status). See the module docstring.

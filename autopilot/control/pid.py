@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from compiled import njit
 import numpy as np
 
 # Gains row: kp, ki, kd, imax, output_max, d_filter_hz, t_track.
@@ -42,14 +42,14 @@ S_INTEG, S_RATEF, S_LASTM, S_LASTDT, S_P, S_D, S_FF, S_ERROR, S_OUTPUT, S_PRIMED
 N_STATE = 10
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _clamp(v, lo, hi):
     # min(hi, max(lo, v)) with Python's semantics: a NaN v gives lo, as min(hi, max(lo, nan)) does.
     v = v if v > lo else lo
     return v if v < hi else hi
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _back_calculate(g, s, shortfall, dt):
     # Astrom & Hagglund eq. 3.11: dI/dt = ki e + (delivered - demanded) / Tt; the first part is in pid_step().
     # The gain per step is capped at 1 so a tracking time shorter than dt cannot flip the sign.
@@ -58,7 +58,7 @@ def _back_calculate(g, s, shortfall, dt):
         s[S_INTEG] = _clamp(s[S_INTEG] + gain * shortfall, -g[G_IMAX], g[G_IMAX])
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def pid_step(g, s, error, rate, dt, ff):
     """One update (see PID.update); dt > 0 is the caller's to check. Returns the output."""
     fc = g[G_FC]
@@ -91,7 +91,7 @@ def pid_step(g, s, error, rate, dt, ff):
     return output
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def pid_step_from(g, s, target, measurement, dt, ff):
     """One update from a target and a measurement, differentiating the measurement (see PID.update_from)."""
     rate = (measurement - s[S_LASTM]) / dt if s[S_PRIMED] != 0.0 else 0.0
@@ -100,7 +100,7 @@ def pid_step_from(g, s, target, measurement, dt, ff):
     return pid_step(g, s, target - measurement, rate, dt, ff)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def pid_saturated(g, s, fraction):
     """Only `fraction` of the last output reached the water: back-calculate (see PID.saturated)."""
     if s[S_LASTDT] <= 0.0 or fraction >= 1.0:
@@ -109,7 +109,7 @@ def pid_saturated(g, s, fraction):
     _back_calculate(g, s, (fraction - 1.0) * s[S_OUTPUT], s[S_LASTDT])
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def pid_reset(g, s, output, error, rate, ff, measurement, has_measurement):
     """Bumpless transfer (see PID.reset); `measurement` counts only when has_measurement."""
     s[S_RATEF] = rate

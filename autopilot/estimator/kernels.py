@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from compiled import njit
 import numpy as np
 
 from autopilot.rotations import quat_from_rotvec_fast, quat_multiply_fast, quat_normalize_fast, rotation_into_fast
@@ -19,7 +19,7 @@ from autopilot.rotations import quat_from_rotvec_fast, quat_multiply_fast, quat_
 GRAVITY = 9.80665   # [m/s^2], ArduPilot GRAVITY_MSS (as ekf.py)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def predict_nominal(nom, R, disp, F, Q, q_rate, qw, qx, qy, qz, dax, day, daz, dvx, dvy, dvz, dt):
     """One strapdown step over dt [s] from the accumulated body delta angle da [rad] and delta velocity
     dv [m/s] (coning/sculling corrected, in the body frame at the interval's start), in place:
@@ -64,7 +64,7 @@ def predict_nominal(nom, R, disp, F, Q, q_rate, qw, qx, qy, qz, dax, day, daz, d
     return _normalise_into(quat_multiply_fast((qw, qx, qy, qz), (ew, ex, ey, ez)), R)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def inject_error(nom, x, R, P, var_min, var_max, qw, qx, qy, qz):
     """Fold an update's error state x into the nominal state and reset x to zero, in place: p, v and the
     biases add; the attitude error dtheta (NED axes) rotates q <- Exp(dtheta) (x) q (Sola (2017) sec. 7,
@@ -81,7 +81,7 @@ def inject_error(nom, x, R, P, var_min, var_max, qw, qx, qy, qz):
     return q
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def gated_update(nom, P, R_nb, H, R, y, gate2, var_min, var_max, qw, qx, qy, qz):
     """Gate one measurement and, if it passes, apply the EKF update and inject its error, in place.
 
@@ -118,15 +118,35 @@ def gated_update(nom, P, R_nb, H, R, y, gate2, var_min, var_max, qw, qx, qy, qz)
     ratio = yy / (gate2 * trace)
     if not ratio <= 1.0:        # nan (a corrupted P) is refused too
         return ratio, qw, qx, qy, qz
-    K = PHt @ _inverse(S)
-    dx = K @ y
-    IKH = np.eye(n) - K @ H
-    P[:, :] = IKH @ P @ IKH.T + K @ R @ K.T
+    # The products in loops, not numba's `@`: that calls BLAS through scipy.linalg.cython_blas, whose import was
+    # 0.16 s of rov-vehicle's start (bench/startup_breakdown.py); at n = 15 the loops cost about the same.
+    K = _matmul(PHt, _inverse(S), False)
+    dx = np.zeros(n)
+    for i in range(n):
+        for a in range(m):
+            dx[i] += K[i, a] * y[a]
+    IKH = np.eye(n) - _matmul(K, H, False)
+    P[:, :] = _matmul(_matmul(IKH, P, False), IKH, True) + _matmul(_matmul(K, R, False), K, True)
     qw, qx, qy, qz = inject_error(nom, dx, R_nb, P, var_min, var_max, qw, qx, qy, qz)
     return ratio, qw, qx, qy, qz
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
+def _matmul(A, B, transpose_b):
+    """A B, or A B^T when transpose_b (small dense matrices)."""
+    n, k = A.shape
+    m = B.shape[0] if transpose_b else B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for r in range(k):
+                s += A[i, r] * (B[j, r] if transpose_b else B[r, j])
+            out[i, j] = s
+    return out
+
+
+@njit(cache=True)
 def _inverse(S):
     """S^-1 of a small positive-definite S (an innovation covariance, m <= 3) by Gauss-Jordan elimination with
     partial pivoting."""
@@ -155,7 +175,7 @@ def _inverse(S):
     return inv
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _normalise_into(q, R):
     """q / |q| with w >= 0, and R(q) written into R: rotations.quat_normalize then rotations.rotation_into."""
     w, x, y, z = quat_normalize_fast(q)
@@ -163,7 +183,7 @@ def _normalise_into(q, R):
     return w, x, y, z
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def condition_P(P, var_min, var_max, symmetrise):
     """Keep P symmetric (the mean of P and P^T; the prediction's F P F^T drifts) and its variances inside
     [var_min, var_max[i]] (EKF3's ForceSymmetry and ConstrainVariances), in place."""

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numba
 import numpy as np
 
 from autopilot.control.allocation import _allocate
@@ -23,10 +22,11 @@ from autopilot.control.pid import N_STATE
 from sim import BatchPlant
 from sim import _snapshot
 from sim.sitl.lab import DOFS, LabVehicle
+from compiled import njit
 from sim.truth import ETA, vector_size
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _tick(dt, X, U, VC, p, t, work, xdot, tv, fb_q, fb_eul, fb_pos, fb_vned, fb_omega, sp_pos, sp_vel, sp_acc,
           sp_att, sp_rates, manual, cfg, frame6, gains, states, active, target, error, ff, tau, delivered, learn,
           P, B, hi, lo, inv_fwd, inv_rev, d2, eta_out):

@@ -22,6 +22,8 @@ import socket
 from importlib import metadata
 from pathlib import Path
 
+import compiled
+
 log = logging.getLogger("rov-vehicle")
 
 MAVLINK_PORT, ZENOH_PORT = 14550, 7447       # instance 0's; instance N adds 10N and N (ArduPilot SITL -I)
@@ -244,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         vehicle.params.close()
         return 2
     log.info("vehicle %s, sysid %d, store %s", vehicle.model.name, vehicle.params["MAV_SYSID"], store)
+    if compiled.mode() == "jit":    # numba imported: about 0.6 s more to the first heartbeat (bench/startup.py)
+        log.warning("kernels: numba's JIT, not the ones compiled ahead of time: %s", compiled.reason)
     active = vehicle.faults.active()
     if active:
         log.warning("SITL faults set (kept in the store): %s; `rov-gcs param set NAME 0` or -w clears them",

@@ -1,0 +1,118 @@
+"""compiled/: the kernels compiled ahead of time (compiled/_aot, built by sim/sitl/aot.py) are numba's JIT kernels,
+bit for bit, on the arguments a flight passes them; and rov-vehicle's warm-up runs on them without importing numba
+or scipy. The readable twins' tests (test_rotations, test_ekf, test_plant_physics, test_allocation, ...) hold the
+compiled kernels equal to the readable code."""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import compiled
+
+ROOT = compiled.ROOT
+
+
+def test_the_extension_is_built_from_the_sources_as_they_are():
+    assert compiled.MANIFEST.exists(), "compiled/_aot is not built: make kernels"
+    manifest = json.loads(compiled.MANIFEST.read_text())
+    changed = [rel for rel, digest in manifest["sources"].items() if compiled.file_digest(ROOT / rel) != digest]
+    assert not changed, f"changed since compiled/_aot was built (make kernels): {changed}"
+    assert "sim/_snapshot.py" in manifest["sources"] and "autopilot/estimator/kernels.py" in manifest["sources"]
+
+
+@pytest.mark.slow
+def test_the_vehicle_warm_up_runs_on_the_extension_without_numba_or_scipy():
+    code = ("import sys, compiled\n"
+            "from sim.sitl.main import warm_up\n"
+            "warm_up('bluerov2_heavy')\n"
+            "print(compiled.mode(), repr(compiled.reason), 'numba' in sys.modules, 'scipy' in sys.modules)\n")
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["aot", "''", "False", "False"], out.stdout
+
+
+@pytest.mark.slow
+def test_rov_kernels_jit_makes_numbas_dispatchers():
+    code = "import sys, compiled, autopilot.estimator.kernels as k\nprint(compiled.mode(), type(k.gated_update).__name__)"
+    env = dict(os.environ, **{compiled.MODE_ENV: "jit"})
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert out.stdout.split() == ["jit", "CPUDispatcher"], out.stderr
+
+
+def _copy(value):
+    return value.copy() if isinstance(value, np.ndarray) else value
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
+    return a == b or (a != a and b != b)
+
+
+def test_every_export_is_numbas_jit_bit_for_bit_on_a_flights_arguments():
+    """Each function of the extension and numba's JIT dispatcher of the same kernel, called on the arguments
+    Python passed it during warm-ups of two frames (copies, the first 40 calls and every 50th): the same return
+    value and the same arrays written, bit for bit."""
+    from sim.sitl.main import warm_up
+
+    assert compiled.mode() == "aot" or compiled.exports(), f"not in AOT mode: {compiled.reason}"
+    extension = importlib.import_module("compiled._aot")
+    warm_up("bluerov2_heavy")                       # everything compiled or loaded before the recorders go in
+    compiled.jit_everywhere("test_compiled")
+    kernels = [k for k in compiled.exports() if k.aot is not None]
+    exported = json.loads(compiled.MANIFEST.read_text())["exports"]
+    assert sorted(compiled.export_name(k.py_func) for k in kernels) == exported
+    for k in kernels:
+        assert getattr(extension, compiled.export_name(k.py_func)) is k.aot
+
+    calls: dict[str, list[tuple]] = {compiled.export_name(k.py_func): [] for k in kernels}
+
+    def recorder(k):
+        seen = calls[compiled.export_name(k.py_func)]
+        count = [0]
+
+        def record(*args):
+            count[0] += 1
+            if count[0] <= 40 or count[0] % 50 == 0:
+                seen.append(tuple(_copy(a) for a in args))
+            return k.dispatcher(*args)
+        return record
+
+    targets = {}
+    for k in kernels:
+        rec = recorder(k)
+        targets[id(k.aot)] = (k.aot, rec)
+        targets[id(k.dispatcher)] = (k.dispatcher, rec)
+    swapped = []
+    for module in list(sys.modules.values()):
+        names = getattr(module, "__dict__", None)
+        if isinstance(names, dict) and str(getattr(module, "__name__", "")).split(".")[0] in ("sim", "autopilot"):
+            for name, value in list(names.items()):
+                if id(value) in targets and targets[id(value)][0] is value:
+                    swapped.append((names, name, value))
+                    names[name] = targets[id(value)][1]
+    try:
+        warm_up("bluerov2_heavy")
+        warm_up("paper_5thruster")
+    finally:
+        for names, name, value in swapped:
+            names[name] = value
+
+    for k in kernels:
+        name = compiled.export_name(k.py_func)
+        assert calls[name], f"{name} was not called in the warm-up"
+        for args in calls[name]:
+            a_args, j_args = [_copy(a) for a in args], [_copy(a) for a in args]
+            a_out, j_out = k.aot(*a_args), k.dispatcher(*j_args)
+            assert _same(a_out, j_out), name
+            assert all(_same(x, y) for x, y in zip(a_args, j_args)), name
