@@ -3,7 +3,7 @@ import chain and of the warm-up, in the order rov-vehicle meets them.
 
     .venv/bin/python bench/startup_breakdown.py
 
-    ROV_KERNELS=jit .venv/bin/python bench/startup_breakdown.py     # numba's JIT instead of compiled/_aot
+    ROV_KERNELS=jit .venv/bin/python bench/startup_breakdown.py     # numba's JIT instead of compiled._aot
 
 bench/startup.py measures the whole start (launch to the first HEARTBEAT); this splits it. Third-party stages
 first (numpy; with the JIT also numba, scipy.linalg, which numba imports for its BLAS whenever scipy is
@@ -39,7 +39,7 @@ mark("numpy")
 import compiled  # noqa: E402
 kernels = compiled.mode()
 mark(f"compiled: {kernels} kernels (manifest checked)")
-if kernels == "jit":       # ROV_KERNELS=jit or compiled/_aot not built: numba's JIT, as before compiled/
+if kernels == "jit":       # ROV_KERNELS=jit or compiled._aot not built: numba's JIT, as before compiled/
     import numba  # noqa: E402,F401
     mark("numba")
     import scipy.linalg.cython_blas  # noqa: E402,F401

@@ -3,9 +3,9 @@
 Every numba kernel of `sim` and `autopilot` is decorated with `compiled.njit` (same arguments as numba.njit).
 `make install` runs sim/sitl/aot.py, which flies rov-vehicle's warm-up under numba's JIT and compiles each kernel
 the vehicle calls from Python, with the one signature it called it with, into the extension module
-compiled/_aot (numba.pycc), beside a manifest (_aot.json) of the sources it was built from. Then:
+compiled._aot (numba.pycc), beside a manifest (_aot.json) of the sources it was built from. Then:
 
-- AOT mode (the default, when compiled/_aot is built and every source in its manifest is unchanged): `njit` returns
+- AOT mode (the default, when compiled._aot is built and every source in its manifest is unchanged): `njit` returns
   the extension's function for a kernel the vehicle calls, and a lazy `Kernel` for the others. numba is not
   imported: rov-vehicle starts without numba's import, registries, scipy.linalg (which numba imports for its BLAS)
   and cache loads, about 0.6 s of CPU of its 1.0 s (bench/startup_breakdown.py). The first use of a lazy Kernel (the
@@ -57,11 +57,11 @@ def _choose() -> str:
     try:
         manifest = json.loads(MANIFEST.read_text())
     except (OSError, ValueError):
-        reason = "compiled/_aot is not built (make kernels)"
+        reason = "compiled._aot is not built (make kernels)"
         return "jit"
     import numpy
     if manifest.get("numpy") != numpy.__version__ or manifest.get("python") != sys.version:
-        reason = "compiled/_aot was built for another numpy or Python (make kernels)"
+        reason = "compiled._aot was built for another numpy or Python (make kernels)"
         return "jit"
     for rel, digest in manifest["sources"].items():
         try:
@@ -69,13 +69,13 @@ def _choose() -> str:
         except OSError:
             same = False
         if not same:
-            reason = f"{rel} changed since compiled/_aot was built (make kernels)"
+            reason = f"{rel} changed since compiled._aot was built (make kernels)"
             return "jit"
     try:
         import importlib
         module = importlib.import_module("compiled._aot")
     except ImportError as e:
-        reason = f"compiled/_aot does not load ({e}; make kernels)"
+        reason = f"compiled._aot does not load ({e}; make kernels)"
         return "jit"
     _extension = module
     reason = ""

@@ -1,4 +1,4 @@
-"""compiled/: the kernels compiled ahead of time (compiled/_aot, built by sim/sitl/aot.py) are numba's JIT kernels,
+"""compiled/: the kernels compiled ahead of time (compiled._aot, built by sim/sitl/aot.py) are numba's JIT kernels,
 bit for bit, on the arguments a flight passes them; and rov-vehicle's warm-up runs on them without importing numba
 or scipy. The readable twins' tests (test_rotations, test_ekf, test_plant_physics, test_allocation, ...) hold the
 compiled kernels equal to the readable code."""
@@ -19,10 +19,10 @@ ROOT = compiled.ROOT
 
 
 def test_the_extension_is_built_from_the_sources_as_they_are():
-    assert compiled.MANIFEST.exists(), "compiled/_aot is not built: make kernels"
+    assert compiled.MANIFEST.exists(), "compiled._aot is not built: make kernels"
     manifest = json.loads(compiled.MANIFEST.read_text())
     changed = [rel for rel, digest in manifest["sources"].items() if compiled.file_digest(ROOT / rel) != digest]
-    assert not changed, f"changed since compiled/_aot was built (make kernels): {changed}"
+    assert not changed, f"changed since compiled._aot was built (make kernels): {changed}"
     assert "sim/_snapshot.py" in manifest["sources"] and "autopilot/estimator/kernels.py" in manifest["sources"]
 
 

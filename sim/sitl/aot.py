@@ -1,11 +1,11 @@
-"""Build compiled/_aot: the numba kernels rov-vehicle calls, compiled ahead of time (numba.pycc), so that the
+"""Build compiled._aot: the numba kernels rov-vehicle calls, compiled ahead of time (numba.pycc), so that the
 vehicle starts without importing numba (compiled/__init__.py says how they are used).
 
     .venv/bin/python -m sim.sitl.aot         # `make install` and `make kernels` run it
 
 It flies rov-vehicle's warm-up (sim/sitl/main.py warm_up) for every vehicle file under numba's JIT, takes each
 kernel that gained a signature (the ones Python calls; the others are inlined into them) with that one signature,
-and compiles them for this machine's CPU (as numba's JIT does) into compiled/_aot.*.so. The manifest
+and compiles them for this machine's CPU (as numba's JIT does) into compiled._aot. The manifest
 compiled/_aot.json, written last, lists the sources the kernels and the constants they read come from, with their
 SHA-256: an edited source makes the vehicle fall back to the JIT, and say so, until this is run again.
 Needs a C compiler (gcc) and Python's headers; about a minute.
