@@ -143,7 +143,9 @@ class Allocator:
         limits = self.axis_limits
         scale = np.where(limits > 0.0, limits, np.nan)
         for group in (slice(0, 3), slice(3, 6)):
-            fill = np.nanmedian(scale[group]) if np.any(np.isfinite(scale[group])) else 1.0
+            known = np.sort(scale[group][np.isfinite(scale[group])])
+            # their median, as np.nanmedian (which imports numpy.ma: 10 ms of rov-vehicle's start)
+            fill = 0.5 * (known[(known.size - 1) // 2] + known[known.size // 2]) if known.size else 1.0
             scale[group] = np.where(np.isfinite(scale[group]), scale[group], fill)
         priority = np.array([1.0, 1.0, 1.0, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY])
         self._set_pinv(priority / scale ** 2)

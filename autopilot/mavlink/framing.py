@@ -22,7 +22,6 @@ from __future__ import annotations
 import hashlib
 import inspect
 import struct
-from importlib import metadata
 from operator import attrgetter, itemgetter
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -170,23 +169,29 @@ def _probes(dialect) -> list:
             dialect.MAVLink_param_value_message(b"FS_GCS_TIMEOUT", 5.0, 9, 123, 0)]
 
 
-def check_pymavlink(dialect=mavlink) -> None:
-    """Raise PymavlinkChanged, naming the internal, when `dialect` (pymavlink's ardupilotmega module) lacks an
-    attribute this module reads or a known frame does not come out byte for byte as pymavlink's MAVLink.send
-    writes it (MAVLink 1, 2 and signed 2). A few milliseconds."""
+def _advice() -> str:
+    """What to do about a changed pymavlink, naming its version: looked up only when a check fails (importlib.metadata
+    was 25 ms of every rov-vehicle start)."""
+    from importlib import metadata
     try:
         version = metadata.version("pymavlink")
     except metadata.PackageNotFoundError:
         version = "(unknown version)"
-    advice = (f"autopilot/mavlink/framing.py packs frames from pymavlink internals and was tested against pymavlink "
-              f"2.4.50; this is pymavlink {version}: install the version pyproject.toml allows")
+    return (f"autopilot/mavlink/framing.py packs frames from pymavlink internals and was tested against "
+            f"pymavlink 2.4.50; this is pymavlink {version}: install the version pyproject.toml allows")
+
+
+def check_pymavlink(dialect=mavlink) -> None:
+    """Raise PymavlinkChanged, naming the internal, when `dialect` (pymavlink's ardupilotmega module) lacks an
+    attribute this module reads or a known frame does not come out byte for byte as pymavlink's MAVLink.send
+    writes it (MAVLink 1, 2 and signed 2). A few milliseconds."""
     missing = [name for name in _MODULE_NEEDS if not hasattr(dialect, name)]
     if missing:
-        raise PymavlinkChanged(f"{dialect.__name__} has no {', '.join(missing)}; {advice}")
+        raise PymavlinkChanged(f"{dialect.__name__} has no {', '.join(missing)}; {_advice()}")
     for cls in dict.fromkeys(dialect.mavlink_map.values()):
         missing = [name for name in _CLASS_NEEDS if not hasattr(cls, name)]
         if missing:
-            raise PymavlinkChanged(f"{dialect.__name__}.{cls.__name__} has no {', '.join(missing)}; {advice}")
+            raise PymavlinkChanged(f"{dialect.__name__}.{cls.__name__} has no {', '.join(missing)}; {_advice()}")
     key = hashlib.sha256(b"framing check").digest()
     for mavlink1, signed in ((True, False), (False, False), (False, True)):
         frames = []
@@ -200,10 +205,10 @@ def check_pymavlink(dialect=mavlink) -> None:
                 theirs.send(msg, force_mavlink1=mavlink1)
                 frame = ours.encode(msg, mavlink1)
             except (AttributeError, IndexError, KeyError, TypeError, ValueError, struct.error) as exc:
-                raise PymavlinkChanged(f"packing {kind} failed ({type(exc).__name__}: {exc}); {advice}") from exc
+                raise PymavlinkChanged(f"packing {kind} failed ({type(exc).__name__}: {exc}); {_advice()}") from exc
             if frame != frames[-1]:
                 raise PymavlinkChanged(f"{kind}: FrameEncoder wrote {frame.hex()}, pymavlink's MAVLink.send "
-                                       f"{frames[-1].hex()}; {advice}")
+                                       f"{frames[-1].hex()}; {_advice()}")
 
 
 check_pymavlink()

@@ -19,7 +19,6 @@ import signal
 import sys
 import time
 import socket
-from importlib import metadata
 from pathlib import Path
 
 import compiled
@@ -91,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip running the compiled kernels once before the first heartbeat (a fresh install "
                         "then compiles them during the first seconds of flight and falls behind real time)")
     p.add_argument("-v", "--verbose", action="store_true")
-    p.add_argument("--version", action="version", version=f"rov-vehicle {metadata.version('rov-sitl')}")
+    p.add_argument("--version", action=_Version, nargs=0, help="show program's version number and exit")
     p.add_argument("--print-completion", choices=("bash", "zsh"), default=None, action=_PrintCompletion,
                    help="print a bash or zsh completion script")
     return p
@@ -104,6 +103,16 @@ class _PrintCompletion(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         import shtab
         print(shtab.complete(parser, values))
+        parser.exit(0)
+
+
+class _Version(argparse.Action):
+    """--version: the installed distribution's version, read only when asked (importlib.metadata and the lookup
+    were 25 ms of every start)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib import metadata
+        print(f"rov-vehicle {metadata.version('rov-sitl')}")
         parser.exit(0)
 
 
