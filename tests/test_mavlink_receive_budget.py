@@ -187,3 +187,43 @@ def test_a_ground_station_beside_a_flood_connects_fetches_parameters_and_changes
         # parsed datagrams: the flood's share (a first fill and the refill, RATE a second) plus the client's few
         assert stats.datagrams - stats.throttled < RATE * (elapsed + 2) + 2_000, (stats, elapsed)
         assert other_link.stats.throttled == 0
+
+
+@pytest.mark.slow
+def test_a_tcp_flood_is_left_in_the_kernel_while_another_connection_is_served():
+    """tcpin: one connection writes hostile frames as fast as TCP lets it; the vehicle reads it only as its
+    budget allows (TCP's flow control holds the writer), and the project's client on a second connection
+    connects, fetches the parameters and changes the mode."""
+    pool = b"".join(flood_pool(2000))
+    with running_vehicle(("tcpin:127.0.0.1:0",), speedup=1.0) as rv:
+        link = rv.endpoint.links[0]
+        stop, written = threading.Event(), [0]
+
+        def write() -> None:
+            with socket.create_connection(link.local_address) as s:
+                s.settimeout(0.5)
+                while not stop.is_set():
+                    try:
+                        written[0] += s.send(pool[written[0] % len(pool):][:65536])
+                    except (socket.timeout, BlockingIOError):
+                        pass
+
+        writer = threading.Thread(target=write, daemon=True)
+        writer.start()
+        try:
+            time.sleep(1.0)
+            t0 = time.monotonic()
+            with Vehicle(f"tcp:127.0.0.1:{link.local_address[1]}", timeout=20) as gcs:
+                gcs.wait_ready(timeout=20)
+                assert len(gcs.param.fetch(timeout=20)) == len(list(rv.vehicle.params.names()))
+                assert gcs.set_mode("ALT_HOLD")["result"] == "ACCEPTED"
+            elapsed = time.monotonic() - t0 + 1.0
+        finally:
+            stop.set()
+            writer.join(5)
+        stats = link.stats
+        assert stats.throttled > 0
+        frames = stats.messages + stats.bad_frames + stats.unknown_ids
+        assert frames < RATE * (elapsed + 2) + 2_000, (stats, elapsed)
+        print(f"\ntcp flood: {written[0]} bytes written in {elapsed:.1f} s, {stats.bytes_in} read; {frames} frames "
+              f"parsed, {stats.throttled} reads put off")

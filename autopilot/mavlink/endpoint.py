@@ -161,23 +161,29 @@ class MavlinkEndpoint:
         for link in self.links:
             link.receive_budget.set_rate(rate)
             for peer, msg, trusted in link.receive(RECEIVE_BUDGET):
+                sent = peer.frames_out
                 try:
                     self._dispatch(link, peer, msg, trusted, t)
                 except Exception as exc:   # noqa: BLE001 - a bad message must never stop the vehicle
                     self.counts["handler_errors"] += 1
                     self.last_error = f"{msg.get_type()}: {exc!r}"
+                # answers beyond one frame (an FTP burst, texts) are paid by a flood's share (receive_budget.py)
+                link.receive_budget.charge_replies(peer.bucket, peer.frames_out - sent - 1)
             if link.stats.throttled != self._throttle_reported[link][1]:
                 self._report_throttling(link)
 
     def _report_throttling(self, link) -> None:
-        """A WARNING STATUSTEXT to every link: this link dropped datagrams over its receive budget."""
+        """A warning event (STATUSTEXT on every link, a line on the vehicle's console): this link dropped
+        datagrams over its receive budget. At most once per THROTTLE_REPORT_S."""
         now = self.clock()
         at, reported = self._throttle_reported[link]
         if now - at < THROTTLE_REPORT_S:
             return
         self._throttle_reported[link] = (now, link.stats.throttled)
-        self.statustext(M.MAV_SEVERITY_WARNING, f"{link.url}: {link.stats.throttled - reported} datagrams over "
-                        f"MAV_RX_PEER_MAX dropped ({link.stats.throttled} in all)")
+        dropped = link.stats.throttled - reported
+        self.autopilot.event(f"{link.url}: {dropped} datagrams over MAV_RX_PEER_MAX dropped "
+                             f"({link.stats.throttled} in all)", severity=M.MAV_SEVERITY_WARNING,
+                             kind="mavlink_throttled", link=link.url, dropped=dropped, total=link.stats.throttled)
 
     def wait(self, timeout: float) -> bool:
         """Block up to timeout [s, wall time] until some link has bytes to read; True if one has.
@@ -186,11 +192,17 @@ class MavlinkEndpoint:
         then polls at its current simulated time, so a paced host answers a command within a select()
         wake-up rather than at the next control tick (simulated time stays the only clock of what is
         sent). Frames a flood left in a TCP parser beyond the poll budget are taken by a later poll.
+        Within RECEIVE_INTERVAL_S of the last look it first sleeps out the interval: a flood then costs
+        at most one poll per interval, not one per datagram, and a ground station waits at most that long.
         """
         sockets = [s for link in self.links for s in link.sockets()]
         if not sockets:
             time.sleep(max(0.0, timeout))
             return False
+        pause = min(timeout, self._received_at + RECEIVE_INTERVAL_S - time.monotonic())
+        if pause > 0:
+            time.sleep(pause)
+            timeout -= pause
         try:
             readable, _, _ = select.select(sockets, [], [], max(0.0, timeout))
         except (OSError, ValueError):      # a socket closed under us (peer dropped): just poll
@@ -247,7 +259,7 @@ class MavlinkEndpoint:
         requested, self._requested = self._requested, []
         for peer, msg in requested:
             peer.send(msg)
-        for peer, msg in self.params_protocol.pump(ap.params):
+        for peer, msg in self.params_protocol.pump(ap.params, may_send=self._may_stream_to):
             peer.send(msg)
         for peer, msg in self.missions.update():
             peer.send(msg)
@@ -283,6 +295,11 @@ class MavlinkEndpoint:
                     budget.waiting.pop(msg_id, None)
                 if message is not None:
                     link.broadcast_values(*message)
+
+    @staticmethod
+    def _may_stream_to(peer) -> bool:
+        """A parameter list streams to a flooding source only as its link's shared receive budget pays."""
+        return peer.link.receive_budget.pay_reply(peer.bucket)
 
     def _send_events(self, ap) -> None:
         events, self._event_cursor = ap.events_since(self._event_cursor)

@@ -49,6 +49,7 @@ UDP_PEER_TIMEOUT_S = 60.0        # an udpin peer silent this long (wall time) is
 TCP_SEND_BUFFER_MAX = 256 * 1024  # bytes queued for a slow TCP peer before frames are dropped
 TCP_READ_CHUNK = 16 * 1024
 DATAGRAM_MAX = 1400              # bytes of whole frames per held UDP datagram: under a 1500-byte Ethernet MTU
+DROPS_PER_FRAME = 16             # datagrams a receive() may drop over the budget per frame it may parse (~5 us each)
 
 
 @dataclass
@@ -110,6 +111,7 @@ class Peer:
         self.bucket = bucket if bucket is not None else SourceBucket(self.last_heard)   # its receive budget
         self.deferred = False     # TCP: its last read was put off by the receive budget
         self.paid_by = 1          # TCP: who paid for its last read (receive_budget.OWN or SHARED)
+        self.frames_out = 0       # frames packed for it (the endpoint charges answers to a flood's budget)
         self.closed = False
 
     def send(self, msg) -> bool:
@@ -131,6 +133,7 @@ class Peer:
             self.link.stats.send_errors += 1
             return False
         self.link.stats.bytes_out += len(frame)
+        self.frames_out += 1
         self.link._transmit(self, frame)
         return True
 
@@ -309,10 +312,12 @@ class _UdpLink(Link):
 
     def receive(self, budget: int) -> list:
         out: list = []
-        taken = 0
+        taken = dropped = 0
         if not self._poller.poll(0):
             budget = 0
-        while taken < budget:
+        # Datagrams over the receive budget are cheap to drop, and must be read: left in the socket buffer they
+        # would fill it, and the kernel would drop a ground station's datagrams with the flood's.
+        while taken < budget and dropped < DROPS_PER_FRAME * budget:
             try:
                 data, address = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
@@ -333,7 +338,7 @@ class _UdpLink(Link):
                 paid_by = rb.admit(bucket)
                 if not paid_by:
                     self.stats.throttled += 1
-                    taken += 1
+                    dropped += 1
                     if peer is None:
                         self._wait(address, bucket)
                     continue
@@ -490,6 +495,8 @@ class TcpInLink(Link):
             if peer.deferred:          # left in the kernel: TCP's flow control slows the sender down
                 self.stats.throttled += 1
                 continue
+            if peer.parser.buf_len() >= TCP_READ_CHUNK:
+                continue               # parse what it sent first: its parser holds at most two chunks
             try:
                 data = self._conn[peer].recv(TCP_READ_CHUNK)
             except (BlockingIOError, InterruptedError):

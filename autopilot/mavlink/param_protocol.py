@@ -60,8 +60,9 @@ class ParamProtocol:
     def streaming(self) -> bool:
         return bool(self._streams)
 
-    def pump(self, params, budget: int = PARAMS_PER_POLL) -> list:
-        """The next PARAM_VALUEs of the running list streams: [(peer, message)], at most `budget`."""
+    def pump(self, params, budget: int = PARAMS_PER_POLL, may_send=None) -> list:
+        """The next PARAM_VALUEs of the running list streams: [(peer, message)], at most `budget`.
+        may_send(peer) -> bool, asked before each value: False pauses that peer's stream (the receive budget)."""
         out = []
         if params is None:
             return out
@@ -71,7 +72,7 @@ class ParamProtocol:
                 del self._streams[peer]
                 continue
             i = self._streams[peer]
-            while i < len(names) and len(out) < budget:
+            while i < len(names) and len(out) < budget and (may_send is None or may_send(peer)):
                 out.append((peer, param_value_message(params, names[i])))
                 i += 1
             if i >= len(names):

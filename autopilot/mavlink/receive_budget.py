@@ -20,6 +20,11 @@ second, `rate` = MAV_RX_PEER_MAX (0: no cap), with two buckets:
   spoofed ports is bounded too (once that bucket is empty such a source is paid from the shared one). So a
   link parses at most (1 + STANDING_SHARE) x `rate` frames per wall second whatever arrives.
 
+Answers cost too: a PARAM_REQUEST_LIST asks for every parameter, an FTP burst for a file. What is sent to a
+source without standing beyond one frame per request is paid from the shared bucket as well (`pay_reply`,
+`charge_replies`; a parameter list to such a source waits while the shared bucket is empty), so a flood's
+share bounds the work of its answers as well as of its parsing.
+
 A datagram that is not admitted is read and dropped unparsed (a recvfrom and a few float operations), counted
 in `LinkStats.throttled`; a TCP peer that is not admitted is not read (TCP's flow control slows the sender).
 Token levels are floats in frames; the clock is wall time (time.monotonic), because CPU is spent in wall time.
@@ -118,3 +123,22 @@ class ReceiveBudget:
         else:
             self.shared = max(self.shared - cost, -DEBT_MAX)
         bucket.tokens = max(bucket.tokens - cost, -DEBT_MAX)
+
+    def pay_reply(self, bucket: SourceBucket) -> bool:
+        """Whether one more frame may be sent now to a source in answer to an earlier request (a parameter list
+        streaming): always to one with standing, else paid from the shared bucket if it has a frame left."""
+        if not self.rate:
+            return True
+        now = self.clock()
+        if self.has_standing(bucket, now):
+            return True
+        self._refill_shared(now)
+        if self.shared < 1.0:
+            return False
+        self.shared -= 1.0
+        return True
+
+    def charge_replies(self, bucket: SourceBucket, frames: int) -> None:
+        """Charge `frames` sent in answer to one request of a source without standing to the shared bucket."""
+        if self.rate and frames > 0 and not self.has_standing(bucket, self.clock()):
+            self.shared = max(self.shared - frames, -DEBT_MAX)
