@@ -88,6 +88,26 @@ def test_a_flooder_that_stops_regains_standing_and_a_burst_costs_frames_not_data
     assert source.tokens == pytest.approx(min(RATE, -DEBT_MAX + RATE * 1.15) - 64)
 
 
+def test_answers_to_a_source_without_standing_are_paid_from_the_shared_bucket():
+    """A parameter list streamed to a flooder (pay_reply per value) and a burst of answers (charge_replies) come
+    out of the shared bucket; a quiet source's answers never do."""
+    clock = Clock()
+    budget = ReceiveBudget(RATE, clock)
+    flood, quiet = SourceBucket(clock()), SourceBucket(clock() - 1.0)
+    quiet.tokens = RATE
+    assert sum(budget.pay_reply(flood) for _ in range(1000)) == RATE      # then its stream waits
+    clock.now += 0.1                                   # (its own sends keep its bucket empty meanwhile)
+    assert 49 <= sum(budget.pay_reply(flood) for _ in range(1000)) <= RATE * 0.1
+    assert all(budget.pay_reply(quiet) for _ in range(1000))
+    shared = budget.shared
+    assert shared < 1.0
+    budget.charge_replies(quiet, 40)
+    assert budget.shared == shared
+    budget.charge_replies(flood, 40)
+    assert budget.shared == pytest.approx(shared - 40.0)
+    assert not budget.admit(flood)                     # its next datagram waits for the debt to be repaid
+
+
 def test_no_cap_admits_everything_and_changing_the_rate_takes_effect():
     clock = Clock()
     budget = ReceiveBudget(0, clock)
