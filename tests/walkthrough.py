@@ -14,8 +14,13 @@ What it does, in the README's order:
   goes to the background (in a terminal it holds the prompt);
 - runs `make demo` while the vehicle of `make run` is running (the README names it there), and once more on
   that vehicle's own port, which must be refused in one line;
-- skips `make test` (the suite itself) and runs MAVProxy for 20 s (it is interactive), passing if it
-  connected; `rov-gcs view` (it serves until interrupted) runs until it prints its URL, on free ports.
+- runs `make test` with `-m "not slow"` (the inner loop through make) but skips the whole suite (`make test`
+  as it is, or with an empty PYTEST_ARGS: 1135 tests, CI's step) unless --suite is given;
+- runs MAVProxy for 20 s (it is interactive), passing if it connected; `rov-gcs view` (it serves until
+  interrupted) runs until it prints its URL, on free ports;
+- runs the multi-machine Dask recipe on this machine: the scheduler on 127.0.0.1 and a free port instead of
+  10.0.0.1:8786, the workers beside it (bound to 127.0.0.1, no dashboard), both in the background until
+  the walkthrough ends, and the campaign against them.
 A step "works" (exit 0), "fails" with its one-line reason (non-zero exit, one line on stderr, no traceback), or
 is BROKEN (a traceback, several lines, or a timeout). Exit status 1 if any step is broken, else 0.
 """
@@ -40,6 +45,7 @@ from gcs_tools.processes import free_port
 REPO = Path(__file__).resolve().parents[1]
 VENV = Path(sys.executable).parents[1]
 STEP_TIMEOUT_S = 900.0
+SUITE_TIMEOUT_S = 3600.0      # a test-suite step: 1000 tests take 10-20 min on two loaded cores
 
 
 @dataclass
@@ -48,6 +54,7 @@ class Step:
     text: str                 # what the README says
     kind: str = "sh"          # sh, python, skip, mavproxy
     expect_failure: str = ""  # a step that must fail, with this in its reason
+    timeout_s: float = STEP_TIMEOUT_S
     outcome: str = ""
     detail: str = ""
     seconds: float = 0.0
@@ -81,6 +88,16 @@ class Ports:
     def __init__(self):
         self.mavlink = {14550: free_port(), 14551: free_port()}
         self.zenoh = free_port(socket.SOCK_STREAM)
+        self.dask = free_port(socket.SOCK_STREAM)
+
+    def to_loopback(self, line: str) -> str:
+        """A Dask recipe line for other machines (10.0.0.1:8786) as it runs on this one: 127.0.0.1 and a free
+        port; a worker bound to 127.0.0.1 without a dashboard (its default listens on every interface)."""
+        line = re.sub(r"\b(?!127\.0\.0\.1\b)\d+\.\d+\.\d+\.\d+\b", "127.0.0.1", line)
+        line = re.sub(r"\b8786\b", str(self.dask), line)
+        if line.startswith("dask worker"):
+            line += " --host 127.0.0.1 --no-dashboard"
+        return line
 
     def rewrite(self, line: str) -> str:
         for old, new in self.mavlink.items():
@@ -104,15 +121,40 @@ class Ports:
         return line
 
 
-def plan(steps: list[Step], ports: Ports) -> list[Step]:
-    """The README's steps as they run here: ports moved, make demo added after make run, make test skipped."""
+SUITE_SKIPPED = ("the whole test suite (1135 tests, CI's step; `make walkthrough WALK_ARGS=--suite` runs it here "
+                 "too): the fast part ran above")
+
+
+FAST_SKIPPED = ("the same tests as the README's `make test PYTEST_ARGS='... -m \"not slow\"'`, which runs below (on three "
+                "workers); `--suite` runs this one too")
+
+
+def plan(steps: list[Step], ports: Ports, suite: bool = False) -> list[Step]:
+    """The README's steps as they run here: ports moved, make demo added after make run, the whole suite
+    skipped unless `suite`, the Dask cluster recipe on loopback."""
     out = []
     for s in steps:
         first = s.text.split("#", 1)[0].strip()
         if s.kind == "python":
             out.append(s)
-        elif first.startswith("make test"):
-            out.append(Step(s.section, s.text, "skip", detail="the test suite itself (make test runs it)"))
+        elif first.startswith("make test") and not suite and "not slow" not in first:
+            out.append(Step(s.section, s.text, "skip", detail=SUITE_SKIPPED))
+        elif re.search(r"-m pytest\b.*-m \"not slow\"$", first) and not suite and any(
+                x.text.startswith("make test") and "not slow" in x.text for x in steps):
+            out.append(Step(s.section, s.text, "skip", detail=FAST_SKIPPED))
+        elif first.startswith(("dask scheduler", "dask worker")):
+            line = ports.to_loopback(first)
+            out.append(Step(s.section, f"{line} & JOB=$!; sleep 3; kill -0 $JOB 2>/dev/null"))
+            workers = re.search(r"--nworkers (\d+)", line)
+            wanted = int(workers.group(1)) if workers else 0
+            # as a person waits for the scheduler to listen, then for the workers to join it
+            joined = f"c.wait_for_workers({wanted}, timeout=300); " if wanted else ""
+            out.append(Step(s.section, f"python -c \"from distributed import Client; c = Client('tcp://127.0.0.1:"
+                                       f"{ports.dask}', timeout='120s'); {joined}print('scheduler', "
+                                       f"c.scheduler.address, len(c.scheduler_info()['workers']), 'workers'); "
+                                       f"c.close()\"", kind="wait"))
+        elif "--scheduler" in first and re.search(r"\b(?!127\.0\.0\.1\b)\d+\.\d+\.\d+\.\d+\b", first):
+            out.append(Step(s.section, ports.rewrite(ports.to_loopback(first))))
         elif re.search(r"\b(?!127\.0\.0\.1\b)\d+\.\d+\.\d+\.\d+\b", first):
             out.append(Step(s.section, s.text, "skip", detail="needs another machine (its address is not loopback)"))
         elif first.startswith("mavproxy.py"):
@@ -121,6 +163,8 @@ def plan(steps: list[Step], ports: Ports) -> list[Step]:
             line = ports.rewrite(first) + (f" --web-port {free_port(socket.SOCK_STREAM)} --grpc-port "
                                            f"{free_port(socket.SOCK_STREAM)} --zenoh tcp/127.0.0.1:{ports.zenoh}")
             out.append(Step(s.section, line, "serves"))
+        elif "pytest" in first or first.startswith("make test"):
+            out.append(Step(s.section, ports.rewrite(first), timeout_s=SUITE_TIMEOUT_S))
         else:
             line = ports.rewrite(first)
             starts_vehicle = first.startswith(("make run", "rov-vehicle"))
@@ -145,8 +189,23 @@ def plan(steps: list[Step], ports: Ports) -> list[Step]:
     return out
 
 
+def children(pid: int) -> list[int]:
+    """The pids whose parent is pid (from /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
 class Shell:
-    """One bash session: each step's stdout and stderr go to files, its exit status comes back on stdout."""
+    """One bash session: each step's stdout and stderr go to files, its exit status comes back on stdout.
+    Under `set -m` every command the session runs, in the foreground or as an `&` job, is a process group of its
+    own: a step that overruns its time is stopped by signalling the groups that are not the session's jobs."""
 
     def __init__(self, cwd: Path, env: dict):
         self.cwd = cwd
@@ -155,28 +214,55 @@ class Shell:
                                      start_new_session=True)
         self.proc.stdin.write("set -m\n")      # job control: each `&` job its own process group, killable whole
         self.n = 0
+        self.jobs: set[int] = set()              # the running `&` jobs' process groups, as `jobs -p` last gave them
+        self.busy = False
+
+    def _reply(self, deadline: float) -> int | None:
+        """Read the session's stdout up to the end of a step (`__RC=status __JOBS=pgids`); the status, None if the
+        deadline came first."""
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([self.proc.stdout], [], [], 1.0)
+            if not ready:
+                continue
+            got = self.proc.stdout.readline()
+            if not got:
+                break
+            if got.startswith("__RC="):            # one line: select() cannot see a second one already buffered
+                rc, jobs = got[5:].split("__JOBS=")
+                self.jobs = {int(x) for x in jobs.split()}
+                self.busy = False
+                return int(rc)
+        return None
+
+    def stop_foreground(self) -> None:
+        """End what the session runs in the foreground (SIGTERM, then SIGKILL) and wait for it to answer."""
+        for sig, grace in ((signal.SIGTERM, 20.0), (signal.SIGKILL, 20.0)):
+            for child in children(self.proc.pid):
+                if child not in self.jobs:
+                    try:
+                        os.killpg(child, sig)
+                    except (ProcessLookupError, PermissionError):
+                        pass
+            if self._reply(time.monotonic() + grace) is not None or not self.busy:
+                return
 
     def run(self, line: str, timeout: float) -> tuple[int | None, str, str]:
         self.n += 1
         out, err = self.cwd / f".walk-{self.n}.out", self.cwd / f".walk-{self.n}.err"
-        self.proc.stdin.write(f"{{ {line}\n}} > {out} 2> {err} < /dev/null; echo __RC=$?\n")
+        self.busy = True
+        self.proc.stdin.write(f"{{ {line}\n}} > {out} 2> {err} < /dev/null; __rc=$?; __j=$(jobs -p); "
+                              f"printf '__RC=%s __JOBS=%s\\n' \"$__rc\" \"${{__j//$'\\n'/ }}\"\n")
         self.proc.stdin.flush()
-        deadline = time.monotonic() + timeout
-        code = None
-        while time.monotonic() < deadline:
-            ready, _, _ = select.select([self.proc.stdout], [], [], 1.0)
-            if ready:
-                got = self.proc.stdout.readline()
-                if got.startswith("__RC="):
-                    code = int(got[5:])
-                    break
-                if not got:
-                    break
+        code = self._reply(time.monotonic() + timeout)
+        if code is None and self.busy:
+            self.stop_foreground()        # so the next step does not run behind this one (or read its status)
         read = (lambda p: p.read_text(errors="replace") if p.exists() else "")
         return code, read(out), read(err)
 
     def close(self) -> None:
         """End every job the session started (each is its own process group), then the session."""
+        if self.busy:
+            self.stop_foreground()
         self.proc.stdin.write("for j in $(jobs -p); do kill -- -$j; done; exit\n")
         self.proc.stdin.flush()
         try:
@@ -184,6 +270,11 @@ class Shell:
             return
         except subprocess.TimeoutExpired:
             pass
+        for group in [*children(self.proc.pid), *self.jobs]:
+            try:
+                os.killpg(group, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
         try:
             os.killpg(self.proc.pid, 15)
         except ProcessLookupError:
@@ -197,7 +288,7 @@ class Shell:
 def judge(step: Step, code: int | None, out: str, err: str) -> None:
     lines = [x for x in err.strip().splitlines() if x.strip()]
     if code is None:
-        step.outcome, step.detail = "BROKEN", f"no end within {STEP_TIMEOUT_S:g} s"
+        step.outcome, step.detail = "BROKEN", f"no end within {step.timeout_s:g} s (stopped)"
     elif "Traceback (most recent call last)" in err:
         step.outcome, step.detail = "BROKEN", "a traceback: " + (lines[-1] if lines else "")
     elif step.expect_failure:
@@ -244,16 +335,18 @@ def run_server(step: Step, cwd: Path, env: dict, seconds: float = 300.0) -> None
         step.outcome = "BROKEN"
         step.detail = f"exit {proc.poll()} before it served: " + " | ".join(x for x in seen[-3:] if x)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
+        # Ctrl-C, as in a terminal; then what a patient user would do. SIGKILL would leave its children running.
+        for sig, grace in ((signal.SIGINT, 60), (signal.SIGTERM, 20), (signal.SIGKILL, 20)):
+            if proc.poll() is not None:
+                break
+            os.killpg(proc.pid, sig)
             try:
-                proc.wait(20)
+                proc.wait(grace)
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+                pass
 
 
-def walk(scratch: Path, only: list[str] | None = None, say=print) -> list[Step]:
+def walk(scratch: Path, only: list[str] | None = None, say=print, suite: bool = False) -> list[Step]:
     clone = scratch / "clone"
     subprocess.run(["git", "clone", "-q", "--no-hardlinks", str(REPO), str(clone)], check=True)
     home = scratch / "home"
@@ -263,7 +356,7 @@ def walk(scratch: Path, only: list[str] | None = None, say=print) -> list[Step]:
                MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
     env.pop("VIRTUAL_ENV", None)
     ports = Ports()
-    steps = plan(readme_steps((clone / "README.md").read_text()), ports)
+    steps = plan(readme_steps((clone / "README.md").read_text()), ports, suite)
     if only:
         steps = [s for s in steps if any(o.lower() in s.section.lower() for o in only)]
     say(f"walkthrough: {len(steps)} steps in {clone}; MAVLink ports {ports.mavlink}, zenoh {ports.zenoh}")
@@ -278,14 +371,14 @@ def walk(scratch: Path, only: list[str] | None = None, say=print) -> list[Step]:
             elif step.kind == "serves":
                 run_server(step, clone, env)
             elif step.kind == "wait":
-                judge(step, *shell.run(step.text, STEP_TIMEOUT_S))
-                step.detail = "(the walkthrough's own step: the vehicle is up) " + step.detail
+                judge(step, *shell.run(step.text, step.timeout_s))
+                step.detail = "(the walkthrough's own step: it is up) " + step.detail
             elif step.kind == "python":
                 script = clone / f".walk-block-{i}.py"
                 script.write_text(step.text + "\n")
-                judge(step, *shell.run(f"python {script.name}", STEP_TIMEOUT_S))
+                judge(step, *shell.run(f"python {script.name}", step.timeout_s))
             else:
-                judge(step, *shell.run(step.text, STEP_TIMEOUT_S))
+                judge(step, *shell.run(step.text, step.timeout_s))
             step.seconds = time.monotonic() - t0
             first = step.text.splitlines()[0][:100]
             say(f"[{i:2d}] {step.outcome:<18} {step.seconds:6.1f} s  {first}" + (f"\n      {step.detail}" if step.detail else ""))
@@ -299,9 +392,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--keep", type=Path, default=None, help="scratch directory to use and keep (default: a temporary one)")
     p.add_argument("--only", nargs="+", default=None, metavar="SECTION", help="only the steps under these headings")
     p.add_argument("--list", action="store_true", help="print the steps as they would run, and stop")
+    p.add_argument("--suite", action="store_true", help="run the whole test suite too (`make test`, 1135 tests)")
     args = p.parse_args(argv)
     if args.list:
-        for s in plan(readme_steps((REPO / "README.md").read_text()), Ports()):
+        for s in plan(readme_steps((REPO / "README.md").read_text()), Ports(), args.suite):
             print(f"{s.section[:28]:<28} {s.kind:<8} {s.text.splitlines()[0]}")
         return 0
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))      # so the session's jobs are stopped on the way out
@@ -310,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(scratch)
     scratch.mkdir(parents=True, exist_ok=True)
     try:
-        steps = walk(scratch, args.only)
+        steps = walk(scratch, args.only, suite=args.suite)
     finally:
         if args.keep is None:
             shutil.rmtree(scratch, ignore_errors=True)
