@@ -32,12 +32,13 @@ def best_of(fn, repeats: int = 5) -> float:
 
 
 def first_compile_seconds() -> float:
-    """Import + first step with an empty numba cache (what a fresh checkout pays once)."""
+    """Import + first step under numba's JIT with an empty cache (what `make install` pays once, building
+    compiled._aot, and a process that uses a kernel compiled._aot does not hold)."""
     code = ("import time; t0 = time.perf_counter(); import numpy as np; from sim import Plant; "
             "p = Plant('bluerov2_heavy', sensors=False); p.step(0.005, np.zeros(8)); "
             "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, ROV_KERNELS="jit")
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return float(out.stdout.strip())
 
@@ -118,7 +119,7 @@ def main() -> None:
             batch.step(DEFAULT_DT, U)
     vps = n * batch_steps / best_of(batched, 3)
 
-    print(f"first compile (empty numba cache), import + first step: {first_compile_seconds():.1f} s")
+    print(f"first compile (numba JIT, empty cache), import + first step: {first_compile_seconds():.1f} s")
     print(f"RK4 step, one Heavy, Plant.step (sensors=False):   {us_step:6.2f} us   (goal <= 10 us)")
     print(f"RK4 step, numba kernel call alone:                 {us_kernel:6.2f} us")
     print(f"RK4 step, numpy reference model (sim/kinetics.py): {us_reference:6.0f} us")

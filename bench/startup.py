@@ -4,8 +4,12 @@ runs in the seconds after it, with numba's cache warm and cold (a fresh install)
     .venv/bin/python bench/startup.py            # four runs at --speedup 1: warm, warm --no-warmup, cold, cold --no-warmup
     .venv/bin/python bench/startup.py --warm     # the two warm runs only
 
-"Cold" points NUMBA_CACHE_DIR at an empty directory, so every kernel compiles as after `make install`; "warm" uses
-numba's own cache beside the sources (filled by an untimed run first).
+    .venv/bin/python bench/startup.py --warm --jit   # the same with numba's JIT (ROV_KERNELS=jit), not compiled._aot
+
+The vehicle runs the kernels `make install` compiled ahead of time (compiled._aot) when they are fresh; numba's
+cache matters only with the JIT (--jit, or after a kernel's source changed). "Cold" points NUMBA_CACHE_DIR at an
+empty directory, so every JIT kernel compiles as on a fresh checkout; "warm" uses numba's own cache beside the
+sources (filled by an untimed run first).
 "CPU" is the CPU time the vehicle process had used when its first heartbeat arrived (/proc/PID/stat utime +
 stime): what the wall time would be on an idle core, so the figure means something on a shared, loaded machine.
 "Behind" is the largest (wall time since the first heartbeat) - (simulated time since boot, ATTITUDE time_boot_ms;
@@ -27,6 +31,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+import compiled
 from gcs_tools.processes import free_port, stop
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +44,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
+def one_run(cache_dir: str | None, warmup: bool, jit: bool = False) -> tuple[float, float, float]:
     """(wall seconds to the first heartbeat, the vehicle's CPU seconds by then, seconds behind real time at
     worst in the WATCH_S after it)."""
     port = free_port()
@@ -54,6 +59,9 @@ def one_run(cache_dir: str | None, warmup: bool) -> tuple[float, float, float]:
         env.pop("NUMBA_CACHE_DIR", None)
         if cache_dir is not None:
             env["NUMBA_CACHE_DIR"] = cache_dir
+        env.pop(compiled.MODE_ENV, None)
+        if jit:
+            env[compiled.MODE_ENV] = "jit"
         t0 = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
@@ -86,14 +94,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--warm", action="store_true", help="only the warm runs")
     ap.add_argument("--cold", action="store_true", help="only the cold runs")
+    ap.add_argument("--jit", action="store_true", help="the vehicle on numba's JIT (ROV_KERNELS=jit)")
     args = ap.parse_args()
+    kernels = "numba's JIT (--jit)" if args.jit else (
+        "compiled ahead of time" if compiled.mode() == "aot" else f"numba's JIT: {compiled.reason}")
+    print(f"kernels: {kernels}")
     cases = ([] if args.cold else [("warm", True), ("warm", False)]) + \
         ([] if args.warm else [("cold", True), ("cold", False)])
     if not args.cold:
-        one_run(None, True)                        # numba's own cache filled: the warm runs load from it
+        one_run(None, True, args.jit)              # numba's own cache filled: the warm runs load from it
     for cache, warmup in cases:
         with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
-            to_hb, cpu, behind = one_run(None if cache == "warm" else cold, warmup)
+            to_hb, cpu, behind = one_run(None if cache == "warm" else cold, warmup, args.jit)
         print(f"startup {cache} cache, {'warm-up' if warmup else 'no warm-up'}: first heartbeat after "
               f"{to_hb:.2f} s wall ({cpu:.2f} s CPU), then at most {behind:.2f} s behind real time over its first {WATCH_S:g} s")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
