@@ -6,14 +6,21 @@ the wall time of 1,000 and 100,000 helix runs on 1, 10 and 100 machines of this 
 
 Each figure is the minimum over the repeats (the machine is shared: the minimum is the least disturbed). The
 clusters are started and warmed (one run per worker) before the clock starts: these are steady-state rates.
-The three ways (direct, 1 worker, 2 workers) are interleaved in each repeat so they meet the same load. Runs are the campaign's own (gcs_tools/lab/campaign/runs.py)
+The three ways (direct, 1 worker, 2 workers) are interleaved in each repeat so they meet the same load, and only
+one cluster is alive at a time (an idle cluster's scheduler and workers would take their share of the cores).
+Besides wall time, the engine's own CPU time per run: every CPU second of the scheduler + client + nannies'
+process and of the workers, minus the runs' own (their threads' CPU time), which load inflates much less than
+wall time. The load average is printed at the start and the end. Runs are the campaign's own (gcs_tools/lab/campaign/runs.py)
 with the EKF in the loop: a helix of 0.1 turn (13 s of flight after 5 s of alignment and the approach) and a
 5 s step in z; the projection uses a default helix (1 turn, 127 s of flight) timed in this process.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+import psutil
 
 from gcs_tools.lab.campaign import runs, spec
 from gcs_tools.lab.campaign.engine import Engine, local_cores
@@ -51,12 +58,41 @@ def direct(jobs) -> float:
     return (time.perf_counter() - t) / len(jobs)
 
 
-def on_engine(engine: Engine, jobs) -> float:
-    """Wall seconds for all jobs on the engine."""
+def _run_cpu(job) -> float:
+    """One campaign run on a worker; returns the CPU time of the thread that ran it, s."""
+    start = time.thread_time()
+    row = runs.run(job)
+    assert row["status"] == "ok", row
+    return time.thread_time() - start
+
+
+def _cpu_s(p: psutil.Process) -> float:
+    t = p.cpu_times()
+    return t.user + t.system
+
+
+def _busy_cores_s() -> float:
+    """CPU seconds the whole machine has spent busy since boot, all processes (/proc/stat)."""
+    with open("/proc/stat") as f:
+        fields = [int(x) for x in f.readline().split()[1:]]
+    user, nice, system, idle, iowait, irq, softirq, steal = fields[:8]
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def on_engine(engine: Engine, jobs) -> tuple[float, float, float]:
+    """(wall seconds for all jobs on the engine, the engine's own CPU seconds per run, the cores the machine's
+    other processes used meanwhile). The engine's CPU: this process (the local cluster's scheduler, the
+    nannies and the client live in it) and the workers, less the runs' own (their threads' CPU time)."""
+    procs = [psutil.Process(), *(psutil.Process(pid) for pid in engine.client.run(os.getpid).values())]
+    cpu0, busy0 = sum(_cpu_s(p) for p in procs), _busy_cores_s()
     t = time.perf_counter()
-    for _, ok, row in engine.map_unordered(runs.run, jobs, keys=[f"bench-{time.time_ns()}-{i}" for i in range(len(jobs))]):
-        assert ok and row["status"] == "ok", row
-    return time.perf_counter() - t
+    ran = 0.0
+    for _, ok, cpu in engine.map_unordered(_run_cpu, jobs, keys=[f"bench-{time.time_ns()}-{i}" for i in range(len(jobs))]):
+        assert ok, cpu
+        ran += cpu
+    wall = time.perf_counter() - t
+    ours = sum(_cpu_s(p) for p in procs) - cpu0
+    return wall, (ours - ran) / len(jobs), max(0.0, _busy_cores_s() - busy0 - ours) / wall
 
 
 def _noop(x):
@@ -105,6 +141,10 @@ def _timed(engine: Engine, items, max_batch: int) -> float:
     return time.perf_counter() - t
 
 
+def _load() -> str:
+    return " ".join(open("/proc/loadavg").read().split()[:3])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -113,32 +153,53 @@ def main() -> None:
     a = ap.parse_args()
     cases = {"helix": spec.parse(HELIX.format(n=a.helix_runs, turns=0.1)).runs(),
              "step": spec.parse(STEP.format(n=a.step_runs)).runs()}
-    print(f"machine: {local_cores()} cores, shared with other engineers' work (figures: minimum of {a.repeats})")
+    print(f"machine: {local_cores()} cores, shared with other engineers' work (figures: minimum of {a.repeats}); "
+          f"load average at the start {_load()}")
     runs.run(cases["helix"][0])                           # numba kernels compiled / loaded once
     per_run = {name: [] for name in cases}
     wall = {(name, w): [] for name in cases for w in (1, 2)}
-    with Engine(workers=1) as one, Engine(workers=2) as two:
-        for engine in (one, two):
-            on_engine(engine, [cases["helix"][0]] * engine.nthreads())    # warm every worker
-        # interleaved, so that the three ways meet the same load from the machine's other users
-        for _ in range(a.repeats):
-            for name, jobs in cases.items():
-                per_run[name].append(direct(jobs))
-                wall[name, 1].append(on_engine(one, jobs))
-                wall[name, 2].append(on_engine(two, jobs))
+    engine_cpu = {(name, w): [] for name in cases for w in (1, 2)}
+    others = {(name, w): [] for name in cases for w in (1, 2)}
+    # interleaved, so that the three ways meet the same load from the machine's other users
+    for _ in range(a.repeats):
+        for name, jobs in cases.items():
+            per_run[name].append(direct(jobs))
+        for w in (1, 2):
+            with Engine(workers=w) as engine:
+                on_engine(engine, [cases["helix"][0]] * w)         # warm every worker
+                for name, jobs in cases.items():
+                    t, c, o = on_engine(engine, jobs)
+                    wall[name, w].append(t)
+                    engine_cpu[name, w].append(c)
+                    others[name, w].append(o)
+    with Engine(workers=1) as one:
         noop = min(_noop_s(one, 200) for _ in range(a.repeats))
+    with Engine(workers=2) as two:
         short = batching(two, a.repeats)
     per_run = {k: min(v) for k, v in per_run.items()}
+    others = {k: v[wall[k].index(min(wall[k]))] for k, v in others.items()}       # during the fastest repeat
     wall = {k: min(v) for k, v in wall.items()}
+    engine_cpu = {k: min(v) for k, v in engine_cpu.items()}
     print("\n| campaign | runs | direct s/run | 1 worker runs/min | 2 workers runs/min | scaling efficiency | "
-          "engine overhead per run (1 worker) |")
-    print("|---|---|---|---|---|---|---|")
+          "engine overhead per run (1 worker) | engine CPU per run (1 / 2 workers) | other processes (1 / 2 workers) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    goals = []
     for name, jobs in cases.items():
         n = len(jobs)
         r1, r2 = 60 * n / wall[name, 1], 60 * n / wall[name, 2]
         overhead = (wall[name, 1] / n - per_run[name]) / per_run[name]
-        print(f"| {name} | {n} | {per_run[name]:.3f} | {r1:.1f} | {r2:.1f} | {100 * r2 / (2 * r1):.0f} % | "
-              f"{100 * overhead:+.1f} % ({1000 * (wall[name, 1] / n - per_run[name]):+.0f} ms) |")
+        scaling = r2 / (2 * r1)
+        print(f"| {name} | {n} | {per_run[name]:.3f} | {r1:.1f} | {r2:.1f} | {100 * scaling:.0f} % | "
+              f"{100 * overhead:+.1f} % ({1000 * (wall[name, 1] / n - per_run[name]):+.0f} ms) | "
+              f"{1000 * engine_cpu[name, 1]:.1f} / {1000 * engine_cpu[name, 2]:.1f} ms "
+              f"({100 * engine_cpu[name, 1] / per_run[name]:.1f} / {100 * engine_cpu[name, 2] / per_run[name]:.1f} %) | "
+              f"{others[name, 1]:.2f} / {others[name, 2]:.2f} cores |")
+        goals.append(f"GOAL {name}: scaling efficiency on 2 workers {100 * scaling:.0f} % (goal >= 85 %): "
+                     f"{'MET' if scaling >= 0.85 else 'NOT MET'}; engine overhead per run {100 * overhead:+.1f} % "
+                     f"(goal < 5 %): {'MET' if overhead < 0.05 else 'NOT MET'} (other processes used {others[name, 1]:.2f} / "
+                     f"{others[name, 2]:.2f} cores meanwhile, 1 / 2 workers: above ~0.1 the machine was not quiet)")
+    print("\n" + "\n".join(goals))
+    print(f"load average at the end of the campaigns {_load()}")
     print(f"\nengine round trip of one task (a no-op, 1 worker): {1000 * noop:.1f} ms; against a run called "
           "directly: " + ", ".join(f"{name} {100 * noop / per_run[name]:.1f} %" for name in cases))
     full = spec.parse(HELIX.format(n=1, turns=1.0)).runs()[0]
@@ -156,6 +217,7 @@ def main() -> None:
             cells = [_duration(n * run_s / (cores * m * eff)) for m in (1, 10, 100)]
             print(f"| {n:,} | {100 * eff:.0f} % | " + " | ".join(cells) + " |")
     print("\n".join(short))
+    print(f"\nload average at the end {_load()}")
 
 
 def _duration(s: float) -> str:

@@ -278,6 +278,7 @@ def test_the_results_refuse_another_spec(tmp_path):
 
 @pytest.mark.slow
 def test_the_local_cluster_listens_on_loopback_only_and_its_workers_start_with_the_experiments_loaded():
+    import dask
     import psutil
 
     from gcs_tools.lab.campaign.engine import Engine
@@ -287,6 +288,12 @@ def test_the_local_cluster_listens_on_loopback_only_and_its_workers_start_with_t
         # builtin, so the task itself imports nothing of ours)
         loaded = engine.map_unordered(eval, ["'gcs_tools.lab.campaign.runs' in __import__('sys').modules"] * 2)
         assert [value for _, _, value in loaded] == [True, True]
+        # the embedded cluster's own settings (engine.LOCAL_CONFIG): no statistical profiler waking the workers'
+        # event loops every 10 ms; the caller's Dask configuration is left as it was
+        profiling = engine.client.run(lambda dask_worker: "profile" in dask_worker.periodic_callbacks)
+        assert list(profiling.values()) == [False, False]
+        assert dask.config.get("distributed.worker.profile.enabled") is True
+        assert engine.cluster.scheduler._tick_interval == 0.2
         me = psutil.Process()
         listening = [c.laddr for p in [me, *me.children(recursive=True)] for c in p.net_connections(kind="inet")
                      if c.status == psutil.CONN_LISTEN]

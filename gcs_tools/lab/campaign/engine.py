@@ -19,6 +19,20 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 # compiled kernels, the experiments), so a worker starts in well under a second.
 WORKER_PRELOAD = ("numpy", "distributed", "gcs_tools.lab.campaign.runs")
 
+# Dask settings of the embedded cluster only (a real cluster keeps its own). Its defaults suit interactive
+# work on many cores; here every worker thread runs a CPU-bound run and the scheduler and the client share the
+# same cores, so whatever wakes a worker's event loop takes the GIL from the run. Measured (bench/campaign.py,
+# docs/campaigns.md): the statistical profiler samples the running thread's stack every 10 ms (it feeds only
+# the dashboard's profile page); the event-loop tick every 20 ms; the system monitors (psutil) every 0.5 s;
+# the memory monitors of each worker and its nanny every 0.1 s.
+LOCAL_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "200ms",                 # the blocked-loop warning still fires at 3 s
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.worker.memory.monitor-interval": "500ms",      # the nanny still restarts a worker at 95 %
+}
+
 
 def local_cores() -> int:
     """The cores this process may use (the default number of local workers)."""
@@ -35,7 +49,7 @@ class Engine:
     workers is ignored: the cluster has its own); dashboard: serve the Dask dashboard on 127.0.0.1 (a free
     port, printed) for the local cluster."""
 
-    TASK_S = 0.5        # target worker time of one batch of short runs, s (map_unordered)
+    TASK_S = 1.0        # target worker time of one batch of short runs, s (map_unordered)
     MAX_BATCH = 64      # runs in one task at most
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, dashboard: bool = False) -> None:
@@ -65,13 +79,16 @@ class Engine:
                 ctx = get_mp_context()
                 theirs = getattr(forkserver._forkserver, "_preload_modules", None) or []
                 ctx.set_forkserver_preload(list(dict.fromkeys([*theirs, *WORKER_PRELOAD])))
-            self.cluster = LocalCluster(n_workers=self.workers or local_cores(), threads_per_worker=1,
-                                        processes=True, host="127.0.0.1", scheduler_port=0,
-                                        # the scheduler's HTTP server (health, and the dashboard if asked)
-                                        # on a free loopback port, never the shared default 8787
-                                        dashboard_address="127.0.0.1:0",
-                                        scheduler_kwargs={"dashboard": self.dashboard},
-                                        silence_logs=logging.ERROR)
+            # the scheduler and the nannies read these when they start; each worker gets its nanny's copy
+            with dask.config.set(LOCAL_CONFIG if not self.dashboard else
+                                 {k: v for k, v in LOCAL_CONFIG.items() if "profile" not in k}):
+                self.cluster = LocalCluster(n_workers=self.workers or local_cores(), threads_per_worker=1,
+                                            processes=True, host="127.0.0.1", scheduler_port=0,
+                                            # the scheduler's HTTP server (health, and the dashboard if asked)
+                                            # on a free loopback port, never the shared default 8787
+                                            dashboard_address="127.0.0.1:0",
+                                            scheduler_kwargs={"dashboard": self.dashboard},
+                                            silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         return self
 
@@ -95,11 +112,14 @@ class Engine:
     def map_unordered(self, fn: Callable, items: Sequence, keys: Iterable[str] | None = None,
                       window: int | None = None, max_batch: int | None = None) -> Iterator[tuple[int, bool, object]]:
         """fn(item) for every item on the cluster; yields (index, True, result) or (index, False, exception)
-        as each finishes (any order). At most `window` tasks are in flight (default 3 per worker thread: one running, the next ones queued), so
-        a campaign of 100,000 runs does not hold 100,000 futures; keys name the tasks (default fn-index).
+        as each finishes (any order). At most `window` tasks are in flight (default 2 per worker thread: one running,
+        the next queued, as the scheduler's own worker-saturation hands them out), so a campaign of 100,000 runs
+        does not hold 100,000 futures and at its end no worker holds more than one batch that another could have
+        run; keys name the tasks (default fn-index).
 
-        Short runs go in batches: Dask's own cost is about a millisecond or more per task (its best practices ask
-        for tasks of 100 ms or longer), which is 5 % of a 90 ms step run. So, as joblib's batch_size="auto" does,
+        Short runs go in batches: Dask's own cost is milliseconds of CPU per task (its best practices ask for
+        tasks of 100 ms or longer; measured here about 5 ms in the scheduler's process and 3 ms in the worker,
+        docs/campaigns.md), 9 % of a 90 ms step run. So, as joblib's batch_size="auto" does,
         the batch grows until a task takes about TASK_S on its worker, measured on the tasks done so far; never
         so large that the other workers would go idle at the end (at most a half of the remaining share of each
         worker; max_batch, default MAX_BATCH, caps it, 1 for one run per task). A batch that dies with its worker
@@ -107,7 +127,7 @@ class Engine:
         from distributed import as_completed
         keys = list(keys) if keys is not None else [f"{getattr(fn, '__name__', 'run')}-{i}" for i in range(len(items))]
         workers = self.nthreads()
-        window = window or max(4, 3 * workers)
+        window = window or 2 * workers
         next_item = 0
         max_batch = max_batch or self.MAX_BATCH
         batch_of: dict[str, list[int]] = {}
