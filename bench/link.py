@@ -267,6 +267,10 @@ def hostile_figures(window_s: float) -> list[str]:
     lines.append(f"goal at --speedup 1 (keeps real time, >= 0.99): {'holds' if real_time else 'FAILS'}; "
                  f"goal at --speedup max (>= half of {rates['max', False]:.1f}x): "
                  f"{'holds' if half else 'FAILS'} ({rates['max', True] / rates['max', False] * 100:.0f} %)")
+    # On a busy machine the rates say how much CPU the vehicle was given; the flood's own CPU does not depend on it.
+    lines.append(f"estimate (not measured): on a free core the flood's {flood_s * 1000:.0f} ms of CPU per wall s would "
+                 f"leave the vehicle {max(0.0, 1.0 - flood_s) * 100:.0f} % of its --speedup max rate "
+                 f"(vehicle got {core['max', False] * 100:.0f} % of a core undisturbed, load {os.getloadavg()[0]:.1f})")
     return lines
 
 

@@ -317,6 +317,7 @@ class _UdpLink(Link):
             budget = 0
         # Datagrams over the receive budget are cheap to drop, and must be read: left in the socket buffer they
         # would fill it, and the kernel would drop a ground station's datagrams with the flood's.
+        now = time.monotonic()           # one clock read for the receive budget of this batch (<= ~5 ms)
         while taken < budget and dropped < DROPS_PER_FRAME * budget:
             try:
                 data, address = self.sock.recvfrom(65535)
@@ -334,8 +335,8 @@ class _UdpLink(Link):
             if rb.rate:
                 bucket = self._waiting.get(address) if peer is None else peer.bucket
                 if bucket is None:
-                    bucket = SourceBucket(time.monotonic())
-                paid_by = rb.admit(bucket)
+                    bucket = SourceBucket(now)
+                paid_by = rb.admit(bucket, now=now)
                 if not paid_by:
                     self.stats.throttled += 1
                     dropped += 1

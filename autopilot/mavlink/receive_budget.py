@@ -78,38 +78,32 @@ class ReceiveBudget:
         self.standing = min(top, self.standing + top * (now - self._standing_at))
         self._standing_at = now
 
-    def _refill(self, bucket: SourceBucket, now: float) -> None:
-        bucket.tokens = min(self.rate, bucket.tokens + self.rate * (now - bucket.at))
-        bucket.at = now
-
     def has_standing(self, bucket: SourceBucket, now: float) -> bool:
         """Whether a source is quiet: its own bucket, refilled to wall time now [s], at least half full."""
         return not self.rate or bucket.tokens + self.rate * (now - bucket.at) >= 0.5 * self.rate
 
-    def shared_left(self) -> bool:
-        """Whether the shared bucket would admit a datagram from an unknown source now (no peer yet)."""
-        if not self.rate:
-            return True
-        self._refill_shared(self.clock())
-        return self.shared >= 1.0
-
-    def admit(self, bucket: SourceBucket, charge_refused: bool = True) -> int:
+    def admit(self, bucket: SourceBucket, charge_refused: bool = True, now: float | None = None) -> int:
         """Whether the source's next datagram (or TCP read) is parsed and who pays: OWN (standing), SHARED,
         or REFUSED (0, false). A refused datagram is charged one frame to the source (charge_refused; a TCP
-        read put off costs nothing and brings nothing new). Always OWN when the cap is off."""
-        if not self.rate:
+        read put off costs nothing and brings nothing new). Always OWN when the cap is off. now: the wall
+        time [s] if the caller has it (one clock read per batch of datagrams: this runs for every one)."""
+        rate = self.rate
+        if not rate:
             return OWN
-        now = self.clock()
-        self._refill(bucket, now)
-        if bucket.tokens >= 0.5 * self.rate:
+        if now is None:
+            now = self.clock()
+        tokens = min(rate, bucket.tokens + rate * (now - bucket.at))
+        bucket.at = now
+        if tokens >= 0.5 * rate:
+            bucket.tokens = tokens
             self._refill_standing(now)
             if self.standing >= 1.0:
                 return OWN
         self._refill_shared(now)
         if self.shared >= 1.0:
+            bucket.tokens = tokens
             return SHARED
-        if charge_refused:
-            bucket.tokens = max(bucket.tokens - 1.0, -DEBT_MAX)
+        bucket.tokens = max(tokens - 1.0, -DEBT_MAX) if charge_refused else tokens
         return REFUSED
 
     def charge(self, bucket: SourceBucket, frames: int, paid_by: int) -> None:
