@@ -287,6 +287,11 @@ class Plant:
         push into it is removed (the floor's reaction), so a resting vehicle reads no acceleration."""
         return self._fill_truth()[NU_DOT:NU_DOT + 6].copy()
 
+    def truth_vector(self) -> np.ndarray:
+        """The truth vector (layout in sim/truth.py) at the present state, in the plant's own buffer: read it before
+        the next step or call, which overwrite it (a compiled reader's cheap truth(); truth() copies it)."""
+        return self._fill_truth()
+
     def truth(self) -> TrueState:
         """An immutable snapshot of the true state (what sensors sample and tests compare to)."""
         return TrueState.from_vector(self._fill_truth().copy())

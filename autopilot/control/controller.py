@@ -64,6 +64,7 @@ class Controller:
         self.allocator = allocator
         frame = allocator.frame
         self._M = frame.M_diag.tolist()
+        self._M_array = np.array(self._M)
         self._W = frame.W
         free = [float(name in allocator.uncontrollable) for name in DOF_NAMES]
         self._limits = allocator.axis_limits.tolist()
@@ -155,6 +156,13 @@ class Controller:
                 pid.reset(output=pid.output, rate=rates[k] if self.structure == 0 else 0.0,
                           measurement=rates[k] if self.structure == 1 else None)
         self._tau = (math.nan,) * 6      # do not back-calculate against the previous mode's wrench
+
+    @property
+    def output_arrays(self) -> tuple:
+        """What `outputs` is computed from, for a compiled reader (the vehicle's telemetry, sim/sitl/_tick_fill.py):
+        (target (6), error (6), ff (6), the PIDs' state rows (6, N_STATE), active (6, bool), M (6)). The controller's
+        own arrays: read them, never write."""
+        return (self._target, self._error, self._ff, self._rows[self.structure][1], self._active, self._M_array)
 
     @property
     def outputs(self) -> ControlOutputs:

@@ -1,12 +1,13 @@
 """The fast twin of FrameWriter for a control tick: the frames of several topics at one time in one buffer.
 
-A recorder makes the vehicle send every topic of every tick (the bundle, docs/telemetry.md). Building ~13 frames one
-by one (a tuple of Python floats per topic, a struct pack per frame, a length prefix each) cost the vehicle ~150 us
+A recorder makes the vehicle send every topic of every tick (the bundle, docs/telemetry.md). Building ~11 frames one
+by one (a tuple of Python floats per topic, a struct pack per frame, a length prefix each) cost the vehicle ~100 us
 per tick. A FrameBlock instead holds the tick's bundle entries (uint32 length, then the frame exactly as
-FrameWriter.encode makes it) in one preallocated buffer whose headers never change: the caller writes the values in
-place through numpy views of the buffer (`view`, `table`; unaligned, which numpy handles), and encode() writes each
-frame's time and sequence number and returns a copy of the bytes. tests/test_telemetry_block.py holds it equal, byte
-for byte, to FrameWriter.encode with encoding.encode_bundle's length prefixes.
+FrameWriter.encode makes it) in one preallocated buffer whose headers never change. The caller writes the values
+into one aligned float64 array (`values`, with `view` and `table` into it), and encode() places them, each frame's
+time and sequence number with them, into the buffer in one compiled call and returns a copy of the bytes.
+tests/test_telemetry_block.py holds it equal, byte for byte, to FrameWriter.encode with encoding.encode_bundle's
+length prefixes.
 """
 from __future__ import annotations
 
@@ -15,24 +16,45 @@ import struct
 from typing import Sequence
 
 import numpy as np
+from numba import njit
 
 from .encoding import HEADER, HEADER_SIZE, MAGIC, VERSION
 from .topics import Topic
 
 _LENGTH = struct.Struct("<I")      # the bundle's uint32 length before each frame (encoding.encode_bundle)
-_STAMP = struct.Struct("<dI")      # a header's time and sequence number, the only fields that change
-_STAMP_AT = 8                      # their offset in the header (encoding.HEADER)
+
+
+@njit(cache=True)
+def _place(raw, values, at, sizes, time_s, seqs) -> None:
+    """Frame k's values (sizes[k] of them, from values' next ones) into raw at byte at[k] + HEADER_SIZE, its time
+    (float64) at at[k] + 8 and seqs[k] (uint32) at at[k] + 16, all little-endian (encoding.HEADER)."""
+    stamp = np.empty(1, np.float64)
+    stamp[0] = time_s
+    t8 = stamp.view(np.uint8)
+    v8 = values.view(np.uint8)
+    src = 0
+    for k in range(at.size):
+        a = at[k]
+        for b in range(8):
+            raw[a + 8 + b] = t8[b]
+        seq = seqs[k]
+        for b in range(4):
+            raw[a + 16 + b] = (seq >> (8 * b)) & 0xFF
+        n = 8 * sizes[k]
+        raw[a + HEADER_SIZE:a + HEADER_SIZE + n] = v8[src:src + n]
+        src += n
 
 
 class FrameBlock:
     """The bundle entries of `topics` (pairs of Topic and value count; no text topics), all at one time.
 
-    names: the topics' names in order. view(name) is the writable float64 array of that topic's values; table(names)
-    a (k, n) view of k consecutive topics of n values each (the six control loops). encode(time_s, seqs) returns the
-    entries of every topic, in order, for sequence numbers seqs; frame(k) the k-th frame of the last encode alone.
+    names: the topics' names in order; values: their values back to back (float64, in each topic's field order);
+    view(name) is one topic's slice of it, table(names) a (k, n) view of k consecutive topics of n values each (the
+    six control loops). encode(time_s, seqs) returns the entries of every topic, in order, for sequence numbers
+    seqs; frame(k) the k-th frame of the last encode alone.
     """
 
-    __slots__ = ("topics", "names", "_raw", "_views", "_spans", "_stamps")
+    __slots__ = ("topics", "names", "values", "_raw", "_bytes", "_slices", "_spans", "_at", "_sizes", "_seqs")
 
     def __init__(self, topics: Sequence[tuple[Topic, int]]):
         if not topics:
@@ -44,43 +66,51 @@ class FrameBlock:
         self.topics = tuple(t for t, _ in topics)
         self.names = tuple(t.name for t in self.topics)
         raw = bytearray()
-        spans = []
+        spans, slices, first = [], {}, 0
         for t, n in topics:
             size = HEADER_SIZE + 8 * n
             raw += _LENGTH.pack(size) + HEADER.pack(MAGIC, VERSION, 0, t.schema_id, 0.0, 0, n) + bytes(8 * n)
             spans.append((len(raw) - size, len(raw)))
+            slices[t.name] = (first, first + n)
+            first += n
+        self.values = np.zeros(first, np.float64)
         self._raw = raw
+        self._bytes = np.frombuffer(raw, np.uint8)
+        self._slices = slices
         self._spans = tuple(spans)
-        self._stamps = tuple(a + _STAMP_AT for a, _ in spans)
-        self._views = {t.name: np.ndarray((n,), "<f8", raw, a + HEADER_SIZE)
-                       for (t, n), (a, _) in zip(topics, spans)}
+        self._at = np.array([a for a, _ in spans], np.int64)
+        self._sizes = np.array([n for _, n in topics], np.int64)
+        self._seqs = np.zeros(len(topics), np.int64)
 
     def view(self, name: str) -> np.ndarray:
-        """The writable values of topic `name` (float64, in its field order), in place in the buffer."""
-        return self._views[name]
+        """The writable values of topic `name` (float64, in its field order): a slice of `values`."""
+        a, b = self._slices[name]
+        return self.values[a:b]
+
+    def offset(self, name: str) -> int:
+        """Where topic `name`'s values start in `values`."""
+        return self._slices[name][0]
 
     def table(self, names: Sequence[str]) -> np.ndarray:
         """A writable (k, n) view of k topics that follow each other in the block and have n values each:
         row i is topic names[i]."""
         first, k = self.names.index(names[0]), len(names)
-        n = self._views[names[0]].size
-        if tuple(names) != self.names[first:first + k] or any(self._views[m].size != n for m in names):
+        a, b = self._slices[names[0]]
+        if tuple(names) != self.names[first:first + k] or any(
+                self._slices[m][1] - self._slices[m][0] != b - a for m in names):
             raise ValueError(f"table: {list(names)} are not consecutive topics of one size in this block")
-        a = self._spans[first][0]
-        stride = self._spans[first + 1][0] - a if k > 1 else 0
-        return np.ndarray((k, n), "<f8", self._raw, a + HEADER_SIZE, (stride, 8))
+        return self.values[a:a + k * (b - a)].reshape(k, b - a)
 
     def encode(self, time_s: float, seqs: Sequence[int]) -> bytes:
         """Every topic's bundle entry (uint32 length, frame) at simulated time_s [s] with sequence numbers seqs
         (one per topic, uint32), as FrameWriter.encode and encoding.encode_bundle would lay them out."""
         if not math.isfinite(time_s):
             raise ValueError(f"telemetry block: time must be finite, got {time_s!r}")
-        if len(seqs) != len(self._stamps):
-            raise ValueError(f"telemetry block: {len(self._stamps)} sequence numbers needed, got {len(seqs)}")
-        raw, pack = self._raw, _STAMP.pack_into
-        for at, seq in zip(self._stamps, seqs):
-            pack(raw, at, time_s, seq & 0xFFFFFFFF)
-        return bytes(raw)
+        if len(seqs) != self._seqs.size:
+            raise ValueError(f"telemetry block: {self._seqs.size} sequence numbers needed, got {len(seqs)}")
+        self._seqs[:] = seqs
+        _place(self._bytes, self.values, self._at, self._sizes, time_s, self._seqs & 0xFFFFFFFF)
+        return bytes(self._raw)
 
     def frame(self, k: int) -> bytes:
         """The k-th topic's frame (without its length) as the last encode() left it."""

@@ -193,12 +193,20 @@ class TelemetryPublisher:
         if any(skip):
             return sum(self.publish(name, time_s, block.view(name)) for name, s in zip(block.names, skip) if not s)
         entries = block.encode(time_s, [ch.seq for ch in channels])
-        for ch in channels:
-            self._advance(ch, time_s)
-        if self._bundle is not None:
-            self._bundle.append(entries)
+        bundle = self._bundle
+        if bundle is not None:
+            bundle.append(entries)
             self._bundle_count += len(channels)
-        return sum(self._send(ch, time_s, block.frame(k) if ch.direct else b"") for k, ch in enumerate(channels))
+        sent = 0
+        for k, ch in enumerate(channels):
+            self._advance(ch, time_s)
+            if bundle is not None and not ch.direct:          # _send's bundle-only case, without the call
+                ch.seq = (ch.seq + 1) & 0xFFFFFFFF
+                ch.stats.sent += 1
+                sent += 1
+            else:
+                sent += self._send(ch, time_s, block.frame(k))
+        return sent
 
     @staticmethod
     def _skip(ch: _Channel, time_s: float) -> bool:

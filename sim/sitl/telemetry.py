@@ -28,6 +28,8 @@ from autopilot import hal
 from autopilot.telemetry.block import FrameBlock
 from autopilot.telemetry.publisher import TelemetryPublisher
 from autopilot.telemetry.topics import BY_NAME, DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
+from sim.sitl._tick_fill import fill_tick
+from sim.truth import THRUST
 
 # Failsafe names of autopilot/failsafe.py for each status.failsafe bit of the telemetry schema.
 _FAILSAFE_SOURCES = {"gcs": "gcs", "ekf": "ekf", "depth_sensor": "depth", "leak": "leak", "battery": "battery"}
@@ -57,7 +59,7 @@ class VehicleTelemetry:
         self._wanted_until = -math.inf
         self.fast = True            # False: always the readable per-topic path (the test's reference)
         self._block: FrameBlock | None = None
-        self._control_table = None
+        self._block_at = None           # where each topic of the block starts in its values
 
     def _refresh(self, t: float) -> None:
         """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S), and the sample
@@ -138,28 +140,23 @@ class VehicleTelemetry:
                                   ap.battery.voltage_v, ap.battery.current_a, remaining))
 
     def _publish_block(self, t, vehicle, ap, pub) -> None:
-        """The topics of _BLOCK_TOPICS with the values _publish_state gives them, written into the block's buffer
-        (numpy arrays copied in place: no tuple of Python floats per topic) and encoded in one call."""
+        """The topics of _BLOCK_TOPICS with the values _publish_state gives them, written by one compiled call
+        (sim/sitl/_tick_fill.py) from the arrays they live in into the block, and encoded in one call."""
         block = self._block
-        truth = vehicle.truth
+        tv = vehicle.plant.truth_vector()
         if block is None:
-            n = len(truth.thrust_n)
+            n = (len(tv) - THRUST) // 2
             block = self._block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS])
-            self._control_table = block.table(_CONTROL_TOPICS)
-        cat = np.concatenate
-        cat((truth.eta, truth.nu, truth.nu_dot, truth.current_ned), out=block.view("truth"))
+            self._block_at = np.array([block.offset(name) for name in _BLOCK_TOPICS], np.int64)
         est = ap.estimate
-        flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
-        cat((est.position_ned, est.euler, est.velocity_body, est.omega_body, est.biases, est.std[0:9],
-             (est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags)),
-            out=block.view("estimate"))
+        flags = float(sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name)))
         inn = ap.estimator.innovations
-        cat((inn["dvl"], inn["position"], inn["depth"], inn["mag"]), out=block.view("innovations"))
-        out = ap.controller.outputs
-        np.stack((out.target, cat((est.position_ned, est.euler)), out.error, out.p, out.i, out.d, out.ff, ap.tau),
-                 axis=1, out=self._control_table)
-        cat((ap.tau, ap.allocator.delivered), out=block.view("control/tau"))
-        cat((ap.last_command.u, truth.thrust_n, truth.current_a), out=block.view("thrusters"))
+        target, error, ff, pid_states, active, m = ap.controller.output_arrays
+        fill_tick(block.values, self._block_at, tv, est.position_ned, est.euler, est.velocity_body, est.omega_body,
+                  est.biases, est.std, (est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
+                                        est.mag_test_ratio, flags),
+                  (*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]), target, error, ff, pid_states, active,
+                  m, ap.tau, ap.allocator.delivered, ap.last_command.u)
         pub.publish_block(block, t)
 
     def reboot(self) -> None:
