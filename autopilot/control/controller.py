@@ -160,15 +160,16 @@ class Controller:
     @property
     def output_arrays(self) -> tuple:
         """What `outputs` is computed from, for a compiled reader (the vehicle's telemetry, sim/sitl/_tick_fill.py):
-        (target (6), error (6), ff (6), the PIDs' state rows (6, N_STATE), active (6, bool), M (6)). The controller's
-        own arrays: read them, never write."""
-        return (self._target, self._error, self._ff, self._rows[self.structure][1], self._active, self._M_array)
+        (target (6), error (6), ff (6), the PIDs' state rows (6, N_STATE), m (6): the wrench scale of the active loops,
+        nan elsewhere), float64. The first four are the controller's own arrays: read them, never write."""
+        return (self._target, self._error, self._ff, self._rows[self.structure][1],
+                np.where(self._active, self._M_array, np.nan))
 
     @property
     def outputs(self) -> ControlOutputs:
         """Per-DOF telemetry of the last update (built on demand, off the hot path); nan where a loop is idle."""
         states = self._rows[self.structure][1]           # the rows of self.pids' states, (6, N_STATE)
-        m = np.where(self._active, self._M, np.nan)      # wrench scale of the active loops, nan elsewhere
+        m = np.where(self._active, self._M_array, np.nan)    # wrench scale of the active loops, nan elsewhere
         rows = np.empty((7, 6))                          # one fresh array, handed out as its rows
         rows[0] = self._target
         np.multiply(m / m, self._error, out=rows[1])

@@ -4,8 +4,8 @@ A recorder makes the vehicle send every topic of every tick (the bundle, docs/te
 by one (a tuple of Python floats per topic, a struct pack per frame, a length prefix each) cost the vehicle ~100 us
 per tick. A FrameBlock instead holds the tick's bundle entries (uint32 length, then the frame exactly as
 FrameWriter.encode makes it) in one preallocated buffer whose headers never change. The caller writes the values
-into one aligned float64 array (`values`, with `view` and `table` into it), and encode() places them, each frame's
-time and sequence number with them, into the buffer in one compiled call and returns a copy of the bytes.
+into one aligned float64 array (`values`, with `view` and `table` into it), and encode() writes each frame's time and
+sequence number, places all the values with one numpy scatter and returns a copy of the bytes.
 tests/test_telemetry_block.py holds it equal, byte for byte, to FrameWriter.encode with encoding.encode_bundle's
 length prefixes.
 """
@@ -16,33 +16,13 @@ import struct
 from typing import Sequence
 
 import numpy as np
-from numba import njit
 
 from .encoding import HEADER, HEADER_SIZE, MAGIC, VERSION
 from .topics import Topic
 
 _LENGTH = struct.Struct("<I")      # the bundle's uint32 length before each frame (encoding.encode_bundle)
-
-
-@njit(cache=True)
-def _place(raw, values, at, sizes, time_s, seqs) -> None:
-    """Frame k's values (sizes[k] of them, from values' next ones) into raw at byte at[k] + HEADER_SIZE, its time
-    (float64) at at[k] + 8 and seqs[k] (uint32) at at[k] + 16, all little-endian (encoding.HEADER)."""
-    stamp = np.empty(1, np.float64)
-    stamp[0] = time_s
-    t8 = stamp.view(np.uint8)
-    v8 = values.view(np.uint8)
-    src = 0
-    for k in range(at.size):
-        a = at[k]
-        for b in range(8):
-            raw[a + 8 + b] = t8[b]
-        seq = seqs[k]
-        for b in range(4):
-            raw[a + 16 + b] = (seq >> (8 * b)) & 0xFF
-        n = 8 * sizes[k]
-        raw[a + HEADER_SIZE:a + HEADER_SIZE + n] = v8[src:src + n]
-        src += n
+_STAMP = struct.Struct("<dI")      # a header's time and sequence number, the only header fields that change
+_STAMP_AT = 8                      # their offset in the header (encoding.HEADER)
 
 
 class FrameBlock:
@@ -54,7 +34,7 @@ class FrameBlock:
     seqs; frame(k) the k-th frame of the last encode alone.
     """
 
-    __slots__ = ("topics", "names", "values", "_raw", "_bytes", "_slices", "_spans", "_at", "_sizes", "_seqs")
+    __slots__ = ("topics", "names", "values", "_raw", "_bytes", "_slices", "_spans", "_stamps", "_index")
 
     def __init__(self, topics: Sequence[tuple[Topic, int]]):
         if not topics:
@@ -78,9 +58,9 @@ class FrameBlock:
         self._bytes = np.frombuffer(raw, np.uint8)
         self._slices = slices
         self._spans = tuple(spans)
-        self._at = np.array([a for a, _ in spans], np.int64)
-        self._sizes = np.array([n for _, n in topics], np.int64)
-        self._seqs = np.zeros(len(topics), np.int64)
+        self._stamps = tuple(a + _STAMP_AT for a, _ in spans)
+        # where each byte of `values` goes in the buffer: the values of frame k after its header
+        self._index = np.concatenate([np.arange(a + HEADER_SIZE, b) for a, b in spans])
 
     def view(self, name: str) -> np.ndarray:
         """The writable values of topic `name` (float64, in its field order): a slice of `values`."""
@@ -106,11 +86,13 @@ class FrameBlock:
         (one per topic, uint32), as FrameWriter.encode and encoding.encode_bundle would lay them out."""
         if not math.isfinite(time_s):
             raise ValueError(f"telemetry block: time must be finite, got {time_s!r}")
-        if len(seqs) != self._seqs.size:
-            raise ValueError(f"telemetry block: {self._seqs.size} sequence numbers needed, got {len(seqs)}")
-        self._seqs[:] = seqs
-        _place(self._bytes, self.values, self._at, self._sizes, time_s, self._seqs & 0xFFFFFFFF)
-        return bytes(self._raw)
+        if len(seqs) != len(self._stamps):
+            raise ValueError(f"telemetry block: {len(self._stamps)} sequence numbers needed, got {len(seqs)}")
+        raw, pack = self._raw, _STAMP.pack_into
+        for at, seq in zip(self._stamps, seqs):
+            pack(raw, at, time_s, seq & 0xFFFFFFFF)
+        self._bytes[self._index] = self.values.view(np.uint8)
+        return bytes(raw)
 
     def frame(self, k: int) -> bytes:
         """The k-th topic's frame (without its length) as the last encode() left it."""

@@ -151,6 +151,8 @@ def warm_up(vehicle_name: str) -> float:
             v.set_mode(mode)
             v.set_pilot(x=0.5, z=0.2)
             v.run(0.1)              # the control law, PIDs and allocation
+        from sim.sitl import telemetry
+        telemetry.warm_up(v)        # what a recorder's bundle makes the vehicle fill at each tick
     finally:
         v.params.close()
     return time.monotonic() - t0

@@ -28,7 +28,7 @@ from autopilot import hal
 from autopilot.telemetry.block import FrameBlock
 from autopilot.telemetry.publisher import TelemetryPublisher
 from autopilot.telemetry.topics import BY_NAME, DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
-from sim.sitl._tick_fill import fill_tick
+from sim.sitl._tick_fill import OFFSETS, fill_tick
 from sim.truth import THRUST
 
 # Failsafe names of autopilot/failsafe.py for each status.failsafe bit of the telemetry schema.
@@ -59,7 +59,6 @@ class VehicleTelemetry:
         self._wanted_until = -math.inf
         self.fast = True            # False: always the readable per-topic path (the test's reference)
         self._block: FrameBlock | None = None
-        self._block_at = None           # where each topic of the block starts in its values
 
     def _refresh(self, t: float) -> None:
         """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S), and the sample
@@ -140,24 +139,29 @@ class VehicleTelemetry:
                                   ap.battery.voltage_v, ap.battery.current_a, remaining))
 
     def _publish_block(self, t, vehicle, ap, pub) -> None:
-        """The topics of _BLOCK_TOPICS with the values _publish_state gives them, written by one compiled call
-        (sim/sitl/_tick_fill.py) from the arrays they live in into the block, and encoded in one call."""
+        """The topics of _BLOCK_TOPICS with the values _publish_state gives them, encoded in one call."""
+        pub.publish_block(self.fill_block(vehicle, ap), t)
+
+    def fill_block(self, vehicle, ap) -> FrameBlock:
+        """The block of _BLOCK_TOPICS with the vehicle's values now, written by one compiled call
+        (sim/sitl/_tick_fill.py) from the arrays they live in."""
         block = self._block
         tv = vehicle.plant.truth_vector()
         if block is None:
             n = (len(tv) - THRUST) // 2
-            block = self._block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS])
-            self._block_at = np.array([block.offset(name) for name in _BLOCK_TOPICS], np.int64)
+            block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS])
+            if tuple(block.offset(name) for name in _BLOCK_TOPICS) != OFFSETS:
+                raise RuntimeError("sim/sitl/_tick_fill.py's OFFSETS do not match the telemetry topics")
+            self._block = block
         est = ap.estimate
-        flags = float(sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name)))
+        flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
         inn = ap.estimator.innovations
-        target, error, ff, pid_states, active, m = ap.controller.output_arrays
-        fill_tick(block.values, self._block_at, tv, est.position_ned, est.euler, est.velocity_body, est.omega_body,
-                  est.biases, est.std, (est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
-                                        est.mag_test_ratio, flags),
-                  (*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]), target, error, ff, pid_states, active,
-                  m, ap.tau, ap.allocator.delivered, ap.last_command.u)
-        pub.publish_block(block, t)
+        fill_tick(block.values, tv, est.position_ned, est.euler, est.velocity_body, est.omega_body, est.biases,
+                  est.std, np.array((est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
+                                     est.mag_test_ratio, flags), np.float64),
+                  np.array((*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]), np.float64),
+                  *ap.controller.output_arrays, ap.tau, ap.allocator.delivered, ap.last_command.u)
+        return block
 
     def reboot(self) -> None:
         """The autopilot was replaced: its event counter starts again."""
@@ -180,3 +184,10 @@ def attach_telemetry(vehicle, listen: Sequence[str] = ("tcp/127.0.0.1:7447",), c
                 hooks.remove(fn)
         pub.close()
     return close
+
+
+def warm_up(vehicle) -> None:
+    """Fill and encode one block of the vehicle's present tick, without a publisher: the compiled fill's first call
+    (sim/sitl/main.py's warm-up, from which compiled/ builds the kernels ahead of time)."""
+    block = VehicleTelemetry(vehicle, TelemetryPublisher(1, enabled=False)).fill_block(vehicle, vehicle.autopilot)
+    block.encode(vehicle.time_s, [0] * len(block.names))
