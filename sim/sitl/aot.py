@@ -102,14 +102,26 @@ def main() -> int:
         return 1
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", numba.NumbaPendingDeprecationWarning)    # pycc: no successor yet
-        from numba.pycc import CC
-    cc = CC("_aot")
-    cc.output_dir = str(HERE)
-    cc.target_cpu = binding.get_host_cpu_name()          # as numba's JIT: the same instructions, the same bits
-    for name, (dispatcher, signature) in sorted(kernels.items()):
-        cc.export(name, signature)(dispatcher.py_func)
+        try:
+            from numba.pycc import CC
+        except ImportError as e:
+            print(f"sim.sitl.aot: numba {numba.__version__} has no numba.pycc ({e}); rov-vehicle will use numba's "
+                  f"JIT (about 0.6 s more start-up)", file=sys.stderr)
+            return 1
     MANIFEST.unlink(missing_ok=True)                    # no stale manifest beside a half-written extension
-    cc.compile()
+    try:
+        cc = CC("_aot")                                 # raises when numpy.distutils finds no C compiler
+        cc.output_dir = str(HERE)
+        cc.target_cpu = binding.get_host_cpu_name()     # as numba's JIT: the same instructions, the same bits
+        for name, (dispatcher, signature) in sorted(kernels.items()):
+            cc.export(name, signature)(dispatcher.py_func)
+        cc.compile()
+    except Exception as e:      # no gcc (RuntimeError), distutils' CompileError / LinkError (no headers), OSError
+        first = str(e).splitlines()[0] if str(e) else ""
+        print(f"sim.sitl.aot: building compiled._aot failed ({type(e).__name__}: {first}); it needs a C compiler "
+              f"(gcc) and Python's headers; rov-vehicle will use numba's JIT (about 0.6 s more start-up)",
+              file=sys.stderr)
+        return 1
     manifest = {
         "numpy": numpy.__version__, "python": sys.version, "numba": numba.__version__,
         "exports": sorted(kernels),
