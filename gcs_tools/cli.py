@@ -30,10 +30,11 @@ import signal
 import sys
 import threading
 import time
+from pathlib import Path
 
 from gcs_tools import client as gcs
 from gcs_tools import conventions
-from gcs_tools import faults, waypoints
+from gcs_tools import faults, paramfile, waypoints
 from gcs_tools.paramfile import ParamFileError
 from gcs_tools.view import options as view_options
 from gcs_tools.waypoints import WaypointFileError
@@ -217,23 +218,34 @@ def _numbers(values: list[str]) -> list[float]:
     return out
 
 
-def run_param(v: gcs.Vehicle, args) -> dict:
+def _param_request(args) -> tuple:
+    """The checked operands of `param ACTION ...` (BadInput on a wrong count or a value that is no number)."""
     a = args.action
     if a == "get":
-        (name,) = _need(args, 1, "param get NAME")
-        return {"name": name.upper(), "value": v.param_get(name)}
+        return tuple(_need(args, 1, "param get NAME"))
     if a == "set":
         name, value = _need(args, 2, "param set NAME VALUE")
-        return v.param_set(name, _numbers([value])[0])
+        return name, _numbers([value])[0]
     if a == "show":
         if len(args.args) > 1:
             raise gcs.BadInput("usage: param show [PATTERN]")
-        return {"params": v.param_show(args.args[0] if args.args else "*")}
+        return (args.args[0] if args.args else "*",)
     if a == "reset":
-        _need(args, 0, "param reset [--reboot]")
+        return tuple(_need(args, 0, "param reset [--reboot]"))
+    return tuple(_need(args, 1, f"param {a} FILE"))
+
+
+def run_param(v: gcs.Vehicle, args) -> dict:
+    a, operands = args.action, _param_request(args)
+    if a == "get":
+        return {"name": operands[0].upper(), "value": v.param_get(operands[0])}
+    if a == "set":
+        return v.param_set(*operands)
+    if a == "show":
+        return {"params": v.param_show(operands[0])}
+    if a == "reset":
         return v.param_reset(reboot=args.reboot)
-    (path,) = _need(args, 1, f"param {a} FILE")
-    return {"save": v.param_save, "load": v.param_load, "diff": v.param_diff}[a](path)
+    return {"save": v.param_save, "load": v.param_load, "diff": v.param_diff}[a](operands[0])
 
 
 def run_fault(v: gcs.Vehicle, args) -> dict:
@@ -263,23 +275,66 @@ def run_mission(v: gcs.Vehicle, args) -> dict:
     return v.mission_start() if args.action == "start" else v.mission_clear()
 
 
-def run_wait(v: gcs.Vehicle, args) -> dict:
-    c, t = args.condition, args.wait_timeout
+def _wait_request(args) -> tuple:
+    """The checked operands of `wait CONDITION ...`."""
+    c = args.condition
     if c == "depth":
-        (d,) = _numbers(_need(args, 1, "wait depth D [--tol M]"))
-        return v.wait_depth(d, args.tol or 0.1, t)
+        return tuple(_numbers(_need(args, 1, "wait depth D [--tol M]")))
     if c == "position":
-        n, e, d = _numbers(_need(args, 3, "wait position N E D [--tol M]"))
-        return v.wait_position(n, e, d, args.tol or 0.5, t)
+        return tuple(_numbers(_need(args, 3, "wait position N E D [--tol M]")))
     if c == "mode":
-        (name,) = _need(args, 1, "wait mode NAME")
-        return v.wait_mode(name, t)
-    _need(args, 0, f"wait {c}")
+        return tuple(_need(args, 1, "wait mode NAME"))
+    return tuple(_need(args, 0, f"wait {c}"))
+
+
+def run_wait(v: gcs.Vehicle, args) -> dict:
+    c, t, operands = args.condition, args.wait_timeout, _wait_request(args)
+    if c == "depth":
+        return v.wait_depth(*operands, args.tol or 0.1, t)
+    if c == "position":
+        return v.wait_position(*operands, args.tol or 0.5, t)
+    if c == "mode":
+        return v.wait_mode(*operands, t)
     if c == "mission-complete":
         return v.wait_mission_complete(t)
     if c == "ready":
         return v.wait_ready(t)
     return v.wait_armed(c == "armed", t)
+
+
+def _check_offline(args) -> None:
+    """What needs no vehicle is judged before connecting, so bad input is answered at once (exit 2) and not
+    after a wait for a heartbeat: the link's form, operand counts and numbers, mode names, the files to read
+    (whole: a parameter or mission file with a bad line is refused before anything is sent), and the folder
+    of a file to write."""
+    gcs.check_url(args.connect)
+    c = args.command
+    if c == "mode":
+        gcs.mode_number(args.name)
+    elif c == "wait":
+        _wait_request(args)
+        if args.condition == "mode":
+            gcs.mode_number(args.args[0])
+    elif c == "param":
+        operands = _param_request(args)
+        if args.action in ("load", "diff"):
+            paramfile.read(operands[0])
+        elif args.action == "save":
+            _check_folder(operands[0])
+    elif c == "mission" and args.action in ("upload", "download"):
+        if not args.file:
+            raise gcs.BadInput(f"usage: mission {args.action} FILE")
+        if args.action == "upload":
+            waypoints.read(args.file)
+        else:
+            _check_folder(args.file)
+    _check_drive(args)
+
+
+def _check_folder(path: str) -> None:
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise gcs.BadInput(f"{path}: no folder {folder}")
 
 
 def run_vehicle_command(v: gcs.Vehicle, args) -> dict:
@@ -474,7 +529,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "session":
             _emit(args, _session(args))
             return 0
-        _check_drive(args)
+        _check_offline(args)
         with gcs.Vehicle(args.connect, timeout=args.timeout, heartbeat_hz=args.heartbeat_hz,
                          signing_key=args.signing_key, sysid=args.sysid, target_component=args.target_component) as v:
             try:

@@ -15,7 +15,7 @@ What it does, in the README's order:
 - runs `make demo` while the vehicle of `make run` is running (the README names it there), and once more on
   that vehicle's own port, which must be refused in one line;
 - runs `make test` with `-m "not slow"` (the inner loop through make) but skips the whole suite (`make test`
-  as it is, or with an empty PYTEST_ARGS: 1135 tests, CI's step) unless --suite is given;
+  as it is, or with an empty PYTEST_ARGS: CI's step) unless --suite is given;
 - runs MAVProxy for 20 s (it is interactive), passing if it connected; `rov-gcs view` (it serves until
   interrupted) runs until it prints its URL, on free ports;
 - runs the multi-machine Dask recipe on this machine: the scheduler on 127.0.0.1 and a free port instead of
@@ -121,8 +121,8 @@ class Ports:
         return line
 
 
-SUITE_SKIPPED = ("the whole test suite (1135 tests, CI's step; `make walkthrough WALK_ARGS=--suite` runs it here "
-                 "too): the fast part ran above")
+SUITE_SKIPPED = ("the whole test suite (CI's step; `make walkthrough WALK_ARGS=--suite` runs it here "
+                 "too); its fast part (-m \"not slow\") is a step of its own")
 
 
 FAST_SKIPPED = ("the same tests as the README's `make test PYTEST_ARGS='... -m \"not slow\"'`, which runs below (on three "
@@ -392,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--keep", type=Path, default=None, help="scratch directory to use and keep (default: a temporary one)")
     p.add_argument("--only", nargs="+", default=None, metavar="SECTION", help="only the steps under these headings")
     p.add_argument("--list", action="store_true", help="print the steps as they would run, and stop")
-    p.add_argument("--suite", action="store_true", help="run the whole test suite too (`make test`, 1135 tests)")
+    p.add_argument("--suite", action="store_true", help="run the whole test suite too (`make test`)")
     args = p.parse_args(argv)
     if args.list:
         for s in plan(readme_steps((REPO / "README.md").read_text()), Ports(), args.suite):

@@ -14,8 +14,8 @@ import os
 os.environ.setdefault("MAVLINK20", "1")      # before pymavlink loads its dialect: signing needs MAVLink 2
 
 from gcs_tools.client.connection import (  # noqa: E402
-    DEFAULT_URL, GCS_COMPID, GCS_SYSID, MAX_HEARTBEAT_HZ, M, Connection, Text, check_port_free, load_signing_key,
-    write_tlog_frame)
+    DEFAULT_URL, GCS_COMPID, GCS_SYSID, MAX_HEARTBEAT_HZ, M, Connection, Text, check_port_free, check_url,
+    load_signing_key, write_tlog_frame)
 from gcs_tools.client.errors import BadInput, GcsError, NoVehicle, PortInUse, Refused, TimedOut  # noqa: E402
 from gcs_tools.client.missions import (  # noqa: E402
     HOLDABLE_SPEED_M_S, PAPER_DEPTH_PER_TURN_M, PAPER_RADIUS_M, Missions)
@@ -27,4 +27,5 @@ from gcs_tools.client.vehicle import (  # noqa: E402
 __all__ = ["ARM_FORCE", "DEFAULT_URL", "DISARM_FORCE", "GCS_COMPID", "GCS_SYSID", "HOLDABLE_SPEED_M_S", "M",
            "MAX_HEARTBEAT_HZ", "MODES", "MODE_NAMES", "PAPER_DEPTH_PER_TURN_M", "PAPER_RADIUS_M", "STATE_NAMES",
            "BadInput", "Connection", "GcsError", "Missions", "NoVehicle", "Params", "PortInUse", "Refused", "Targets",
-           "Text", "TimedOut", "Vehicle", "check_port_free", "connect", "load_signing_key", "mode_number", "write_tlog_frame"]
+           "Text", "TimedOut", "Vehicle", "check_port_free", "check_url", "connect", "load_signing_key", "mode_number",
+           "write_tlog_frame"]

@@ -29,6 +29,26 @@ SETTLE_DATAGRAMS, SETTLE_S = 10, 0.5    # what connect() hears after the first h
 RESEND_S = 1.0        # an unanswered idempotent command is sent again after this [s, wall]
 
 
+NET_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+OTHER_SCHEMES = ("mcast", "ws", "wss", "wsserver")     # pymavlink's other prefixes, passed on as they are
+
+
+def check_url(url: str) -> None:
+    """BadInput unless `url` is one of pymavlink's link forms with a usable address: SCHEME:HOST:PORT for
+    udpin, udpout, udp, udpbcast, tcp and tcpin (PORT 1..65535, or 0 to listen on a free one), its other prefixes, or a device or log path
+    (no scheme). pymavlink itself would answer `foo:bar` with "invalid literal for int()"."""
+    scheme, colon, rest = url.partition(":")
+    if not colon or url.startswith(("/", ".")) or scheme in OTHER_SCHEMES:
+        return
+    forms = "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or tcpin:HOST:PORT"
+    if scheme not in NET_SCHEMES:
+        raise BadInput(f"cannot use link {url!r}: unknown kind {scheme!r}; expected {forms}")
+    host, _, port = rest.rpartition(":")
+    lowest = 0 if scheme in ("udpin", "tcpin") else 1      # a listener may take a free port (0)
+    if not (host and port.isdigit() and lowest <= int(port) <= 65535):
+        raise BadInput(f"cannot use link {url!r}: expected {scheme}:HOST:PORT with PORT a number {lowest}..65535")
+
+
 def check_port_free(url: str) -> None:
     """PortInUse if `url` is udpin:HOST:PORT and something already listens there.
 
@@ -203,6 +223,7 @@ class Connection:
     def open_link(self) -> None:
         """Open the link (through a `rov-gcs session` that holds it, if any) and start the reader and
         heartbeat threads, without waiting for the vehicle."""
+        check_url(self.url)
         link = self.url
         self.session = sessions.find(self.url) if self.use_session else None
         if self.session is not None:
