@@ -211,8 +211,11 @@ def test_bad_input_raises_clearly_and_changes_nothing(publisher):
 
 def test_rate_limit_runs_on_simulated_time(publisher):
     # 200 Hz samples on a 50 Hz topic for 2 s of simulated time: every fourth goes out.
-    sent = [publisher.publish("truth", k * 0.005, np.zeros(21)) for k in range(400)]
-    assert sum(sent) == 100 and sent[0] and sent[4] and not any(sent[1:4])
+    due, sent = [], []
+    for k in range(400):
+        due.append(publisher.due("truth", k * 0.005))         # asks, changes nothing: publish() agrees
+        sent.append(publisher.publish("truth", k * 0.005, np.zeros(21)))
+    assert sum(sent) == 100 and sent[0] and sent[4] and not any(sent[1:4]) and due == sent
     # 26 Hz DVL samples under the 30 Hz limit are all sent.
     assert all(publisher.publish("sensors/dvl", k / 26.0, [0, 0, 0, 1.0, 1]) for k in range(52))
     # Time going backwards (a simulation reset) restarts the schedule instead of muting the topic.

@@ -245,6 +245,12 @@ class TelemetryPublisher:
         ch.stats.sent += 1
         return True
 
+    def due(self, topic: str, time_s: float) -> bool:
+        """Whether publish(topic, time_s, ...) would send a frame now (the rate limit; nothing counted or changed),
+        so a caller can skip assembling the values of a frame that would be held back."""
+        ch = self._channels.get(topic)
+        return ch is not None and not (ch.period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * ch.period)
+
     def publish_event(self, time_s: float, severity: int, text: str) -> bool:
         """An event (MAV_SEVERITY 0..7 and its text): never rate-limited."""
         if not 0 <= int(severity) <= 7:

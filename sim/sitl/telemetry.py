@@ -92,7 +92,7 @@ class VehicleTelemetry:
         wanted, pub, ap = self._wanted, self.pub, vehicle.autopilot
         if self.fast and wanted.issuperset(_BLOCK_TOPICS):
             self._publish_block(t, vehicle, ap, pub)
-            if "status" in wanted:
+            if "status" in wanted and pub.due("status", t):
                 self._publish_status(t, ap, pub)
         elif wanted:
             self._publish_state(t, vehicle, ap, wanted, pub)
@@ -126,7 +126,7 @@ class VehicleTelemetry:
             pub.publish("control/tau", t, (*ap.tau, *ap.allocator.delivered))
         if "thrusters" in wanted:
             pub.publish("thrusters", t, (*ap.last_command.u, *truth.thrust_n, *truth.current_a))
-        if "status" in wanted:
+        if "status" in wanted and pub.due("status", t):      # 10 Hz: not assembled at the other ticks
             VehicleTelemetry._publish_status(t, ap, pub)
 
     @staticmethod
