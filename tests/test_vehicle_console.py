@@ -80,6 +80,14 @@ def test_a_start_out_of_the_water_is_refused_in_one_line(tmp_path, args, words):
 
 
 @pytest.mark.slow
+def test_a_signing_key_that_cannot_be_read_is_named_in_one_line(tmp_path):
+    missing = tmp_path / "no-such.key"
+    assert_one_line_refusal(rov_vehicle(tmp_path, "--no-zenoh", "--signing-key", str(missing)),
+                            f"--signing-key {missing}: cannot read: No such file or directory")
+    assert not (tmp_path / ".local").exists()          # before anything started: no store was made
+
+
+@pytest.mark.slow
 def test_instance_n_offsets_sysid_ports_and_store_as_ardupilot_sitl(tmp_path):
     proc = rov_vehicle(tmp_path, "--instance", "2", "--no-zenoh")
     assert proc.returncode == 0, proc.stderr

@@ -213,6 +213,11 @@ def main(argv: list[str] | None = None) -> int:
     if problem:
         print(f"rov-vehicle: {problem}", file=sys.stderr)
         return 2
+    try:
+        key = args.signing_key.read_bytes() if args.signing_key else None
+    except OSError as e:
+        print(f"rov-vehicle: --signing-key {args.signing_key}: cannot read: {e.strerror or e}", file=sys.stderr)
+        return 2
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     if args.ardupilot_json is not None:
@@ -242,7 +247,6 @@ def main(argv: list[str] | None = None) -> int:
     closers = []
     try:
         from autopilot.mavlink import MavlinkEndpoint
-        key = args.signing_key.read_bytes() if args.signing_key else None
         if not args.no_zenoh:       # before MAVLink: a ground station that hears a heartbeat finds telemetry
             from sim.sitl.telemetry import attach_telemetry
             closers.append(attach_telemetry(vehicle, listen=listen, connect=args.zenoh_connect,
