@@ -318,27 +318,27 @@ class _UdpLink(Link):
         # Datagrams over the receive budget are cheap to drop, and must be read: left in the socket buffer they
         # would fill it, and the kernel would drop a ground station's datagrams with the flood's.
         now = time.monotonic()           # one clock read for the receive budget of this batch (<= ~5 ms)
+        stats, rb, recvfrom, by_address = self.stats, self.receive_budget, self.sock.recvfrom, self._by_address
+        read = read_bytes = 0            # this loop runs for every datagram of a flood: locals, counted once
         while taken < budget and dropped < DROPS_PER_FRAME * budget:
             try:
-                data, address = self.sock.recvfrom(65535)
+                data, address = recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:
                 # ICMP port-unreachable from an earlier sendto surfaces here on Linux: not data, go on.
-                self.stats.send_errors += 1
+                stats.send_errors += 1
                 taken += 1
                 continue
-            self.stats.datagrams += 1
-            self.stats.bytes_in += len(data)
-            peer = self._by_address.get(address)
-            rb = self.receive_budget
+            read += 1
+            read_bytes += len(data)
+            peer = by_address.get(address)
             if rb.rate:
                 bucket = self._waiting.get(address) if peer is None else peer.bucket
                 if bucket is None:
                     bucket = SourceBucket(now)
                 paid_by = rb.admit(bucket, now=now)
                 if not paid_by:
-                    self.stats.throttled += 1
                     dropped += 1
                     if peer is None:
                         self._wait(address, bucket)
@@ -353,6 +353,9 @@ class _UdpLink(Link):
                 n = max(1, self._parse(peer, data, budget - taken, out))
             taken += n
             _reset_parser(peer.parser)
+        stats.datagrams += read
+        stats.bytes_in += read_bytes
+        stats.throttled += dropped
         self._expire()
         return out
 

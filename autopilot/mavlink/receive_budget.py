@@ -99,7 +99,8 @@ class ReceiveBudget:
             self._refill_standing(now)
             if self.standing >= 1.0:
                 return OWN
-        self._refill_shared(now)
+        if now != self._shared_at:
+            self._refill_shared(now)
         if self.shared >= 1.0:
             bucket.tokens = tokens
             return SHARED
