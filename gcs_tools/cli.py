@@ -8,7 +8,8 @@ stderr and 1 refused by the vehicle, 2 bad input or file, 3 no vehicle (or the p
 4 timed out. --json prints the result as one JSON object. Angles on the command line are degrees; positions
 metres NED from home; depth metres down. `rov-gcs COMMAND --help` gives each option's default and units.
 On a lossy link idempotent commands (arm, disarm, mode, ...) and parameter sets are resent every second until
-acknowledged, and the result says how many tries it took (`tries=N`); a reboot or a mission start is sent once.
+acknowledged, and the result says how many tries it took (`tries=N`); a reboot or a mission start is sent once
+(a start whose ACK is lost counts as accepted once MISSION_CURRENT says ACTIVE, and says so).
 
 Several vehicles on one port: --sysid chooses (a run that heard more than one says which it talked to);
 two with the same sysid are found (two source addresses, or two sequence counters) and named in one line.

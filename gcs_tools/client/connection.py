@@ -458,21 +458,27 @@ class Connection:
         raise TimedOut(f"timed out after {timeout:g} s waiting for {what}")
 
     def command(self, command: int, *params: float, name: str = "", timeout: float | None = None,
-                retry: bool = True) -> dict:
+                retry: bool = True, effect: tuple | None = None) -> dict:
         """COMMAND_LONG with up to seven parameters; waits for its COMMAND_ACK.
 
         retry: the command is idempotent (arming, a mode, a stream rate: twice is the same as once), so it is
         sent again every RESEND_S until acknowledged, with `confirmation` counting the retransmissions as
         MAVLink's command protocol asks (https://mavlink.io/en/services/command.html). retry=False (a
         reboot, a mission start: a second one would act again) sends it once and waits the timeout.
-        Returns {'command': name, 'result': 'ACCEPTED', 'tries': n}; Refused (with the STATUSTEXT reason)
-        otherwise; TimedOut saying how many were sent."""
+        effect: (message type, match, what) for a command sent once: a message of that type arriving after the
+        send for which match(msg) is true shows the command was carried out (a mission start: MISSION_CURRENT
+        ACTIVE). If it arrives and the ACK does not within RESEND_S more, the ACK was lost (a ground station
+        that cannot keep up with a fast vehicle drops datagrams), and the command counts as accepted, saying so.
+        Returns {'command': name, 'result': 'ACCEPTED', 'tries': n} (and 'ack': 'lost; <what> seen' then);
+        Refused (with the STATUSTEXT reason) otherwise; TimedOut saying how many were sent."""
         timeout = self._timeout(timeout)
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         name = name or (M.enums["MAV_CMD"][command].name[len("MAV_CMD_"):] if command in M.enums["MAV_CMD"]
                         else str(command))
         deadline = time.monotonic() + timeout
-        with self._watch("COMMAND_ACK", "STATUSTEXT") as w:
+        effect_type, effect_match, effect_what = effect if effect is not None and not retry else ("", None, "")
+        is_ack = lambda m: m.get_type() == "COMMAND_ACK" and m.command == command      # noqa: E731
+        with self._watch("COMMAND_ACK", "STATUSTEXT", *((effect_type,) if effect_match else ())) as w:
             tries = 0
             while True:
                 confirmation = min(tries, 255)
@@ -480,8 +486,14 @@ class Connection:
                                                              command, confirmation, *p))
                 tries += 1
                 wait = RESEND_S if retry else timeout
-                ack = w.get(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command,
+                ack = w.get(lambda m: is_ack(m) or (effect_match is not None and m.get_type() == effect_type
+                                                    and effect_match(m)),
                             min(wait, max(0.0, deadline - time.monotonic())))
+                if ack is not None and not is_ack(ack):
+                    ack = w.get(is_ack, RESEND_S)
+                    if ack is None:
+                        return {"command": name, "result": "ACCEPTED", "tries": tries,
+                                "ack": f"lost; {effect_what} seen"}
                 if ack is not None:
                     break
                 if time.monotonic() >= deadline:

@@ -141,8 +141,15 @@ class Missions:
         """MISSION_START (armed only; the vehicle switches to AUTO from item 1). Sent once: a resent one arriving
         later would restart the mission from item 1. The MISSION_CURRENT heard before its ACK is forgotten: it
         may be the previous mission's COMPLETE (the vehicle reports one until it starts the next), which
-        wait_mission_complete would take for this one's; every one sent after the ACK is about this start."""
-        result = self.vehicle.command(M.MAV_CMD_MISSION_START, 0, 0, name="mission start", timeout=timeout, retry=False)
+        wait_mission_complete would take for this one's; every one sent after the ACK is about this start.
+        A mission not running when the start is sent that is then reported ACTIVE was started, so a lost ACK is
+        not a failure (Connection.command's effect)."""
+        before = getattr(self.vehicle.latest.get("MISSION_CURRENT"), "mission_state", None)
+        effect = None if before == M.MISSION_STATE_ACTIVE else (
+            "MISSION_CURRENT", lambda m: getattr(m, "mission_state", None) == M.MISSION_STATE_ACTIVE,
+            "MISSION_CURRENT ACTIVE")
+        result = self.vehicle.command(M.MAV_CMD_MISSION_START, 0, 0, name="mission start", timeout=timeout,
+                                      retry=False, effect=effect)
         self.vehicle.latest.pop("MISSION_CURRENT", None)
         return result
 
