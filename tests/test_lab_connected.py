@@ -43,9 +43,9 @@ TOL = {"rise_time_s": 0.1, "overshoot_pct": 0.55, "steady_error_pct": 0.4, "resp
        "rms_m": {"x": 0.07, "y": 0.095, "z": 0.005}, "duration_s": 1.0}
 
 
-def fly_both(tmp_path, what: str, extra: list[str]) -> tuple[dict, dict]:
-    """The flight on a rov-vehicle of its own (--connect), then in-process on the same world from the same
-    vehicle time (the connected vehicle drifted, disarmed, until its client began); both JSONs."""
+def fly_both(tmp_path, what: str, extra: list[str], connected_extra: tuple = ()) -> tuple[dict, dict]:
+    """The flight on a rov-vehicle of its own (--connect, with connected_extra), then in-process on the same world
+    from the same vehicle time (the connected vehicle drifted, disarmed, until its client began); both JSONs."""
     port, zport = free_port(), free_port(socket.SOCK_STREAM)
     store = tmp_path / what / "store"
     store.parent.mkdir()
@@ -54,7 +54,7 @@ def fly_both(tmp_path, what: str, extra: list[str]) -> tuple[dict, dict]:
     out = tmp_path / what
     try:
         p = subprocess.run([ROV_LAB, what, "--connect", f"udpin:127.0.0.1:{port}", "--zenoh",
-                            f"tcp/127.0.0.1:{zport}", *extra, "--json", str(out / "connected.json"), "--out",
+                            f"tcp/127.0.0.1:{zport}", *extra, *connected_extra, "--json", str(out / "connected.json"), "--out",
                             str(out / "connected"), "--quiet", "--timeout", "120"],
                            capture_output=True, text=True, timeout=900)
     finally:
@@ -80,7 +80,8 @@ def latency(connected: dict, local: dict) -> tuple[float, float]:
 
 
 def test_a_connected_depth_step_on_our_vehicle_agrees_with_the_same_step_in_process(tmp_path):
-    connected, local = fly_both(tmp_path, "step", STEP)
+    mcap = tmp_path / "connected.mcap"
+    connected, local = fly_both(tmp_path, "step", STEP, ("--mcap", str(mcap)))
     assert connected["flown"] == "connected" and local["flown"] == "in-process"
     c, l = connected["z"], local["z"]
     for run in (c, l):
@@ -95,6 +96,12 @@ def test_a_connected_depth_step_on_our_vehicle_agrees_with_the_same_step_in_proc
     # the holds before it: both at the dive depth on the truth, ALT_HOLD's depth zero the same
     assert abs(c["initial"] - l["initial"]) < 0.1
     assert connected["offsets"]["depth_offset_m"] == pytest.approx(local["offsets"]["depth_offset_m"], abs=0.05)
+    # --mcap recorded the connected step (its truth from Zenoh, on the vehicle's simulated time since the step)
+    from tests.test_lab_recordings import lab_runs
+    run = lab_runs(mcap)["step_z"]
+    t, z = np.array([d.time_s for _, d in run]), np.array([d.position[2] for _, d in run])
+    np.testing.assert_allclose(z[np.searchsorted(t, c["series"]["t"])], c["series"]["y"], atol=1e-9)
+    assert all(d.reference[2] == pytest.approx(c["series"]["target"]) for _, d in run)
 
 
 def test_a_connected_helix_on_our_vehicle_agrees_with_the_same_helix_in_process(tmp_path):

@@ -12,6 +12,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from gcs_tools.angles import angle_error, unwrap
 from gcs_tools.lab.cli import main
 
 pytestmark = pytest.mark.slow
@@ -97,3 +98,33 @@ def test_sweep_writes_one_run_per_set_point_and_the_settled_ones_end_in_their_ba
         assert first.reference[2] - first.position[2] == pytest.approx(r["size"], abs=0.05)   # the step asked for
         if r["settled"]:
             assert abs(rows[-1][1].position[2] - rows[-1][1].reference[2]) <= r["size"] * data["settings"]["band_pct"] / 100
+
+
+def test_a_connected_flight_records_each_step_it_scores(tmp_path):
+    """rov-lab step --connect|--in-process --mcap/--rrd (here --in-process: connected.py's flight on our vehicle in
+    this process): a run per step on the vehicle's simulated time, whose positions are the truth the JSON's series
+    were sampled from, and whose reference is the step's target."""
+    mcap, rrd, js = tmp_path / "step.mcap", tmp_path / "step.rrd", tmp_path / "step.json"
+    assert main(["step", "--in-process", "--steps", "z", "yaw", "--step-s", "6", "--hold-s", "2", "--out",
+                 str(tmp_path / "out"), "--json", str(js), "--quiet", "--mcap", str(mcap), "--rrd", str(rrd)]) == 0
+    data = json.loads(js.read_text())
+    runs = lab_runs(mcap)
+    assert set(runs) == {"step_z", "step_yaw"}
+    for dof, k in (("z", 2), ("yaw", 5)):
+        t = np.array([d.time_s for _, d in runs[f"step_{dof}"]])
+        pose = np.array([[*d.position, *d.attitude] for _, d in runs[f"step_{dof}"]])
+        ref = np.array([[*d.reference, *d.reference_attitude] for _, d in runs[f"step_{dof}"]])
+        assert t[0] >= 0 and np.all(np.diff(t) > 0) and t[-1] > 5.0
+        series = data[dof]["series"]
+        at = np.searchsorted(t, series["t"])
+        psi0 = math.radians(data[dof]["initial"])                      # connected.py scores the unwrapped yaw
+        y = pose[at, k] if dof == "z" else np.degrees(psi0 + unwrap(angle_error(pose[at, k], psi0)))
+        np.testing.assert_allclose(y, series["y"], atol=1e-9)           # the very truth the step was scored on
+        target = series["target"] if dof == "z" else math.radians(series["target"])
+        assert ref[0, k] == pytest.approx(target, abs=1e-9) or dof == "yaw" and \
+            abs(math.remainder(ref[0, k] - target, 2 * math.pi)) < 1e-9
+        assert np.all(ref == ref[0])                                     # a held set-point
+        assert abs(pose[-1, k] - ref[0, k]) < abs(pose[0, k] - ref[0, k])  # it moved towards it
+    entities = rrd_entities(rrd)
+    np.testing.assert_array_equal(rrd_translations(entities["/world/step_z/truth"]),
+                                  np.array([d.position for _, d in runs["step_z"]], dtype=np.float32))

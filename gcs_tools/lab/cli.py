@@ -201,11 +201,6 @@ def main(argv=None) -> int:
     if getattr(args, "connect", None) and getattr(args, "in_process", False):
         print(f"rov-lab {args.command}: --connect or --in-process, not both", file=sys.stderr)
         return 2
-    if (getattr(args, "connect", None) or getattr(args, "in_process", False)) and (
-            getattr(args, "mcap", None) or getattr(args, "rrd", None)):
-        print(f"rov-lab {args.command}: --mcap/--rrd record the lab's own runs; with --connect record the "
-              "vehicle with rov-gcs record --mcap FILE", file=sys.stderr)
-        return 2
     if args.command == "compare" or getattr(args, "connect", None) or getattr(args, "in_process", False):
         return _remote(args)
     if args.workers < 1:

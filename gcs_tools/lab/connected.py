@@ -16,6 +16,9 @@ holds; scored by the distance from the true path to the helix (closest point, pe
 autopilots do not keep the same timing along a waypoint path.
 The vehicle's frame (its EKF origin and its depth zero) is tied to the truth once at the start: the offset
 between its estimate and the truth is measured there and taken out of every target.
+With --mcap/--rrd each recorded flight is written as a lab run (gcs_tools/mcapfile/lab.py) on the vehicle's simulated
+time: `step_z`, `step_yaw`, `step_x` (time from the step; the reference is the pose at the step with the stepped
+DOF at its target, in the truth's frame) and `helix` (the reference is the helix's point nearest the truth).
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from gcs_tools.angles import angle_error, unwrap
 from gcs_tools.lab.metrics import step_info
 from gcs_tools.lab.remote import RemoteVehicle
 from gcs_tools.lab.report import Report, write_json
+from gcs_tools.mcapfile.lab import LabRun, requested, write_requested
 
 DEPTH_M, STEP_S, HOLD_S = 5.0, 30.0, 15.0
 STEPS = {"z": 1.0, "yaw": math.radians(10.0), "x": 1.0}
@@ -66,9 +70,19 @@ def _series(t, y, target) -> dict:
     return {"t": t[keep].tolist(), "y": np.asarray(y)[keep].tolist(), "target": float(target)}
 
 
-def fly_steps(r, dofs=tuple(STEPS), step_s: float = STEP_S, hold_s: float = HOLD_S, depth: float = DEPTH_M) -> dict:
+def _step_run(runs, dof: str, t, rows, target) -> None:
+    """A step's lab run (module docstring) appended to runs (None: not recording)."""
+    if runs is not None and len(t):
+        reference = np.array(rows[0, :6], dtype=float)
+        reference["x y z roll pitch yaw".split().index(dof)] = target
+        runs.append(LabRun.of(f"step_{dof}", t, rows[:, :6], reference))
+
+
+def fly_steps(r, dofs=tuple(STEPS), step_s: float = STEP_S, hold_s: float = HOLD_S, depth: float = DEPTH_M,
+              runs: list | None = None) -> dict:
     """The steps of `dofs` (module docstring; in the order z, yaw, x, each recorded step_s after the holds of
-    hold_s); {dof: {stepinfo..., series}} plus the offsets and settings."""
+    hold_s); {dof: {stepinfo..., series}} plus the offsets and settings. runs: a list to append each step's
+    LabRun to (--mcap/--rrd), or None."""
     unknown = set(dofs) - set(STEPS)
     if unknown or not dofs:
         raise ValueError(f"steps must be some of {', '.join(STEPS)}, got {', '.join(dofs) or 'none'}")
@@ -80,6 +94,7 @@ def fly_steps(r, dofs=tuple(STEPS), step_s: float = STEP_S, hold_s: float = HOLD
         z0 = float(r.truth.latest()[1][2])
         t, rows = _record(r, step_s, lambda: r.send_depth_target(z0 + STEPS["z"] - dz))
         out["z"] = _score(t, rows[:, 2], z0, z0 + STEPS["z"])
+        _step_run(runs, "z", t, rows, z0 + STEPS["z"])
     if "yaw" not in dofs and "x" not in dofs:
         return out
     r.set_mode("GUIDED")
@@ -92,11 +107,13 @@ def fly_steps(r, dofs=tuple(STEPS), step_s: float = STEP_S, hold_s: float = HOLD
         t, rows = _record(r, step_s, lambda: r.send_position_target(*hold, yaw=yaw))
         psi = psi0 + unwrap(angle_error(rows[:, 5], psi0))
         out["yaw"] = _score(t, np.degrees(psi), math.degrees(psi0), math.degrees(psi0 + STEPS["yaw"]))
+        _step_run(runs, "yaw", t, rows, float(rows[0, 5]) + float(angle_error(psi0 + STEPS["yaw"], rows[0, 5])))
     if "x" in dofs:
         x0 = float(r.truth.latest()[1][0])
         goal = [hold[0] + STEPS["x"], hold[1], hold[2]]
         t, rows = _record(r, step_s, lambda: r.send_position_target(*goal, yaw=yaw))
         out["x"] = _score(t, rows[:, 0], x0, x0 + STEPS["x"])
+        _step_run(runs, "x", t, rows, x0 + STEPS["x"])
     return out
 
 
@@ -113,8 +130,9 @@ def helix_points(radius: float, depth_per_rad: float, turns: float, n: int) -> n
 
 
 def fly_helix(r, radius: float, depth_per_rad: float, turns: float, speed: float, hold_s: float = HOLD_S,
-              depth: float = DEPTH_M) -> dict:
-    """The helix as a waypoint mission (module docstring); errors against the dense helix on the truth."""
+              depth: float = DEPTH_M, runs: list | None = None) -> dict:
+    """The helix as a waypoint mission (module docstring); errors against the dense helix on the truth.
+    runs: a list to append the flight's LabRun to (--mcap/--rrd), or None."""
     from gcs_tools.client import M
     from gcs_tools.waypoints import Waypoint
     offsets = prepare(r, depth, hold_s)
@@ -142,7 +160,10 @@ def fly_helix(r, radius: float, depth_per_rad: float, turns: float, speed: float
     t, rows = r.truth.since(start)
     dense = centre_true + helix_points(radius, depth_per_rad, turns, 20000)
     pos = rows[:, :3]
-    err = pos - dense[cKDTree(dense).query(pos)[1]]
+    nearest = dense[cKDTree(dense).query(pos)[1]]
+    err = pos - nearest
+    if runs is not None:
+        runs.append(LabRun.of("helix", t, pos, nearest))
     rms, std = np.sqrt(np.mean(err ** 2, axis=0)), np.std(err, axis=0)
     axes = ("x", "y", "z")
     keep = np.unique(np.searchsorted(t, np.arange(t[0], t[-1], 1.0 / SERIES_HZ)))
@@ -175,17 +196,20 @@ def run(args, what: str) -> dict:
     for name, value, rule, ok in checks:
         if not (ok and math.isfinite(value)):
             raise ValueError(f"{name} must be finite and {rule}, got {value:g}")
+    runs = [] if requested(args) else None
     with vehicle_for(args) as r:
         if what == "step":
-            data = fly_steps(r, args.steps or tuple(STEPS), args.step_s, args.hold_s, args.dive_depth)
+            data = fly_steps(r, args.steps or tuple(STEPS), args.step_s, args.hold_s, args.dive_depth, runs)
         else:
             data = fly_helix(r, args.radius, args.depth_per_rad, args.turns, args.speed, args.hold_s,
-                             args.dive_depth)
+                             args.dive_depth, runs)
         data["label"] = args.label or (args.connect if where == "connected" else "in-process")
         data["experiment"] = what
         data["flown"] = where
         data["autopilot"] = r.autopilot_id()
     write_json(args.json, data)
+    if runs is not None:
+        write_requested(args, runs)
     rep = Report(args.out, f"{what} on {data['label']} ({where}, scored on the plant's truth)")
     rep.text(__doc__.split("\n", 1)[1].strip())
     if what == "step":
