@@ -10,6 +10,7 @@ import errno
 import math
 import socket
 import struct
+import sys
 import threading
 import time
 from collections import deque
@@ -27,6 +28,9 @@ GCS_SYSID, GCS_COMPID = 255, M.MAV_COMP_ID_MISSIONPLANNER
 MAX_HEARTBEAT_HZ = 50.0
 SETTLE_DATAGRAMS, SETTLE_S = 10, 0.5    # what connect() hears after the first heartbeat before it returns
 RESEND_S = 1.0        # an unanswered idempotent command is sent again after this [s, wall]
+RECEIVE_BUFFER_BYTES = 4 << 20     # a UDP link's socket receive buffer [bytes]: seconds of a fast vehicle's stream
+# Linux's SO_RCVBUFFORCE (asm-generic/socket.h), which Python's socket module does not name
+SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33 if sys.platform.startswith("linux") else None)
 
 
 NET_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
@@ -236,6 +240,18 @@ class Connection:
                                                     source_component=GCS_COMPID, dialect="ardupilotmega")
         except Exception as e:  # pymavlink raises many kinds for a bad URL or a busy port
             raise NoVehicle(f"cannot open {self.label}: {e}") from None
+        port = getattr(self._conn, "port", None)
+        if isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM:
+            # A vehicle at --speedup max sends ~2000 datagrams/s; Linux's default receive buffer (212992 bytes,
+            # a few hundred small datagrams) overflows whenever this process waits 0.15 s for a core, and what
+            # overflows is lost (the 24 h soak lost 163, one of them an ACK). SO_RCVBUFFORCE (root) passes the
+            # kernel's cap (net.core.rmem_max); SO_RCVBUF is held to it.
+            try:
+                if SO_RCVBUFFORCE is None:
+                    raise PermissionError
+                port.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, RECEIVE_BUFFER_BYTES)
+            except OSError:
+                port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         self._note_sources()
         if self.key is not None:
             self._conn.setup_signing(self.key, sign_outgoing=True)
