@@ -59,13 +59,27 @@ def _same(a, b) -> bool:
     return a == b or (a != a and b != b)
 
 
+@pytest.mark.slow
 def test_every_export_is_numbas_jit_bit_for_bit_on_a_flights_arguments():
     """Each function of the extension and numba's JIT dispatcher of the same kernel, called on the arguments
     Python passed it during warm-ups of two frames (copies, the first 40 calls and every 50th): the same return
-    value and the same arrays written, bit for bit."""
+    value and the same arrays written, bit for bit.
+
+    In a process of its own: every kernel must be decorated in AOT mode, and a test run before it in the same
+    process (test_plant_physics, test_ekf: a kernel the extension does not hold) may have switched the process
+    to the JIT first (then the estimator's kernels were never Kernels and the export list came out short)."""
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
+    code = "from tests.test_compiled import bit_for_bit_in_this_process as t; t(); print('bit for bit')"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0 and out.stdout.split()[-3:] == ["bit", "for", "bit"], out.stderr[-3000:]
+
+
+def bit_for_bit_in_this_process():
+    """The comparison, in a process whose first kernel decided AOT mode (no kernel called before)."""
     from sim.sitl.main import warm_up
 
-    assert compiled.mode() == "aot" or compiled.exports(), f"not in AOT mode: {compiled.reason}"
+    assert compiled.mode() == "aot", f"not in AOT mode: {compiled.reason}"
     extension = importlib.import_module("compiled._aot")
     warm_up("bluerov2_heavy")                       # everything compiled or loaded before the recorders go in
     compiled.jit_everywhere("test_compiled")
