@@ -29,7 +29,16 @@ def test_only_the_whole_suite_and_the_fast_suites_second_form_are_skipped_each_s
         else:
             assert "-m pytest" in s.text and '"not slow"' in s.text and s.detail == w.FAST_SKIPPED, s.text
     fast = [s for s in steps if s.text.startswith("make -o .venv/.installed test") and "not slow" in s.text]
-    assert len(fast) == 1 and fast[0].kind == "sh" and fast[0].timeout_s == w.SUITE_TIMEOUT_S
+    assert len(fast) == 1 and fast[0].kind == "sh" and fast[0].timeout_s == w.SUITE_TIMEOUT_S and fast[0].suite
+
+
+def test_a_failing_suite_is_broken_and_named_by_its_failed_tests():
+    step = w.Step("Two commands", "make test", suite=True)
+    out = ("....F..\n=== short test summary info ===\nFAILED tests/test_compiled.py::test_every_export - Assert"
+           "ionError: ...\n1 failed, 1034 passed in 526.63s (0:08:46)\n")
+    w.judge(step, 2, out, "make: *** [Makefile:38: test] Error 1\n")
+    assert step.outcome == "BROKEN"
+    assert step.detail == "FAILED tests/test_compiled.py::test_every_export | 1 failed, 1034 passed in 526.63s (0:08:46)"
     _, with_suite = _plan(suite=True)
     assert not [s for s in with_suite if s.kind == "skip"]
 

@@ -55,6 +55,7 @@ class Step:
     kind: str = "sh"          # sh, python, skip, mavproxy
     expect_failure: str = ""  # a step that must fail, with this in its reason
     timeout_s: float = STEP_TIMEOUT_S
+    suite: bool = False       # a pytest run: a failure is broken, named by its failed tests and pytest's summary
     outcome: str = ""
     detail: str = ""
     seconds: float = 0.0
@@ -164,7 +165,7 @@ def plan(steps: list[Step], ports: Ports, suite: bool = False) -> list[Step]:
                                            f"{free_port(socket.SOCK_STREAM)} --zenoh tcp/127.0.0.1:{ports.zenoh}")
             out.append(Step(s.section, line, "serves"))
         elif "pytest" in first or first.startswith("make test"):
-            out.append(Step(s.section, ports.rewrite(first), timeout_s=SUITE_TIMEOUT_S))
+            out.append(Step(s.section, ports.rewrite(first), timeout_s=SUITE_TIMEOUT_S, suite=True))
         else:
             line = ports.rewrite(first)
             starts_vehicle = first.startswith(("make run", "rov-vehicle"))
@@ -298,6 +299,10 @@ def judge(step: Step, code: int | None, out: str, err: str) -> None:
         step.detail = reason if ok else f"expected a refusal naming {step.expect_failure!r}; exit {code}: {reason}"
     elif code == 0:
         step.outcome, step.detail = "works", (out.strip().splitlines() or [""])[-1][:160]
+    elif step.suite:
+        printed = out.strip().splitlines()
+        failed = [x.split(" - ")[0] for x in printed if x.startswith(("FAILED ", "ERROR "))]
+        step.outcome, step.detail = "BROKEN", " | ".join([*failed[:5], (printed or [f"exit {code}"])[-1]])
     else:
         reasons = [x for x in lines if not x.startswith(("make:", "make[", "WARNING", "  "))]
         if len(reasons) == 1:
