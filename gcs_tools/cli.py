@@ -437,24 +437,27 @@ def _record(args) -> dict:
                          heartbeat_hz=args.heartbeat_hz, signing_key=args.signing_key)
 
 
+def _print_tracking(t: dict) -> None:
+    """One line of tracking figures, the same for a recording and a tlog."""
+    print(f"tracking ({t['source']}; segment: {t['segment']}; {t['samples']} samples): error {t['error_sign']}, "
+          f"RMS x {t['rms_x_m']:.3f} m, y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, 3-D {t['rms_3d_m']:.3f} m")
+
+
 def _plot(args) -> dict:
     from gcs_tools import plot, record
     if args.recording.lower().endswith(".tlog"):
         from gcs_tools import tlog
-        result = tlog.plot_all(args.recording, args.out, sysid=args.sysid)
+        result = tlog.plot_all(args.recording, args.out, sysid=args.sysid, all_modes=args.all_modes)
         if not args.json:
-            t = result.get("tracking")
-            print(f"vehicle {result['sysid']}: {', '.join(result['files'])}" + (
-                "" if t is None else f"\ntracking ({t['source']}, {t['modes']} modes, {t['samples']} samples, "
-                f"{t['duration_s']:.0f} s): RMS x {t['rms_x_m']:.3f} m, y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, "
-                f"3-D {t['rms_3d_m']:.3f} m"))
+            print(f"vehicle {result['sysid']}: {', '.join(result['files'])}")
+            if result.get("tracking"):
+                _print_tracking(result["tracking"])
         return result
     result = plot.plot_all(record.load(args.recording), args.out, progress=not args.no_progress,
                            all_modes=args.all_modes)
     if not args.json:
         t = result["tracking"]
-        print(f"tracking ({t['source']}; segment: {t['segment']}; {t['samples']} samples): error {t['error_sign']}, "
-              f"RMS x {t['rms_x_m']:.3f} m, y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, 3-D {t['rms_3d_m']:.3f} m")
+        _print_tracking(t)
         if t["timeline"]:
             print("timeline: " + "; ".join(f"{m['t']:.1f} s {m['text']}" for m in t["timeline"]))
     return result

@@ -5,8 +5,8 @@ A tlog holds what the vehicle sent over MAVLink, not the simulator's truth: ATTI
 [rad]), LOCAL_POSITION_NED (the EKF position [m NED]), POSITION_TARGET_LOCAL_NED (the position set-point
 [m NED]), HEARTBEAT (mode, armed) and STATUSTEXT (events). Times are the vehicle's clock (time_boot_ms) [s],
 so a run at --speedup 10 plots in vehicle seconds. Tracking figures are the project's one error, estimate minus
-set-point (actual - reference, gcs_tools/lab/metrics.py), over the AUTO samples when there are any (as
-plot.tracking), else over every sample with a set-point.
+set-point (actual - reference, gcs_tools/lab/metrics.py), over the segment a recording's plot uses (plot.tracking:
+armed in AUTO, else armed in GUIDED, else armed; every sample with --all-modes).
 """
 from __future__ import annotations
 
@@ -80,30 +80,43 @@ def read(path: str | Path, sysid: int | None = None) -> dict[str, np.ndarray]:
     return out
 
 
-def tracking(log: dict) -> dict:
+def tracking(log: dict, all_modes: bool = False) -> dict:
     """Estimate minus set-point (actual - reference) [m NED] at each POSITION_TARGET_LOCAL_NED sample (the
-    estimate interpolated to its time), over AUTO samples when there are any: {'t', 'error' (n, 3), 'modes'}."""
+    estimate interpolated to its time), over the tracking segment of a recording's plot (plot.SEGMENTS: armed in
+    AUTO, else armed in GUIDED, else armed; `all_modes` keeps every sample): {'t', 'error' (n, 3), 'modes',
+    'segment' (its words)}."""
+    from gcs_tools.plot import SEGMENTS, mode_name
     target, pos = log["target"], log["position"]
     if len(target) == 0 or len(pos) < 2:
         raise TlogError("the log holds no position set-points (POSITION_TARGET_LOCAL_NED): nothing to track")
     t = target[:, 0]
     inside = (t >= pos[0, 0]) & (t <= pos[-1, 0]) & np.all(np.isfinite(target[:, 1:]), axis=1)
     estimate = np.column_stack([np.interp(t, pos[:, 0], pos[:, i]) for i in (1, 2, 3)])
-    modes = "all"
-    if len(log["mode"]):
+    modes, words = "all", "every sample with position set-points"
+    if not all_modes and len(log["mode"]):
         m = log["mode"]
         i = np.searchsorted(m[:, 0], t, side="right") - 1
-        auto = (i >= 0) & (m[np.clip(i, 0, None), 1] == AUTO)
-        if np.any(inside & auto):
-            inside, modes = inside & auto, "auto"
-    return {"t": t[inside], "error": tracking_error(estimate[inside], target[inside, 1:]), "modes": modes}
+        known = i >= 0
+        mode = np.where(known, m[np.clip(i, 0, None), 1], -1)
+        armed = known & (m[np.clip(i, 0, None), 2] > 0.5)
+        for numbers, name in SEGMENTS:
+            chosen = inside & armed & (np.isin(mode, numbers) if numbers else True)
+            if np.any(chosen):
+                inside, modes = chosen, name
+                words = f"{'/'.join(mode_name(n) for n in numbers)} and armed" if numbers else "armed"
+                break
+    if np.any(inside):
+        words += f", {t[inside][0]:.1f}-{t[inside][-1]:.1f} s"
+    return {"t": t[inside], "error": tracking_error(estimate[inside], target[inside, 1:]), "modes": modes,
+            "segment": words}
 
 
 def figures_of_merit(track: dict) -> dict:
     e = track["error"]
     if len(e) == 0:
         raise TlogError("the log's set-points do not overlap its positions: nothing to track")
-    out = {"source": "tlog estimate", "modes": track["modes"], "error_sign": ERROR_SIGN, "samples": int(len(e)),
+    out = {"source": "tlog estimate", "modes": track["modes"], "segment": track["segment"], "error_sign": ERROR_SIGN,
+           "samples": int(len(e)),
            "duration_s": float(track["t"][-1] - track["t"][0]), "rms_3d_m": float(np.sqrt(np.mean(np.sum(e**2, 1))))}
     for i, a in enumerate("xyz"):
         out[f"rms_{a}_m"] = float(np.sqrt(np.mean(e[:, i] ** 2)))
@@ -175,7 +188,8 @@ def fig_track(log: dict) -> Figure:
     return fig
 
 
-def plot_all(path: str | Path, out_dir: str | Path, sysid: int | None = None, dpi: int = 100) -> dict:
+def plot_all(path: str | Path, out_dir: str | Path, sysid: int | None = None, dpi: int = 100,
+             all_modes: bool = False) -> dict:
     """attitude.png, position.png, track.png and (with set-points) tracking.json from a tlog."""
     log = read(path, sysid)
     out = Path(out_dir)
@@ -186,7 +200,7 @@ def plot_all(path: str | Path, out_dir: str | Path, sysid: int | None = None, dp
         files.append(str(out / f"{name}.png"))
     result = {"files": files, "sysid": log["sysid"], "events": len(log["events"])}
     if len(log["target"]):
-        merit = figures_of_merit(tracking(log))
+        merit = figures_of_merit(tracking(log, all_modes))
         (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
         files.append(str(out / "tracking.json"))
         result["tracking"] = merit
