@@ -117,3 +117,29 @@ def test_the_fast_tick_path_sends_the_same_bytes_as_the_readable_one():
     assert fast_sent == readable_sent and fast_sent >= 55           # 6 s in 0.1 s bundles
     assert len(fast) > 13 * 300                                      # every topic of 300 ticks, sensors too
     assert fast == readable
+
+
+def test_publish_many_sends_what_publish_sends_one_by_one():
+    """The sensor samples' batch path (TelemetryPublisher.publish_many) against publish() per frame, on two real
+    publishers collecting a bundle: the same frames, sequence numbers, skips of the rate limit and counters."""
+    from autopilot.telemetry import TelemetryPublisher
+    rng = np.random.default_rng(9)
+    frames = []
+    for k in range(300):                    # IMU at 400 Hz on a 200 Hz topic, pressure and leak between
+        frames.append(("sensors/imu", k * 0.0025, rng.normal(size=7).tolist()))
+        if k % 8 == 0:
+            frames.append(("sensors/pressure", k * 0.0025, [101325.0 + k, 12.5]))
+        if k % 40 == 0:
+            frames.append(("sensors/leak", k * 0.0025, (float(k % 80 == 0),)))
+    with TelemetryPublisher(1, listen=(_free_endpoint(),)) as one, TelemetryPublisher(1, listen=(_free_endpoint(),)) \
+            as many:
+        for pub in (one, many):
+            pub.route(set(), bundle=True)
+        sent_one = sum(one.publish(*f) for f in frames)
+        sent_many = many.publish_many(frames)
+        assert sent_one == sent_many and 150 < sent_one < len(frames)        # every other IMU sample skipped
+        assert b"".join(one._bundle) == b"".join(many._bundle) and one._bundle_count == many._bundle_count
+        assert {k: (s.sent, s.skipped) for k, s in one.stats.items()} == \
+               {k: (s.sent, s.skipped) for k, s in many.stats.items()}
+        with pytest.raises(ValueError, match="unknown telemetry topic"):
+            many.publish_many([("sensors/sonar", 1.0, [0.0])])

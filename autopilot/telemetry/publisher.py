@@ -179,6 +179,32 @@ class TelemetryPublisher:
             self._bundle_count += 1
         return self._send(ch, time_s, payload)
 
+    def publish_many(self, frames: Sequence[tuple[str, float, Sequence[float]]]) -> int:
+        """publish(topic, time_s, values) for each of frames in order (no text topics), with its steps inlined:
+        the vehicle's sensor samples since the last tick. Returns the number of frames sent."""
+        channels, bundle, sent = self._channels, self._bundle, 0
+        for name, time_s, values in frames:
+            ch = channels.get(name)
+            if ch is None:
+                if name not in BY_NAME:
+                    lookup(name)        # raises the ValueError that names the known topics
+                continue                # disabled or closed
+            if ch.period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * ch.period:
+                ch.stats.skipped += 1   # _skip
+                continue
+            payload = ch.writer.encode(time_s, ch.seq, values)
+            self._advance(ch, time_s)
+            if bundle is not None:
+                bundle += (_LENGTH.pack(len(payload)), payload)
+                self._bundle_count += 1
+                if not ch.direct:       # _send's bundle-only case
+                    ch.seq = (ch.seq + 1) & 0xFFFFFFFF
+                    ch.stats.sent += 1
+                    sent += 1
+                    continue
+            sent += self._send(ch, time_s, payload)
+        return sent
+
     def publish_block(self, block: FrameBlock, time_s: float) -> int:
         """Send the frames of block's topics at simulated time_s [s], each as publish() would (rate limit, sequence,
         own key and bundle); the caller has written their values into the block. The frames are encoded together

@@ -38,11 +38,12 @@ _TICK_TOPICS = ("truth", "estimate", "innovations", *(f"control/{dof}" for dof i
                 "status")
 _CONTROL_TOPICS = tuple(f"control/{dof}" for dof in DOFS)
 _BLOCK_TOPICS = ("truth", "estimate", "innovations", *_CONTROL_TOPICS, "control/tau", "thrusters")   # 50 Hz
-_SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro, *s.accel, s.dt)),
-                  hal.MagSample: ("sensors/mag", lambda s: tuple(s.field)),
+# (the arrays as lists: a list's floats pack faster than a numpy array's scalars, the same values)
+_SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro.tolist(), *s.accel.tolist(), s.dt)),
+                  hal.MagSample: ("sensors/mag", lambda s: s.field.tolist()),
                   hal.PressureSample: ("sensors/pressure", lambda s: (s.pressure_pa, s.temperature_c)),
-                  hal.DvlSample: ("sensors/dvl", lambda s: (*s.velocity, s.altitude_m, float(s.valid))),
-                  hal.PositionFix: ("sensors/position", lambda s: (*s.position_ned, s.std_m)),
+                  hal.DvlSample: ("sensors/dvl", lambda s: (*s.velocity.tolist(), s.altitude_m, float(s.valid))),
+                  hal.PositionFix: ("sensors/position", lambda s: (*s.position_ned.tolist(), s.std_m)),
                   hal.BatterySample: ("sensors/battery", lambda s: (s.voltage_v, s.current_a, s.consumed_ah)),
                   hal.LeakSample: ("sensors/leak", lambda s: (float(s.leak),))}
 _SENSOR_TOPIC_NAMES = frozenset(topic for topic, _ in _SENSOR_TOPICS.values())
@@ -80,11 +81,12 @@ class VehicleTelemetry:
 
     def on_samples(self, vehicle, samples) -> None:
         """The HAL samples delivered since the last batch, each on its topic at its own time."""
-        wanted, publish = self._wanted, self.pub.publish
+        wanted, frames = self._wanted, []
         for sample in samples:
             topic, values = _SENSOR_TOPICS[type(sample)]
             if topic in wanted:
-                publish(topic, sample.t, values(sample))
+                frames.append((topic, sample.t, values(sample)))
+        self.pub.publish_many(frames)
 
     def on_tick(self, vehicle) -> None:
         t = vehicle.time_s
