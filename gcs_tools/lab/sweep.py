@@ -121,27 +121,28 @@ def _report(args, data, by_dof) -> None:
     panels = [(name, unit, [d for d in by_dof if (d in ANGLES) == angles])
               for name, unit, angles in (("attitude", "deg", True), ("position", "m", False))]
     panels = [p for p in panels if p[2]]
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.8), layout="constrained", squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.6), layout="constrained", squeeze=False)
     axes = axes[0]
     for ax, (name, unit, dofs) in zip(axes, panels):
         for d in dofs:
             rs = by_dof[d]
-            ax.plot([r["size"] for r in rs], [r["error_pct"] for r in rs], "o-", ms=3, label=d)
+            line, = ax.plot([r["size"] for r in rs], [r["error_pct"] for r in rs], "o-", ms=3, label=d)
             bad = [r for r in rs if not r["settled"]]
-            if bad:
-                ax.plot([r["size"] for r in bad], [r["error_pct"] for r in bad], "x", color="tab:red", ms=9,
+            if bad:                # a cross in the axis' own colour: two axes' crosses are told apart
+                ax.plot([r["size"] for r in bad], [r["error_pct"] for r in bad], "x", color=line.get_color(), ms=9,
                         mew=2, label=f"{d}: not settled")
         ax.set_xlabel(f"set point (step size) [{unit}]")
         ax.set_title(name)
     for ax in axes:
-        ax.axhline(args.band, color="tab:green", ls="--", lw=1, label=f"±{args.band:g} % band (stop criterion)")
+        ax.axhline(args.band, color="black", ls="--", lw=1,
+                   label=f"{args.band:g} % (the ±{args.band:g} % band's edge: stop criterion)")
         ax.set_ylabel("settling error [% of the step]")
         ax.set_ylim(bottom=0.0)
         ax.grid(alpha=0.3)
-        if len(ax.lines) > 1:
-            ax.legend(fontsize="small")
+        if len(ax.lines) > 1:      # below the axes: inside, it hid the largest errors (the crosses)
+            ax.legend(fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3)
     fig.suptitle(f"Settling error per set point (mean of the last {args.tail:g} s)")
-    rep.figure(fig, "sweep", "Settling error per set point; a red cross marks a run that did not settle")
+    rep.figure(fig, "sweep", "Settling error per set point; a cross (in the axis' colour) marks a run that did not settle")
     rep.write()
 
 
