@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import threading
 import time
 
 import psutil
@@ -58,12 +59,20 @@ def direct(jobs) -> float:
     return (time.perf_counter() - t) / len(jobs)
 
 
-def _run_cpu(job) -> float:
-    """One campaign run on a worker; returns the CPU time of the thread that ran it, s."""
-    start = time.thread_time()
+def _voluntary_switches() -> int:
+    """This thread's voluntary context switches so far: each is a wait, here for the interpreter lock that
+    another thread of the process (a Dask worker's event loop) holds."""
+    with open(f"/proc/self/task/{threading.get_native_id()}/status") as f:
+        return next(int(line.split(":")[1]) for line in f if line.startswith("voluntary_ctxt_switches"))
+
+
+def _run_cpu(job) -> tuple[float, int]:
+    """One campaign run on a worker; returns the CPU time of the thread that ran it (s) and how many times it
+    waited (voluntary context switches)."""
+    waits, start = _voluntary_switches(), time.thread_time()
     row = runs.run(job)
     assert row["status"] == "ok", row
-    return time.thread_time() - start
+    return time.thread_time() - start, _voluntary_switches() - waits
 
 
 def _cpu_s(p: psutil.Process) -> float:
@@ -79,20 +88,27 @@ def _busy_cores_s() -> float:
     return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
 
 
-def on_engine(engine: Engine, jobs) -> tuple[float, float, float]:
-    """(wall seconds for all jobs on the engine, the engine's own CPU seconds per run, the cores the machine's
-    other processes used meanwhile). The engine's CPU: this process (the local cluster's scheduler, the
-    nannies and the client live in it) and the workers, less the runs' own (their threads' CPU time)."""
+def on_engine(engine: Engine, jobs, window: int | None = None) -> tuple[float, float, float, float, float]:
+    """(wall seconds for all jobs on the engine, the engine's own CPU seconds per run, of which in the workers,
+    the cores the machine's other processes used meanwhile, the runs' waits per CPU second of them). The
+    engine's CPU: this process (the local
+    cluster's scheduler, the nannies and the client live in it) and the workers, less the runs' own (their
+    threads' CPU time); in the workers, what their other threads (the event loop) took beside the runs.
+    window: map_unordered's (default its own)."""
     procs = [psutil.Process(), *(psutil.Process(pid) for pid in engine.client.run(os.getpid).values())]
     cpu0, busy0 = sum(_cpu_s(p) for p in procs), _busy_cores_s()
+    workers0 = sum(_cpu_s(p) for p in procs[1:])
     t = time.perf_counter()
-    ran = 0.0
-    for _, ok, cpu in engine.map_unordered(_run_cpu, jobs, keys=[f"bench-{time.time_ns()}-{i}" for i in range(len(jobs))]):
-        assert ok, cpu
-        ran += cpu
+    ran = waits = 0.0
+    for _, ok, value in engine.map_unordered(_run_cpu, jobs, window=window,
+                                             keys=[f"bench-{time.time_ns()}-{i}" for i in range(len(jobs))]):
+        assert ok, value
+        ran, waits = ran + value[0], waits + value[1]
     wall = time.perf_counter() - t
     ours = sum(_cpu_s(p) for p in procs) - cpu0
-    return wall, (ours - ran) / len(jobs), max(0.0, _busy_cores_s() - busy0 - ours) / wall
+    in_workers = sum(_cpu_s(p) for p in procs[1:]) - workers0 - ran
+    return (wall, (ours - ran) / len(jobs), in_workers / len(jobs), max(0.0, _busy_cores_s() - busy0 - ours) / wall,
+            waits / ran)
 
 
 def _noop(x):
@@ -141,6 +157,54 @@ def _timed(engine: Engine, items, max_batch: int) -> float:
     return time.perf_counter() - t
 
 
+def _pool_wall(jobs, processes: int) -> float:
+    """Wall seconds for the jobs on a bare multiprocessing pool (forkserver, one run per task): the ceiling
+    a pool without any scheduler reaches on this machine, for comparison only."""
+    import multiprocessing
+    with multiprocessing.get_context("forkserver").Pool(processes) as pool:
+        list(pool.imap_unordered(runs.run, jobs[:processes]))            # warm: the modules imported
+        t = time.perf_counter()
+        for row in pool.imap_unordered(runs.run, jobs):
+            assert row["status"] == "ok"
+        return time.perf_counter() - t
+
+
+def settings(jobs, repeats: int) -> list[str]:
+    """The step campaign with Dask's default settings against the engine's own (LOCAL_CONFIG, TASK_S, the
+    window), and a bare pool, interleaved in each repeat (the lines of a table)."""
+    from gcs_tools.lab.campaign import engine as engine_module
+    ours = (engine_module.LOCAL_CONFIG, Engine.TASK_S, None)
+    ways = {"Dask's defaults, batches of 0.5 s, 3 tasks per worker": ({}, 0.5, 3),
+            "the engine's settings (engine.LOCAL_CONFIG), 1 s, 2 per worker": ours}
+    got = {(way, w): [] for way in [*ways, "bare multiprocessing pool (forkserver)"] for w in (1, 2)}
+    try:
+        for _ in range(repeats):
+            for way, (config, task_s, per_worker) in ways.items():
+                engine_module.LOCAL_CONFIG, Engine.TASK_S = config, task_s
+                for w in (1, 2):
+                    with Engine(workers=w) as engine:
+                        on_engine(engine, jobs[:w])
+                        t, cpu, in_workers, _, waits = on_engine(engine, jobs, per_worker and per_worker * w)
+                        got[way, w].append((t, cpu, in_workers, waits))
+            for w in (1, 2):
+                got["bare multiprocessing pool (forkserver)", w].append((_pool_wall(jobs, w), *[float("nan")] * 3))
+    finally:
+        engine_module.LOCAL_CONFIG, Engine.TASK_S = ours[0], ours[1]
+    n = len(jobs)
+    lines = [f"\nstep campaign ({n} runs): Dask's settings against the engine's, and a bare pool (minimum wall of "
+             f"{repeats}; engine CPU per run in the scheduler's process + workers, of it in the workers):",
+             "\n| way | 1 worker runs/min | 2 workers runs/min | scaling efficiency | engine CPU per run, 1 / 2 workers | "
+             "a run's waits per CPU s, 1 / 2 workers |", "|---|---|---|---|---|---|"]
+    for way in dict.fromkeys(k for k, _ in got):
+        best = {w: min(got[way, w]) for w in (1, 2)}
+        r1, r2 = 60 * n / best[1][0], 60 * n / best[2][0]
+        dask = best[1][1] == best[1][1]                       # not NaN: measured on the engine
+        cpu = " / ".join(f"{1000 * best[w][1]:.1f} ({1000 * best[w][2]:.1f})" for w in (1, 2)) + " ms" if dask else "-"
+        waits = " / ".join(f"{best[w][3]:.0f}" for w in (1, 2)) if dask else "-"
+        lines.append(f"| {way} | {r1:.0f} | {r2:.0f} | {100 * r2 / (2 * r1):.0f} % | {cpu} | {waits} |")
+    return lines
+
+
 def _load() -> str:
     return " ".join(open("/proc/loadavg").read().split()[:3])
 
@@ -159,6 +223,7 @@ def main() -> None:
     per_run = {name: [] for name in cases}
     wall = {(name, w): [] for name in cases for w in (1, 2)}
     engine_cpu = {(name, w): [] for name in cases for w in (1, 2)}
+    worker_cpu = {(name, w): [] for name in cases for w in (1, 2)}
     others = {(name, w): [] for name in cases for w in (1, 2)}
     # interleaved, so that the three ways meet the same load from the machine's other users
     for _ in range(a.repeats):
@@ -168,20 +233,23 @@ def main() -> None:
             with Engine(workers=w) as engine:
                 on_engine(engine, [cases["helix"][0]] * w)         # warm every worker
                 for name, jobs in cases.items():
-                    t, c, o = on_engine(engine, jobs)
+                    t, c, cw, o, _ = on_engine(engine, jobs)
                     wall[name, w].append(t)
                     engine_cpu[name, w].append(c)
+                    worker_cpu[name, w].append(cw)
                     others[name, w].append(o)
     with Engine(workers=1) as one:
         noop = min(_noop_s(one, 200) for _ in range(a.repeats))
     with Engine(workers=2) as two:
         short = batching(two, a.repeats)
+    short += settings(cases["step"], a.repeats)
     per_run = {k: min(v) for k, v in per_run.items()}
     others = {k: v[wall[k].index(min(wall[k]))] for k, v in others.items()}       # during the fastest repeat
     wall = {k: min(v) for k, v in wall.items()}
     engine_cpu = {k: min(v) for k, v in engine_cpu.items()}
+    worker_cpu = {k: min(v) for k, v in worker_cpu.items()}
     print("\n| campaign | runs | direct s/run | 1 worker runs/min | 2 workers runs/min | scaling efficiency | "
-          "engine overhead per run (1 worker) | engine CPU per run (1 / 2 workers) | other processes (1 / 2 workers) |")
+          "engine overhead per run (1 worker) | engine CPU per run, 1 / 2 workers (in the workers) | other processes (1 / 2 workers) |")
     print("|---|---|---|---|---|---|---|---|---|")
     goals = []
     for name, jobs in cases.items():
@@ -192,7 +260,8 @@ def main() -> None:
         print(f"| {name} | {n} | {per_run[name]:.3f} | {r1:.1f} | {r2:.1f} | {100 * scaling:.0f} % | "
               f"{100 * overhead:+.1f} % ({1000 * (wall[name, 1] / n - per_run[name]):+.0f} ms) | "
               f"{1000 * engine_cpu[name, 1]:.1f} / {1000 * engine_cpu[name, 2]:.1f} ms "
-              f"({100 * engine_cpu[name, 1] / per_run[name]:.1f} / {100 * engine_cpu[name, 2] / per_run[name]:.1f} %) | "
+              f"({100 * engine_cpu[name, 1] / per_run[name]:.1f} / {100 * engine_cpu[name, 2] / per_run[name]:.1f} %; "
+              f"{1000 * worker_cpu[name, 1]:.1f} / {1000 * worker_cpu[name, 2]:.1f} ms) | "
               f"{others[name, 1]:.2f} / {others[name, 2]:.2f} cores |")
         goals.append(f"GOAL {name}: scaling efficiency on 2 workers {100 * scaling:.0f} % (goal >= 85 %): "
                      f"{'MET' if scaling >= 0.85 else 'NOT MET'}; engine overhead per run {100 * overhead:+.1f} % "

@@ -118,8 +118,8 @@ class Engine:
         run; keys name the tasks (default fn-index).
 
         Short runs go in batches: Dask's own cost is milliseconds of CPU per task (its best practices ask for
-        tasks of 100 ms or longer; measured here about 5 ms in the scheduler's process and 3 ms in the worker,
-        docs/campaigns.md), 9 % of a 90 ms step run. So, as joblib's batch_size="auto" does,
+        tasks of 100 ms or longer; bench/campaign.py measures it), several % of a 90 ms step run. So, as
+        joblib's batch_size="auto" does,
         the batch grows until a task takes about TASK_S on its worker, measured on the tasks done so far; never
         so large that the other workers would go idle at the end (at most a half of the remaining share of each
         worker; max_batch, default MAX_BATCH, caps it, 1 for one run per task). A batch that dies with its worker
