@@ -21,6 +21,31 @@ from sim.sitl.main import run_paced
 GCS_SYSID = 255
 
 
+class Out:
+    """A file-like that collects the frames a pymavlink MAVLink object packs: MAVLink(Out(), system, component)."""
+
+    def __init__(self):
+        self.frames: list[bytes] = []
+
+    def write(self, buf):
+        self.frames.append(bytes(buf))
+
+
+def polled_endpoint(vehicle: SimulatedVehicle, rcvbuf: int | None = None) -> tuple[MavlinkEndpoint, socket.socket]:
+    """An endpoint of `vehicle` on udpin:127.0.0.1 (a free port), polled at every control tick of the test's own
+    vehicle.run(), and a ground UDP socket bound to 127.0.0.1 (non-blocking, with a receive buffer of `rcvbuf`
+    bytes, when rcvbuf is given). The caller closes both."""
+    ep = MavlinkEndpoint(vehicle, ["udpin:127.0.0.1:0"])
+    vehicle.control_hooks.append(lambda v: ep.poll(v.time_s))
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    if rcvbuf is not None:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+    s.bind(("127.0.0.1", 0))
+    if rcvbuf is not None:
+        s.setblocking(False)
+    return ep, s
+
+
 class RunningVehicle:
     """A SimulatedVehicle whose endpoint is polled every control tick, stepped in a background thread at
     `speedup` x real time. `lock` serialises the test's direct reads of the vehicle with the stepping."""

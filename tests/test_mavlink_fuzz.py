@@ -21,18 +21,11 @@ from autopilot.mavlink import MavlinkEndpoint
 from autopilot.mavlink.ftp import MAX_SESSIONS
 from autopilot.mavlink.links import MAX_PEERS_PER_LINK
 from sim.sitl import SimulatedVehicle
+from tests.mavlink_fixtures import Out, polled_endpoint
 
 M = mavlink
 N_DATAGRAMS = 100_000
 BATCH = 100          # datagrams sent before the endpoint is drained (well inside the socket buffer)
-
-
-class Out:
-    def __init__(self):
-        self.frames = []
-
-    def write(self, b):
-        self.frames.append(bytes(b))
 
 
 class Draw:
@@ -193,13 +186,8 @@ def test_fuzz_flood_changes_nothing_and_a_fresh_ground_station_still_flies_it(ca
     caplog.set_level(logging.WARNING)
     d = Draw(20240604)
     v = SimulatedVehicle(eta=[0, 0, 2.0, 0, 0, 0])
-    ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    ep, s = polled_endpoint(v, rcvbuf=1 << 20)
     v.params.set("MAV_RX_PEER_MAX", 0)         # every datagram parsed: the receive budget would drop most
-    v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-    s.bind(("127.0.0.1", 0))
-    s.setblocking(False)
     address = ep.links[0].local_address
     try:
         v.run(2.0)
@@ -343,11 +331,8 @@ def test_at_max_speed_frames_are_read_within_the_simulated_time_bound(monkeypatc
     import autopilot.mavlink.endpoint as endpoint_module
     monkeypatch.setattr(endpoint_module, "RECEIVE_INTERVAL_S", 1e9)
     v = SimulatedVehicle()
-    ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
+    ep, s = polled_endpoint(v)
     v.params.set("MAV_RX_PEER_MAX", 0)         # every datagram parsed: the receive budget would drop most
-    v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
     try:
         v.run(1.0)
         out = Out()

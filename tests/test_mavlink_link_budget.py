@@ -2,22 +2,12 @@
 link's byte budget (on simulated time), while HEARTBEAT (1 Hz) and command ACKs still get through."""
 from __future__ import annotations
 
-import socket
-
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mavlink import MavlinkEndpoint
 from sim.sitl import SimulatedVehicle
+from tests.mavlink_fixtures import Out, polled_endpoint
 
 M = mavlink
-
-
-class Out:
-    def __init__(self):
-        self.frames = []
-
-    def write(self, b):
-        self.frames.append(bytes(b))
 
 
 def _flooded_link(bps: int, sim_s: float = 20.0):
@@ -25,12 +15,7 @@ def _flooded_link(bps: int, sim_s: float = 20.0):
     ground station asked for every stream at 50 Hz, with MAV_LINK_BPS = bps."""
     v = SimulatedVehicle()
     v.params["MAV_LINK_BPS"] = bps
-    ep = MavlinkEndpoint(v, ["udpin:127.0.0.1:0"])
-    v.control_hooks.append(lambda vv: ep.poll(vv.time_s))
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
-    s.bind(("127.0.0.1", 0))
-    s.setblocking(False)
+    ep, s = polled_endpoint(v, rcvbuf=1 << 21)
     out = Out()
     mav = M.MAVLink(out, 255, 190)
     parser = M.MAVLink(None)

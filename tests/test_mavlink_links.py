@@ -12,18 +12,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink.links import open_link, parse_url
 from autopilot.mavlink.signing import Signing, key_from_bytes
+from tests.mavlink_fixtures import Out
 
 KEY = hashlib.sha256(b"test passphrase").digest()
-
-
-class Out:
-    """A file-like that collects the frames a pymavlink MAVLink object packs."""
-
-    def __init__(self):
-        self.frames: list[bytes] = []
-
-    def write(self, buf):
-        self.frames.append(bytes(buf))
 
 
 def packer(system=255, component=190, key=None, v1=False, link_id=0):
