@@ -5,7 +5,7 @@ answers to hostile requests are real work: parameter lists, FTP, missions). At 1
 is three quarters of a core, taken from the simulation however fast it runs. The kernel's socket buffer cannot
 tell a flood from a ground station, and a flat cap per link would starve a ground station sharing the link
 with the flood. So the budget is kept per *source* (an UDP address or a TCP connection), in frames per wall
-second, `rate` = MAV_RX_PEER_MAX (0: no cap), with two buckets:
+second, `rate` = MAV_RX_PEER_MAX (0: no cap), with three kinds of bucket:
 
 - each source has its own bucket, refilled at `rate` up to `rate` (one second of burst). A source whose bucket
   is at least half full has *standing*: its frames are parsed and paid from its own bucket. A ground station
