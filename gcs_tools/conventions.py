@@ -5,19 +5,41 @@
   of its own, so the value given before the subcommand stands unless one is given after it;
 - under --json every error is one JSON object on stderr, {"error": text, "exit_code": n}, usage errors too;
 - `--version`, and `--print-completion bash|zsh` (shtab: the script is generated from the parser, so it
-  cannot fall behind it).
+  cannot fall behind it);
+- a quantity that must be positive or finite is checked by the parser (`positive`, `finite`), so a bad value
+  is refused before anything runs, in argparse's one line and exit 2.
 """
 from __future__ import annotations
 
 import argparse
 import copy
 import json
+import math
 import sys
 from importlib import metadata
 
 import shtab
 
 PACKAGE = "rov-sitl"
+
+
+def finite(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def positive(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    v = finite(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return v
 
 
 def version(prog: str) -> str:

@@ -34,3 +34,23 @@ def test_both_helix_commands_take_the_descent_per_turn_or_per_radian():
     with pytest.raises(SystemExit):
         lab.parse_args(["helix", "--depth-per-rad", "0.2", "--depth-per-turn", "1"])
     assert math.isclose(2 * math.pi * 0.2, 1.2566, rel_tol=1e-4)
+
+
+@pytest.mark.parametrize("words, message", [
+    (["helix", "--radius", "-1"], "argument --radius: expected a number > 0, got '-1'"),
+    (["helix", "--speed", "0"], "argument --speed: expected a number > 0, got '0'"),
+    (["helix", "--turns", "nan"], "argument --turns: expected a finite number, got 'nan'"),
+    (["sweep", "--band", "-1"], "argument --band: expected a number > 0, got '-1'"),
+])
+def test_rov_lab_refuses_a_quantity_out_of_range_before_it_flies(capsys, words, message):
+    """Before, `rov-lab helix --radius -1` printed its flight plan, then failed with exit 1."""
+    with pytest.raises(SystemExit) as stop:
+        lab_cli.parser().parse_args(words)
+    assert stop.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_rov_gcs_and_rov_lab_say_the_same_of_a_bad_helix_radius(capsys):
+    for parser in (gcs_cli.build_parser(), lab_cli.parser()):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["helix", "--radius", "-1"])
+        assert "argument --radius: expected a number > 0, got '-1'" in capsys.readouterr().err

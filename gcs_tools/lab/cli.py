@@ -115,20 +115,23 @@ def parser() -> argparse.ArgumentParser:
     _common(p, "sweep")
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf")
     p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None)
-    p.add_argument("--band", type=float, default=1.0, help="a run stops once within +-band %% of its step ...")
-    p.add_argument("--tail", type=float, default=2.0, help="... for this many seconds")
+    p.add_argument("--band", type=conventions.positive, default=1.0,
+                   help="a run stops once within +-band %% of its step ...")
+    p.add_argument("--tail", type=conventions.positive, default=2.0, help="... for this many seconds")
     _recordings(p)
     sub.add_parser("campaign", help="many seeded runs from a spec file on Dask (rov-lab campaign -h)")
     p = sub.add_parser("helix", help="paper eq. 16 under current, Fig. 9-10")
     _common(p, "helix")
-    p.add_argument("--radius", type=float, default=10.0)
+    p.add_argument("--radius", type=conventions.positive, default=10.0, metavar="M", help="helix radius [m]")
     depth = p.add_mutually_exclusive_group()
-    depth.add_argument("--depth-per-rad", type=float, default=0.2, help="descent per radian [m] (paper eq. 16: 2)")
-    depth.add_argument("--depth-per-turn", type=float, default=None, metavar="M",
+    depth.add_argument("--depth-per-rad", type=conventions.finite, default=0.2, metavar="M",
+                       help="descent per radian [m] (paper eq. 16: 2)")
+    depth.add_argument("--depth-per-turn", type=conventions.finite, default=None, metavar="M",
                        help="the same per turn [m], as rov-gcs helix (2 pi times the per-radian figure)")
-    p.add_argument("--turns", type=float, default=1.0)
-    p.add_argument("--speed", type=float, default=0.5)
-    p.add_argument("--displacement", type=float, default=10.0)
+    p.add_argument("--turns", type=conventions.positive, default=1.0, help="turns of the helix")
+    p.add_argument("--speed", type=conventions.positive, default=0.5, metavar="M/S", help="path speed [m/s]")
+    p.add_argument("--displacement", type=conventions.finite, default=10.0, metavar="M",
+                   help="the current's equivalent displacement per axis over the helix [m] (docs/lab.md)")
     p.add_argument("--current", nargs="+", action=_Vector3, default=None, metavar="N,E,D",
                    help="current [m/s NED] (overrides), as rov-vehicle --current; 'N E D' also accepted")
     _recordings(p)
