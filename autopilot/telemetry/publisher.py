@@ -124,6 +124,7 @@ class TelemetryPublisher:
         self.enabled = bool(enabled)
         self._session = None
         self._channels: dict[str, _Channel] = {}
+        self._groups: dict[tuple[str, ...], tuple[_Channel, ...]] = {}   # publish_block's channels per block
         self._bundle_pub = None
         self._bundle: list[bytes] | None = None     # length-prefixed frames waiting for flush() while bundling
         self._bundle_count = 0                      # frames in it
@@ -210,14 +211,18 @@ class TelemetryPublisher:
         own key and bundle); the caller has written their values into the block. The frames are encoded together
         (FrameBlock.encode) when every topic is due, as at every control tick; otherwise the due ones are encoded
         one by one from the block's values. Returns the number of frames sent."""
-        channels = [self._channels.get(name) for name in block.names]
-        if None in channels:
-            for name in block.names:
-                lookup(name)            # an unknown topic raises; a known one means disabled or closed
-            return 0
-        skip = [self._skip(ch, time_s) for ch in channels]
-        if any(skip):
-            return sum(self.publish(name, time_s, block.view(name)) for name, s in zip(block.names, skip) if not s)
+        channels = self._groups.get(block.names)
+        if channels is None:
+            channels = [self._channels.get(name) for name in block.names]
+            if None in channels:
+                for name in block.names:
+                    lookup(name)        # an unknown topic raises; a known one means disabled or closed
+                return 0
+            self._groups[block.names] = channels = tuple(channels)
+        for ch in channels:             # _skip without the call: is any topic held back by its rate limit?
+            period = ch.period
+            if period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * period:
+                return sum(self.publish(name, time_s, block.view(name)) for name in block.names)
         entries = block.encode(time_s, [ch.seq for ch in channels])
         bundle = self._bundle
         if bundle is not None:
@@ -225,8 +230,11 @@ class TelemetryPublisher:
             self._bundle_count += len(channels)
         sent = 0
         for k, ch in enumerate(channels):
-            self._advance(ch, time_s)
-            if bundle is not None and not ch.direct:          # _send's bundle-only case, without the call
+            period, last_t = ch.period, ch.last_t         # _advance without the call
+            due = ch.next_due + period
+            ch.next_due = due if last_t <= time_s < due else time_s + period
+            ch.last_t = time_s
+            if bundle is not None and not ch.direct:      # _send's bundle-only case, without the call
                 ch.seq = (ch.seq + 1) & 0xFFFFFFFF
                 ch.stats.sent += 1
                 sent += 1
@@ -350,7 +358,7 @@ class TelemetryPublisher:
     def close(self) -> None:
         """Undeclare every publisher and close the session; safe to call twice."""
         session, self._session = self._session, None
-        channels, self._channels = self._channels, {}
+        channels, self._channels, self._groups = self._channels, {}, {}
         if session is None:
             return
         atexit.unregister(self._atexit)

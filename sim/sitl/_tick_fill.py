@@ -3,7 +3,8 @@
 With a recorder subscribed, the vehicle sends every topic of every tick. Gathering the values in Python (a tuple per
 topic, or a numpy copy per field) cost ~50-100 us a tick; this kernel writes them all, from the arrays they live in,
 into a FrameBlock's `values` in one call. The values are the readable path's, operation for operation (the loops'
-nan-for-idle scaling is outputs' m / m and m * term; the body velocity is passed in, computed by the Estimate), so
+nan-for-idle scaling is outputs' m / m and m * term; the body velocity is Estimate.velocity_body's R(q)^T v_ned, R
+from the same rotation_into, the product summed in matmul's order), so
 tests/test_telemetry_block.py can hold the bundles of the two paths equal byte for byte on a flying vehicle.
 
 Layout: OFFSETS, the first index in the block's `values` of each topic of _BLOCK_TOPICS (sim/sitl/telemetry.py, which
@@ -13,7 +14,10 @@ the vehicle's warm-up, sim/sitl/main.py, with the types it passes).
 """
 from __future__ import annotations
 
+import numpy as np
+
 from autopilot.control.pid import S_D, S_INTEG, S_P
+from autopilot.rotations import rotation_into_fast
 from compiled import njit
 from sim.truth import CURRENT, ETA, NU, QUAT, SEAFLOOR, THRUST
 
@@ -22,13 +26,13 @@ OFFSETS = (TRUTH_AT, ESTIMATE_AT, INNOVATIONS_AT, *(CONTROL_AT + 8 * k for k in 
 
 
 @njit(cache=True)
-def fill_tick(values, tv, pos, euler, vel_body, omega, biases, std, scalars, innovations,
+def fill_tick(values, tv, pos, euler, quat, vel_ned, omega, biases, std, scalars, innovations,
               target, error, ff, pid_states, m, tau, delivered, u) -> None:
     """values (the block's, laid out as OFFSETS) <- every topic's values; all arguments float64 arrays.
 
-    tv: the plant's truth vector (sim/truth.py); pos, euler, vel_body, omega, biases, std: the Estimate's
-    (position_ned, euler, velocity_body, omega_body, biases, std); scalars: its four test ratios (velocity, position,
-    height, mag) and the flags bit mask; innovations: dvl (3), position (2), depth, mag; target, error, ff,
+    tv: the plant's truth vector (sim/truth.py); pos, euler, quat, vel_ned, omega, biases, std: the Estimate's
+    (position_ned, euler, quaternion, velocity_ned, omega_body, biases, std); scalars: its four test ratios
+    (velocity, position, height, mag) and the flags bit mask; innovations: dvl (3), position (2), depth, mag; target, error, ff,
     pid_states, m: Controller.output_arrays; tau: the wrench asked for, delivered: the allocator's;
     u: the thruster commands.
     """
@@ -38,10 +42,12 @@ def fill_tick(values, tv, pos, euler, vel_body, omega, biases, std, scalars, inn
     for k in range(CURRENT + 3 - NU):                    # nu, nu_dot, current_ned follow each other in tv
         values[a + 6 + k] = tv[NU + k]
     a = ESTIMATE_AT
+    R = np.empty((3, 3))
+    rotation_into_fast(quat[0], quat[1], quat[2], quat[3], R)
     for k in range(3):
         values[a + k] = pos[k]
         values[a + 3 + k] = euler[k]
-        values[a + 6 + k] = vel_body[k]
+        values[a + 6 + k] = R[0, k] * vel_ned[0] + R[1, k] * vel_ned[1] + R[2, k] * vel_ned[2]   # velocity_body
         values[a + 9 + k] = omega[k]
     for k in range(6):
         values[a + 12 + k] = biases[k]

@@ -158,7 +158,7 @@ class VehicleTelemetry:
         est = ap.estimate
         flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
         inn = ap.estimator.innovations
-        fill_tick(block.values, tv, est.position_ned, est.euler, est.velocity_body, est.omega_body, est.biases,
+        fill_tick(block.values, tv, est.position_ned, est.euler, est.quaternion, est.velocity_ned, est.omega_body, est.biases,
                   est.std, np.array((est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
                                      est.mag_test_ratio, flags), np.float64),
                   np.array((*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]), np.float64),
