@@ -64,6 +64,7 @@ demo: $(STAMP)
 
 # the README's commands top to bottom on a fresh clone of this checkout (free ports, a scratch HOME), make demo
 # beside the running vehicle included; each step works or fails with its one-line reason (tests/walkthrough.py).
+# WALK_ARGS=--suite runs the whole test suite too; --only SECTION the steps under one heading.
 .PHONY: walkthrough
 walkthrough: $(STAMP)
 	$(PY) tests/walkthrough.py $(WALK_ARGS)
