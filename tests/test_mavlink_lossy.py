@@ -211,7 +211,7 @@ def test_an_upload_cut_off_mid_way_leaves_the_previous_mission_intact_on_the_veh
         while upload.is_alive():                       # the vehicle holds the old mission all along
             assert same_items(lossy.held_mission(), old)
             time.sleep(0.2)
-        assert cut.cut_at is not None, "the upload ended before the cut"
+        assert cut.cut_at is not None, f"the upload ended before the cut: {failure}"
         assert isinstance(failure[0], TimedOut) and "mission upload: no answer" in str(failure[0]), failure
         print(f"\ncut at item 20 of 50: {failure[0]}")
         # the vehicle gives up UPLOAD_TIMEOUT_S after the last item it got, and still has the old mission

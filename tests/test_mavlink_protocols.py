@@ -217,7 +217,12 @@ def test_mission_upload_asks_item_by_item_reasks_and_downloads_the_same():
     assert [(m.get_type(), m.seq) for _, m in proto.update()] == [("MISSION_REQUEST_INT", 0)]
     items = [item_int(0, 0, 0, 0), item_int(1, 10.25, -3.5, 2.0), item_int(2, 0.0, 5.0, 4.0)]
     assert [m.seq for _, m in proto.handle_item(peer, items[0], mission)] == [1]
-    assert proto.handle_item(peer, items[0], mission) == []            # duplicate: ignored
+    # a repeat at once crossed our request (a duplicated datagram): not answered
+    assert proto.handle_item(peer, items[0], mission) == []
+    # a repeat later: our request for item 1 was lost, so it is asked for again, and nothing is stored twice
+    clock.t += 0.5
+    again = proto.handle_item(peer, items[0], mission)
+    assert [(m.get_type(), m.seq) for _, m in again] == [("MISSION_REQUEST_INT", 1)]
     assert proto.handle_item(peer, items[1], mission)[0][1].seq == 2
     (_, ack), = proto.handle_item(peer, items[2], mission)
     assert ack.get_type() == "MISSION_ACK" and ack.type == M.MAV_MISSION_ACCEPTED

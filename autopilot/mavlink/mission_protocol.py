@@ -6,7 +6,8 @@ to a peer that sends the float MISSION_ITEM), re-asks after 1 s without an answe
 MAV_MISSION_RESULT the mission store gives with a STATUSTEXT listing the problems. The stored mission is
 replaced only then, when the last item has come: an upload cut off or refused leaves the old one whole
 (MAVLink's mission protocol: "a new mission should be fully uploaded and accepted before the old mission is
-replaced"). A repeat of an item already received is ignored; a repeat of the last item after the end is
+replaced"). A repeat of an item already received is answered with the request for the awaited one (the
+request it answers was lost); a repeat of the last item after the end is
 answered with the same MISSION_ACK again, since it means the ground station lost that ACK (as PX4 does;
 ArduPilot answers it with an error, so a GCS that lost the ACK reports a failed upload that was accepted).
 Only one upload at a time; another peer meanwhile gets DENIED. Item 0 is home.
@@ -27,6 +28,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.mission.items import GLOBAL_FRAMES, MavFrame, MissionItem
 
 RETRY_S = 1.0
+REPEAT_ANSWER_S = 0.3     # a repeated item is answered with a request only this long after the last one [s]
 UPLOAD_TIMEOUT_S = 8.0
 MAX_ITEMS = 1000
 LOCAL_INT_SCALE = 1e4    # MISSION_ITEM_INT carries LOCAL_NED x, y as metres * 1e4
@@ -142,7 +144,14 @@ class MissionProtocol:
         self._use_int = msg.get_type() == "MISSION_ITEM_INT"
         expected = len(self._items)
         if msg.seq < expected:
-            return []                                   # a duplicate of one we already have
+            # A repeat of one we have: the ground station resends an item when our request for the next one was
+            # lost, so the answer is that request again (ArduPilot answers INVALID_SEQUENCE and waits for its
+            # 1 s re-ask: at 30 % loss each way a 5 s client timeout then expired in about one upload in six).
+            # Not within REPEAT_ANSWER_S of our last request: that repeat crossed it (a duplicated datagram),
+            # and answering would make every later item come twice.
+            if self.clock() - self._last_request < REPEAT_ANSWER_S:
+                return []
+            return [self._request()]
         if msg.seq > expected:
             return [self._ack(peer, gcs, mavlink.MAV_MISSION_INVALID_SEQUENCE), self._request()]
         self._items.append(item_from_message(msg))

@@ -46,8 +46,9 @@ class Missions:
         timeout [s]: TimedOut when the vehicle answers nothing for that long (a long mission over a slow link
         takes longer in all). Losses are recovered as MAVLink's mission protocol asks: MISSION_COUNT is sent
         again until the first MISSION_REQUEST_INT comes, and an item the vehicle has not answered within
-        ITEM_RESEND_S is sent again (the vehicle ignores a repeat of an item it has, re-asks for one that
-        got lost after 1 s, and answers a repeat of the last item with its MISSION_ACK again, for a lost ACK).
+        ITEM_RESEND_S is sent again (the vehicle answers a repeat of an item it has with its request for the next
+        one, re-asks for one that got lost after 1 s, and answers a repeat of the last item with its MISSION_ACK
+        again, for a lost ACK).
         The vehicle replaces its mission only when the last item has come: a cut-off upload changes nothing."""
         timeout = self.vehicle._timeout(timeout)
         if not items:
