@@ -221,6 +221,7 @@ class Connection:
         self.label = url                     # the link as messages name it
         self._senders = SenderCheck(url)
         self.two_senders: str | None = None
+        self._stopping = threading.Event()   # set by close(): ends the heartbeat and keep-alive threads' waits
         self._source = None                  # the source address of the latest datagram (udpin)
         self._datagrams = 0                  # datagrams read (udpin), or frames (other links)
 
@@ -327,6 +328,7 @@ class Connection:
         with self._cond:
             self._closed = True
             self._cond.notify_all()
+        self._stopping.set()
         for t in self._threads:
             if t is not threading.current_thread():
                 t.join(2.0)
@@ -424,19 +426,20 @@ class Connection:
         return 1.0 / min(max(hz, 1.0), MAX_HEARTBEAT_HZ)
 
     def _beat_loop(self) -> None:
-        while not self._closed:
+        # The wait is on _stopping, not on _cond: the reader notifies _cond for every message it takes in, so
+        # a beat per wake-up was a HEARTBEAT per message received (1,400 a second from a vehicle at
+        # --speedup max, which its receive budget then throttled, commands and all).
+        while not self._stopping.is_set():
             self._send(lambda mav: mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
                                                       M.MAV_STATE_ACTIVE), check=False)
-            with self._cond:
-                self._cond.wait(self.heartbeat_period())
+            self._stopping.wait(self.heartbeat_period())
 
     def _session_keepalive(self) -> None:
         """A listener that does not beat still tells the session it is there (an empty datagram every 5 s,
         which the session does not relay), or the session would stop sending it frames."""
-        while not self._closed:
+        while not self._stopping.is_set():
             self.forward(b"")
-            with self._cond:
-                self._cond.wait(5.0)
+            self._stopping.wait(5.0)
 
     def forward(self, data: bytes) -> None:
         """Send frames as they are (another program's, which the session relays) on the link."""
