@@ -40,6 +40,32 @@ def test_the_vehicle_warm_up_runs_on_the_extension_without_numba_or_scipy():
 
 
 @pytest.mark.slow
+def test_a_flight_after_the_warm_up_stays_on_the_extension():
+    """Every path a flight takes is in the extension: a kernel missing from it switches the process to numba's
+    JIT mid-flight (a compile, or a cache load, while the vehicle should keep real time; +120 MB of RSS). The
+    24 h soak found Plant.step's kernel missing: the vehicle took that path a few hours in."""
+    code = ("import sys, compiled\n"
+            "from sim.sitl import SimulatedVehicle\n"
+            "from sim.sitl.main import warm_up\n"
+            "warm_up('bluerov2_heavy')\n"
+            "v = SimulatedVehicle(vehicle='bluerov2_heavy', store=None, eta=[0, 0, 5.0, 0, 0, 0],\n"
+            "                     current=[0.2, 0.1, 0.0], current_variation=(0.05, 30.0))\n"
+            "v.run(1.0)\n"
+            "for _ in range(50):\n"
+            "    v.step()\n"
+            "v.arm(force=True)\n"
+            "v.set_mode('GUIDED')\n"
+            "v.set_target(position=[2.0, 1.0, 6.0], yaw=0.5)\n"
+            "v.run(5.0)\n"
+            "print(compiled.mode(), repr(compiled.reason), 'numba' in sys.modules)\n")
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["aot", "''", "False"], out.stdout
+
+
+@pytest.mark.slow
 def test_rov_kernels_jit_makes_numbas_dispatchers():
     code = "import sys, compiled, autopilot.estimator.kernels as k\nprint(compiled.mode(), type(k.gated_update).__name__)"
     env = dict(os.environ, **{compiled.MODE_ENV: "jit"})

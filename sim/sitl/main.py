@@ -146,6 +146,7 @@ def warm_up(vehicle_name: str) -> float:
     v = SimulatedVehicle(vehicle=vehicle_name, store=None, eta=[0.0, 0.0, 5.0, 0.0, 0.0, 0.0])
     try:
         v.run(1.0)                  # the EKF's prediction and each sensor's update
+        v.step()                    # one plant step alone (Plant.step: a tick one step away, a varying current)
         v.arm(force=True)
         for mode in ("ALT_HOLD", "STABILIZE"):     # a mode change resets the PIDs (their own kernels)
             v.set_mode(mode)
