@@ -64,22 +64,24 @@ def main() -> int:
 
     from numba.core.dispatcher import Dispatcher
 
-    # The argument types of Python's calls: numba's dispatcher asks _compile_for_args for each new one (the calls
-    # between kernels are typed inside numba and do not come here; they are compiled into their callers).
+    # The argument types of every call from Python, caught at the dispatcher's __call__ (the calls between
+    # kernels are typed inside numba and do not come here; they are compiled into their callers). Not at
+    # _compile_for_args, which sees only a call no overload matches: a kernel first compiled as another's callee
+    # (step_sense inside step_sense_many) then went unrecorded, and a fresh clone's build lacked it.
     calls: dict[CPUDispatcher, set[tuple]] = {}
-    compile_for_args = Dispatcher._compile_for_args
+    call = Dispatcher.__call__
 
     def recorded(self, *args, **kws):
         calls.setdefault(self, set()).add(tuple(self.typeof_pyval(a) for a in args))
-        return compile_for_args(self, *args, **kws)
+        return call(self, *args, **kws)
 
     t0 = time.monotonic()
-    Dispatcher._compile_for_args = recorded
+    Dispatcher.__call__ = recorded
     try:
         for toml in sorted(VEHICLE_DIR.glob("*.toml")):
             warm_up(toml.stem)
     finally:
-        Dispatcher._compile_for_args = compile_for_args
+        del Dispatcher.__call__
     kernels = {}       # export name -> the signature Python calls it with
     for name, module in list(sys.modules.items()):
         if name.split(".")[0] not in OURS:
