@@ -83,6 +83,17 @@ def test_two_senders_from_two_addresses_are_found_and_the_fix_named():
     assert "start one of them with --sysid 2" in found
 
 
+def test_one_sender_with_frames_arriving_120_frames_late_now_and_then_is_one_sender():
+    """A relay with 100 +- 50 ms of jitter delays one datagram of a parameter burst (500 frames a second) by about
+    120 frames: a step back of about half a cycle, then one forward (CI found this called two counters)."""
+    s = Sender()
+    frames = [s.frame() for _ in range(3000)]
+    for i in range(200, 2800, 200):
+        frames.insert(i + 120, frames.pop(i))
+    stream = [(f, None, i * 0.002) for i, f in enumerate(frames)]
+    assert feed(SenderCheck("udpout:127.0.0.1:40000"), stream) is None
+
+
 @pytest.mark.parametrize("offset", [3, 60, 128, 200])
 def test_two_interleaved_counters_are_found_without_addresses(offset):
     one, two = Sender(), Sender(seq=offset)

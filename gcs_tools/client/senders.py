@@ -97,9 +97,14 @@ class _Counter:
         """Take a frame; True if it is a repeat with other bytes (the head advanced meanwhile) or a wild step."""
         d = (seq - self.head) % 256
         number = self.head + d if d < 128 else self.head - (256 - d)
-        wild = (seq - self.last) % 256 in WILD_STEPS
-        self.last = seq
         before = self.seen.get(number)
+        # A step of about half a cycle from the frame before, unless reordering explains it: a late frame
+        # filling a number skipped below the head, or the frame after it going on from the head. A relay
+        # with 100 +- 50 ms of jitter reorders a parameter burst that deep (CI: a false "two counters").
+        late_fill = number < self.head and before is None
+        goes_on = 0 < number - self.head < WILD_STEPS.start
+        wild = (seq - self.last) % 256 in WILD_STEPS and not late_fill and not goes_on
+        self.last = seq
         self.seen[number] = digest
         if number > self.head:
             self.head, self.advanced = number, True
