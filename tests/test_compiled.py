@@ -26,17 +26,22 @@ def test_the_extension_is_built_from_the_sources_as_they_are():
     assert "sim/_snapshot.py" in manifest["sources"] and "autopilot/estimator/kernels.py" in manifest["sources"]
 
 
+def printed_in_a_fresh_process(code: str) -> list[str]:
+    """The words `code` prints, run by a Python process of its own in the default kernel mode (AOT when built)."""
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.split()
+
+
 @pytest.mark.slow
 def test_the_vehicle_warm_up_runs_on_the_extension_without_numba_or_scipy():
     code = ("import sys, compiled\n"
             "from sim.sitl.main import warm_up\n"
             "warm_up('bluerov2_heavy')\n"
             "print(compiled.mode(), repr(compiled.reason), 'numba' in sys.modules, 'scipy' in sys.modules)\n")
-    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
-                         timeout=300)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["aot", "''", "False", "False"], out.stdout
+    assert printed_in_a_fresh_process(code) == ["aot", "''", "False", "False"]
 
 
 @pytest.mark.slow
@@ -58,11 +63,7 @@ def test_a_flight_after_the_warm_up_stays_on_the_extension():
             "v.set_target(position=[2.0, 1.0, 6.0], yaw=0.5)\n"
             "v.run(5.0)\n"
             "print(compiled.mode(), repr(compiled.reason), 'numba' in sys.modules)\n")
-    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
-                         timeout=300)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["aot", "''", "False"], out.stdout
+    assert printed_in_a_fresh_process(code) == ["aot", "''", "False"]
 
 
 @pytest.mark.slow

@@ -495,9 +495,14 @@ class Connection:
         name = name or (M.enums["MAV_CMD"][command].name[len("MAV_CMD_"):] if command in M.enums["MAV_CMD"]
                         else str(command))
         deadline = time.monotonic() + timeout
-        effect_type, effect_match, effect_what = effect if effect is not None and not retry else ("", None, "")
-        is_ack = lambda m: m.get_type() == "COMMAND_ACK" and m.command == command      # noqa: E731
-        with self._watch("COMMAND_ACK", "STATUSTEXT", *((effect_type,) if effect_match else ())) as w:
+        effect_type, shows_effect, effect_what = effect if effect is not None and not retry else (None, None, "")
+
+        def is_ack(m) -> bool:
+            return m.get_type() == "COMMAND_ACK" and m.command == command
+
+        def answers(m) -> bool:
+            return is_ack(m) or (m.get_type() == effect_type and shows_effect(m))
+        with self._watch("COMMAND_ACK", "STATUSTEXT", *([effect_type] if effect_type else [])) as w:
             tries = 0
             while True:
                 confirmation = min(tries, 255)
@@ -505,9 +510,7 @@ class Connection:
                                                              command, confirmation, *p))
                 tries += 1
                 wait = RESEND_S if retry else timeout
-                ack = w.get(lambda m: is_ack(m) or (effect_match is not None and m.get_type() == effect_type
-                                                    and effect_match(m)),
-                            min(wait, max(0.0, deadline - time.monotonic())))
+                ack = w.get(answers, min(wait, max(0.0, deadline - time.monotonic())))
                 if ack is not None and not is_ack(ack):
                     ack = w.get(is_ack, RESEND_S)
                     if ack is None:
