@@ -2,9 +2,11 @@
 efficiency), the engine's overhead per run against calling the experiment in this process, and a projection of
 the wall time of 1,000 and 100,000 helix runs on 1, 10 and 100 machines of this size.
 
-    .venv/bin/python bench/campaign.py [--repeats 3] [--helix-runs 16] [--step-runs 48]
+    .venv/bin/python bench/campaign.py [--repeats 3] [--helix-runs 16] [--step-runs 48] [--pairs 7]
 
-Each figure is the minimum over the repeats (the machine is shared: the minimum is the least disturbed). The
+Each rate is the minimum over the repeats (the machine is shared: the minimum is the least disturbed). The
+overhead per run is the median of paired repeats instead (paired_overhead): the same runs called directly and on
+1 worker back to back, whose ratio is steadier than a ratio of two minima taken minutes apart. The
 clusters are started and warmed (one run per worker) before the clock starts: these are steady-state rates.
 The three ways (direct, 1 worker, 2 workers) are interleaved in each repeat so they meet the same load, and only
 one cluster is alive at a time (an idle cluster's scheduler and workers would take their share of the cores).
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import threading
 import time
 
@@ -109,6 +112,27 @@ def on_engine(engine: Engine, jobs, window: int | None = None) -> tuple[float, f
     in_workers = sum(_cpu_s(p) for p in procs[1:]) - workers0 - ran
     return (wall, (ours - ran) / len(jobs), in_workers / len(jobs), max(0.0, _busy_cores_s() - busy0 - ours) / wall,
             waits / ran)
+
+
+def paired_overhead(cases: dict, pairs: int) -> dict[str, list[float]]:
+    """The engine's overhead per run on 1 worker, paired: each campaign's runs called directly and then on the
+    engine (the order alternating from pair to pair, so a drift of the machine's speed favours neither), `pairs`
+    times; per pair, engine wall / direct wall - 1. The same runs, seconds apart: the run-to-run noise of this
+    machine (+-5-10 % for a 4 s batch of runs, quiet) cancels in the median of the pairs, where the minimum of
+    one way against the minimum of the other (the table's runs/min) does not."""
+    out: dict[str, list[float]] = {name: [] for name in cases}
+    with Engine(workers=1) as engine:
+        on_engine(engine, [next(iter(cases.values()))[0]])           # warm the worker
+        for k in range(pairs):
+            for name, jobs in cases.items():
+                if k % 2:
+                    wall = on_engine(engine, jobs)[0]
+                    direct_s = direct(jobs) * len(jobs)
+                else:
+                    direct_s = direct(jobs) * len(jobs)
+                    wall = on_engine(engine, jobs)[0]
+                out[name].append(wall / direct_s - 1.0)
+    return out
 
 
 def _noop(x):
@@ -214,6 +238,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--helix-runs", type=int, default=16)
     ap.add_argument("--step-runs", type=int, default=48)
+    ap.add_argument("--pairs", type=int, default=7, help="paired direct/engine repeats for the overhead")
     a = ap.parse_args()
     cases = {"helix": spec.parse(HELIX.format(n=a.helix_runs, turns=0.1)).runs(),
              "step": spec.parse(STEP.format(n=a.step_runs)).runs()}
@@ -238,6 +263,7 @@ def main() -> None:
                     engine_cpu[name, w].append(c)
                     worker_cpu[name, w].append(cw)
                     others[name, w].append(o)
+    paired = paired_overhead(cases, a.pairs)
     with Engine(workers=1) as one:
         noop = min(_noop_s(one, 200) for _ in range(a.repeats))
     with Engine(workers=2) as two:
@@ -249,23 +275,27 @@ def main() -> None:
     engine_cpu = {k: min(v) for k, v in engine_cpu.items()}
     worker_cpu = {k: min(v) for k, v in worker_cpu.items()}
     print("\n| campaign | runs | direct s/run | 1 worker runs/min | 2 workers runs/min | scaling efficiency | "
-          "engine overhead per run (1 worker) | engine CPU per run, 1 / 2 workers (in the workers) | other processes (1 / 2 workers) |")
+          f"engine overhead per run, 1 worker (median of {a.pairs} pairs; quartiles) | engine CPU per run, 1 / 2 workers "
+          "(in the workers) | other processes (1 / 2 workers) |")
     print("|---|---|---|---|---|---|---|---|---|")
     goals = []
     for name, jobs in cases.items():
         n = len(jobs)
         r1, r2 = 60 * n / wall[name, 1], 60 * n / wall[name, 2]
-        overhead = (wall[name, 1] / n - per_run[name]) / per_run[name]
+        overhead = statistics.median(paired[name])
+        q1, _, q3 = statistics.quantiles(paired[name], n=4) if len(paired[name]) > 1 else [overhead] * 3
         scaling = r2 / (2 * r1)
         print(f"| {name} | {n} | {per_run[name]:.3f} | {r1:.1f} | {r2:.1f} | {100 * scaling:.0f} % | "
-              f"{100 * overhead:+.1f} % ({1000 * (wall[name, 1] / n - per_run[name]):+.0f} ms) | "
+              f"{100 * overhead:+.1f} % ({1000 * overhead * per_run[name]:+.0f} ms; {100 * q1:+.1f} .. {100 * q3:+.1f} %) | "
               f"{1000 * engine_cpu[name, 1]:.1f} / {1000 * engine_cpu[name, 2]:.1f} ms "
               f"({100 * engine_cpu[name, 1] / per_run[name]:.1f} / {100 * engine_cpu[name, 2] / per_run[name]:.1f} %; "
               f"{1000 * worker_cpu[name, 1]:.1f} / {1000 * worker_cpu[name, 2]:.1f} ms) | "
               f"{others[name, 1]:.2f} / {others[name, 2]:.2f} cores |")
         goals.append(f"GOAL {name}: scaling efficiency on 2 workers {100 * scaling:.0f} % (goal >= 85 %): "
                      f"{'MET' if scaling >= 0.85 else 'NOT MET'}; engine overhead per run {100 * overhead:+.1f} % "
-                     f"(goal < 5 %): {'MET' if overhead < 0.05 else 'NOT MET'} (other processes used {others[name, 1]:.2f} / "
+                     f"(median of {len(paired[name])} pairs, each pair "
+                     f"{' '.join(f'{100 * x:+.1f}' for x in paired[name])} %; goal < 5 %): "
+                     f"{'MET' if overhead < 0.05 else 'NOT MET'} (other processes used {others[name, 1]:.2f} / "
                      f"{others[name, 2]:.2f} cores meanwhile, 1 / 2 workers: above ~0.1 the machine was not quiet)")
     print("\n" + "\n".join(goals))
     print(f"load average at the end of the campaigns {_load()}")
