@@ -37,6 +37,7 @@ _mode: str | None = None        # "aot" or "jit", decided at the first decoratio
 reason = ""                     # why the mode is JIT, in words (for the vehicle's console)
 _extension = None               # the extension module compiled._aot
 _kernels: list[Kernel] = []     # every kernel decorated so far (AOT mode), in order
+_warn_on_switch = False         # a switch to the JIT is a warning (warn_on_switch), else a debug line
 
 
 def export_name(func) -> str:
@@ -128,6 +129,14 @@ def njit(*args, **kwargs):
     return decorate
 
 
+def warn_on_switch() -> None:
+    """From now on a switch to the JIT (a kernel the extension lacks, first called) is logged as a warning: after
+    rov-vehicle's warm-up it means a compile or cache load in flight (hundreds of ms, +120 MB), which the console
+    must say. The lab switches on purpose (its batch kernels are not exported) and keeps the debug line."""
+    global _warn_on_switch
+    _warn_on_switch = True
+
+
 def jit_everywhere(why: str) -> None:
     """Switch this process to numba's JIT: a dispatcher for every kernel, put in place of its Kernel and of its
     extension function in the kernels' modules (numba resolves a kernel's callees there when it compiles it).
@@ -136,7 +145,8 @@ def jit_everywhere(why: str) -> None:
     global _mode, reason
     if _mode == "jit":
         return
-    log.debug("numba JIT from here on: %s", why)
+    log.log(logging.WARNING if _warn_on_switch else logging.DEBUG, "numba JIT from here on: %s%s", why,
+            " (mid-flight: make kernels rebuilds the extension with it)" if _warn_on_switch else "")
     _mode, reason = "jit", why
     import numba
     by_id = {}

@@ -61,24 +61,8 @@ def _stick(text: str) -> float:
     return v
 
 
-class _Help(argparse.HelpFormatter):
-    """Every option's default in its help line, as ArgumentDefaultsHelpFormatter writes it, but not for
-    flags and options whose help already says what happens without them."""
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        if ("default" in text or action.default is None or action.default is False
-                or action.default == argparse.SUPPRESS or not action.option_strings):
-            return text
-        return f"{text} (default: %(default)s)"
-
-
-class _RawHelp(_Help, argparse.RawDescriptionHelpFormatter):
-    """_Help, with the module docstring's layout kept for `rov-gcs --help`."""
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = conventions.Parser(prog="rov-gcs", description=__doc__, formatter_class=_RawHelp)
+    p = conventions.Parser(prog="rov-gcs", description=__doc__, formatter_class=conventions.RawDefaultsHelp)
     p.add_argument("--connect", default=gcs.DEFAULT_URL, metavar="URL", help="MAVLink link (pymavlink URL)")
     p.add_argument("--sysid", type=_identifier, default=None, metavar="N",
                    help="the vehicle to talk to, when several send to one port (default: the first heard)")
@@ -93,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name: str, help: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=help, description=help, formatter_class=_Help)
+        return sub.add_parser(name, help=help, description=help, formatter_class=conventions.DefaultsHelp)
 
     s = command("status", "the vehicle's state (once, or --watch until interrupted)")
     s.add_argument("--watch", action="store_true", help="print the state every --interval")

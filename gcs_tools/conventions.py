@@ -6,6 +6,7 @@
 - under --json every error is one JSON object on stderr, {"error": text, "exit_code": n}, usage errors too;
 - `--version`, and `--print-completion bash|zsh` (shtab: the script is generated from the parser, so it
   cannot fall behind it);
+- every option's default is in its help line (DefaultsHelp), unless the help says it already;
 - a quantity that must be positive or finite is checked by the parser (`positive`, `finite`), so a bad value
   is refused before anything runs, in argparse's one line and exit 2.
 """
@@ -47,6 +48,22 @@ def version(prog: str) -> str:
         return f"{prog} {metadata.version(PACKAGE)}"
     except metadata.PackageNotFoundError:       # run from a checkout that was never installed
         return f"{prog} (not installed)"
+
+
+class DefaultsHelp(argparse.HelpFormatter):
+    """Every option's default in its help line, as ArgumentDefaultsHelpFormatter writes it, but not for
+    flags and options whose help already says what happens without them."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text or action.default is None or action.default is False
+                or action.default == argparse.SUPPRESS or not action.option_strings):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+class RawDefaultsHelp(DefaultsHelp, argparse.RawDescriptionHelpFormatter):
+    """DefaultsHelp, with the description's own layout kept (a module docstring as `--help`'s text)."""
 
 
 class Parser(argparse.ArgumentParser):

@@ -74,3 +74,22 @@ def test_the_completion_scripts_know_the_subcommands():
         assert name in bash and name in zsh
     if shutil.which("zsh"):
         assert subprocess.run(["zsh", "-n", "-c", zsh], timeout=30).returncode == 0
+
+
+@pytest.mark.parametrize("build", ["gcs", "lab"])
+def test_every_options_default_is_in_its_help(build):
+    """rov-gcs and rov-lab: each subcommand's option with a default shows it in `--help` (rov-lab showed none)."""
+    import argparse
+
+    from gcs_tools.lab.cli import parser as lab_parser
+    top = build_parser() if build == "gcs" else lab_parser()
+    subs = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction)).choices
+    checked = 0
+    for name, sub in subs.items():
+        text = " ".join(sub.format_help().split())
+        for action in sub._actions:
+            if (action.option_strings and action.default not in (None, False, argparse.SUPPRESS)
+                    and "default" not in (action.help or "")):
+                assert f"(default: {action.default})" in text, f"{name} {action.option_strings[0]}"
+                checked += 1
+    assert checked > 10

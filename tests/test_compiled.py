@@ -67,6 +67,21 @@ def test_a_flight_after_the_warm_up_stays_on_the_extension():
 
 
 @pytest.mark.slow
+def test_a_switch_to_the_jit_after_the_vehicles_start_is_a_warning():
+    code = ("import logging, compiled\n"
+            "logging.basicConfig(level=logging.INFO, format='%(levelname)s:%(message)s')\n"
+            "import autopilot.estimator.kernels\n"
+            "print(compiled.mode())\n"
+            "compiled.warn_on_switch()\n"
+            "compiled.jit_everywhere('a kernel missing')\n"
+            "print(compiled.mode(), repr(compiled.reason))\n")
+    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert out.stdout.split() == ["aot", "jit", "'a", "kernel", "missing'"], out.stderr
+    assert "WARNING:numba JIT from here on: a kernel missing (mid-flight" in out.stderr
+
+
+@pytest.mark.slow
 def test_rov_kernels_jit_makes_numbas_dispatchers():
     code = "import sys, compiled, autopilot.estimator.kernels as k\nprint(compiled.mode(), type(k.gated_update).__name__)"
     env = dict(os.environ, **{compiled.MODE_ENV: "jit"})

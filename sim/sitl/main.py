@@ -264,6 +264,8 @@ def main(argv: list[str] | None = None) -> int:
     log.info("vehicle %s, sysid %d, store %s", vehicle.model.name, vehicle.params["MAV_SYSID"], store)
     if compiled.mode() == "jit":    # numba imported: about 0.6 s more to the first heartbeat (bench/startup.py)
         log.warning("kernels: numba's JIT, not the ones compiled ahead of time: %s", compiled.reason)
+    else:
+        compiled.warn_on_switch()
     active = vehicle.faults.active()
     if active:
         log.warning("SITL faults set (kept in the store): %s; `rov-gcs param set NAME 0` or -w clears them",
