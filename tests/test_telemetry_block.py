@@ -86,6 +86,7 @@ def _bundled_frames(fast: bool) -> tuple[list[bytes], int]:
     close = attach_telemetry(v, listen=(endpoint,))
     tele = next(h.__self__ for h in v.control_hooks)
     tele.fast = fast
+    tele.pub.bundle_min_wall_s = 0.0         # bundles on simulated time alone: the same bundles both ways
     payloads: list[bytes] = []
     session = zenoh.open(build_config(listen=(), connect=(endpoint,)))
     try:

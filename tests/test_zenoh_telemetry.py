@@ -453,11 +453,36 @@ def test_a_sample_batch_hook_changes_nothing_in_the_run():
     assert len(imu) == pytest.approx(7.0 * 50, abs=2) and imu == sorted(imu)
 
 
+@pytest.mark.parametrize("speedup, bundles", [(1.0, 20), (10.0, 10), (math.inf, 2)])
+def test_bundles_are_put_per_simulated_period_and_at_most_every_20_ms_of_wall_time(speedup, bundles):
+    """2 s of 50 Hz frames flushed at each tick, on a clock the test moves as a vehicle at `speedup` would: a bundle
+    per 0.1 s of simulated time at real time, per 20 ms of wall time (0.2 s simulated) at 10x, per simulated second
+    when the wall clock stands still (--speedup max); every frame put, in order."""
+    from autopilot.telemetry.encoding import decode, split_bundle
+    from autopilot.telemetry.publisher import BUNDLE_MAX_S, BUNDLE_MIN_WALL_S, BUNDLE_PERIOD_S
+    assert (BUNDLE_PERIOD_S, BUNDLE_MIN_WALL_S, BUNDLE_MAX_S) == (0.1, 0.02, 1.0)     # the cases' arithmetic
+    now = [0.0]
+    with TelemetryPublisher(1, listen=(free_endpoint(),), clock=lambda: now[0]) as pub:
+        pub.route(set(), True)
+        bundle_pub, payloads = pub._bundle_pub, []
+        pub._bundle_pub = type("Tap", (), {"put": lambda self, b: (payloads.append(b), bundle_pub.put(b))})()
+        for k in range(101):
+            t = 0.02 * k
+            now[0] = 0.0 if math.isinf(speedup) else t / speedup
+            pub.publish("sensors/pressure", t, [float(k), 0.0])
+            pub.flush(t)
+        assert pub.bundles_sent == bundles
+        pub.flush()                                     # what close() puts: the frames since the last bundle
+        pub._bundle_pub = bundle_pub
+    seqs = [decode(f).seq for b in payloads for f in split_bundle(b)]
+    assert seqs == list(range(101))
+
+
 def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_bundle_period():
     """rov-gcs record and view subscribe to the bundle key: the vehicle then puts one bundle per BUNDLE_PERIOD_S of
-    simulated time (five control ticks; plus the events on their key) instead of one frame per topic, and the
-    frames in it are the topics' own, every sequence number in order."""
-    from autopilot.telemetry.publisher import BUNDLE_PERIOD_S
+    simulated time or more (five control ticks or more; plus the events on their key) instead of one frame per
+    topic, and the frames in it are the topics' own, every sequence number in order."""
+    from autopilot.telemetry.publisher import BUNDLE_MAX_S, BUNDLE_PERIOD_S
     from sim.sitl import SimulatedVehicle
     from sim.sitl.telemetry import MATCH_REFRESH_S, attach_telemetry
     endpoint = free_endpoint()
@@ -475,6 +500,7 @@ def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_bundle_period():
         v.run(4.0)                                          # 200 ticks
         puts, bundles = pub.puts - puts0, pub.bundles_sent - bundles0
         frames = sum(st.sent for st in pub.stats.values()) - frames0
+        pub.flush()             # the frames since the last bundle (a running vehicle puts them within 20 ms)
         deadline = time.monotonic() + 20.0
         while not any(m.topic == "truth" and m.time_s >= v.time_s - 0.05 for m in got[-40:]) \
                 and time.monotonic() < deadline:
@@ -482,7 +508,8 @@ def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_bundle_period():
     finally:
         sub.close()
         close()
-    assert bundles == pytest.approx(4.0 / BUNDLE_PERIOD_S, abs=1) and puts <= bundles + 10   # events: own key too
+    # in process, unpaced: a bundle per BUNDLE_PERIOD_S of simulated time at the least, per BUNDLE_MAX_S at the most
+    assert 4.0 / BUNDLE_MAX_S - 1 <= bundles <= 4.0 / BUNDLE_PERIOD_S + 1 and puts <= bundles + 10   # events: own key
     assert frames > 12 * 200                                                   # ~14 frames a tick, 200 ticks
     by_topic: dict = {}
     for m in got:

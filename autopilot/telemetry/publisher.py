@@ -15,7 +15,9 @@ import json
 import logging
 import math
 import struct
+import time
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -32,6 +34,12 @@ DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
 _LOGGED_ERRORS = 5  # per topic; later failures are only counted
 _LENGTH = struct.Struct("<I")   # a bundled frame's length (encoding.encode_bundle)
 BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (docs/telemetry.md, "The bundle")
+# ... and at least BUNDLE_MIN_WALL_S of wall time between two puts, unless BUNDLE_MAX_S of simulated time has gathered:
+# at 1x and 10x a bundle per 0.1 s and 0.2 s of simulated time, at --speedup max (100x) one per simulated second.
+# A put costs the vehicle ~40 us of CPU and zenoh's threads as much again, whatever its size (bench/view.py: ten
+# puts per simulated second were a third of what a recorder cost the vehicle at max).
+BUNDLE_MIN_WALL_S = 0.02
+BUNDLE_MAX_S = 1.0
 _RATE_SLACK = 1e-3  # fraction of a period: samples due "at" the period boundary are not lost to rounding
 
 
@@ -111,13 +119,16 @@ class TelemetryPublisher:
     sysid: the MAVLink system id, 1..255; it keeps several vehicles on one zenoh network apart.
     listen, connect: zenoh endpoints; config_file: a zenoh JSON5 file (see build_config).
     enabled=False opens nothing: publish() returns False, close() does nothing.
-    bundle_period_s: simulated seconds of frames per bundle put (flush with a time; 0 = a put per flush).
+    bundle_period_s: simulated seconds of frames per bundle put (flush with a time; 0 = a put per flush);
+    bundle_min_wall_s: and wall seconds at least between two bundle puts (clock's), unless BUNDLE_MAX_S of simulated
+    time has gathered.
     Use as a context manager or call close(); an atexit hook closes a session left open, because an
     open zenoh session can keep the interpreter from exiting.
     """
 
     def __init__(self, sysid: int, listen: Sequence[str] = DEFAULT_LISTEN, connect: Sequence[str] = (),
-                 config_file: str | Path | None = None, enabled: bool = True, bundle_period_s: float = BUNDLE_PERIOD_S):
+                 config_file: str | Path | None = None, enabled: bool = True, bundle_period_s: float = BUNDLE_PERIOD_S,
+                 bundle_min_wall_s: float = BUNDLE_MIN_WALL_S, clock: Callable[[], float] = time.monotonic):
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be an integer 1..255, got {sysid!r}")
         self.sysid = sysid
@@ -130,6 +141,9 @@ class TelemetryPublisher:
         self._bundle_count = 0                      # frames in it
         self._bundle_t0 = math.nan                  # simulated time of the first flush() call it has waited
         self.bundle_period_s = bundle_period_s
+        self.bundle_min_wall_s = bundle_min_wall_s
+        self._clock = clock
+        self._bundle_wall = -math.inf               # clock() at the last bundle put
         self.bundles_sent = 0
         self.puts = 0            # zenoh puts so far (a frame on its key or a bundle): what a subscriber costs
         if not self.enabled:
@@ -307,7 +321,8 @@ class TelemetryPublisher:
         """Put the frames collected since the last put as one bundle (nothing when not bundling or empty).
 
         time_s: the simulated time [s] of the caller's tick; the bundle is then put only once bundle_period_s has
-        passed since the last put (at once when time went backwards: a reset). None puts it now (close() does)."""
+        passed since the last put and bundle_min_wall_s of wall time, or BUNDLE_MAX_S of simulated time (at once
+        when time went backwards: a reset). None puts it now (close() does)."""
         parts = self._bundle
         if not parts or self._bundle_pub is None:
             return False
@@ -317,11 +332,16 @@ class TelemetryPublisher:
                 self._bundle_t0 = time_s
                 if period > 0:
                     return False
-            elif t0 <= time_s < t0 + period * (1.0 - _RATE_SLACK):
-                return False
+            elif t0 <= time_s:                      # (time went backwards: a reset, put at once)
+                gathered = time_s - t0
+                if gathered < period * (1.0 - _RATE_SLACK) or (
+                        gathered < BUNDLE_MAX_S * (1.0 - _RATE_SLACK)
+                        and self._clock() - self._bundle_wall < self.bundle_min_wall_s):
+                    return False
         count, self._bundle, self._bundle_count = self._bundle_count, [], 0
         self._bundle_t0 = math.nan if time_s is None else time_s       # the next bundle's period starts here
         self.puts += 1
+        self._bundle_wall = self._clock()
         try:
             self._bundle_pub.put(b"".join((BUNDLE_HEADER.pack(BUNDLE_MAGIC, BUNDLE_VERSION, count), *parts)))
         except Exception as e:
