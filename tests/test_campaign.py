@@ -299,3 +299,23 @@ def test_the_local_cluster_listens_on_loopback_only_and_its_workers_start_with_t
                      if c.status == psutil.CONN_LISTEN]
     assert listening and {a.ip for a in listening} == {"127.0.0.1"}
     assert 8787 not in {a.port for a in listening}          # no fixed, shared dashboard port
+
+
+def test_a_count_metric_gets_a_bar_per_whole_number_and_whole_ticks():
+    """The report's histogram of failsafes fired (0, 0, 1, 3) has bars centred on 0, 1, 2, 3 and no tick between
+    whole numbers (it had one bar spanning -0.5..0.5 and ticks at -0.4, -0.2, ...); a float metric keeps its bins."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from gcs_tools.lab.campaign.report import histogram
+    fig, (counts, floats) = plt.subplots(1, 2)
+    histogram(counts, np.array([0.0, 0.0, 1.0, 3.0]))
+    histogram(floats, np.linspace(0.1, 0.3, 30))
+    fig.canvas.draw()
+    centres = [p.get_x() + p.get_width() / 2 for p in counts.patches]
+    assert centres == pytest.approx([0, 1, 2, 3]) and [p.get_height() for p in counts.patches] == [2, 1, 0, 1]
+    assert all(t == round(t) for t in counts.get_xticks())
+    assert len(floats.patches) == 10
+    plt.close(fig)

@@ -40,6 +40,17 @@ def _grid(n: int):
     return fig, axes.flat
 
 
+def histogram(ax, v: np.ndarray) -> None:
+    """A metric's histogram on ax: a bar per whole number for a count (failsafes fired: a bar from -0.5 to 0.5 and
+    ticks at -0.4 read as fractional failsafes), else up to 30 bins."""
+    if np.all(v == np.round(v)):
+        from matplotlib.ticker import MaxNLocator
+        ax.hist(v, bins=np.arange(v.min() - 0.5, v.max() + 1.5), rwidth=0.8)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    else:
+        ax.hist(v, bins=min(30, max(5, len(v) // 3)))
+
+
 def _distributions(rep: Report, cols: dict, experiment: str) -> None:
     shown = [m for m in NUMERIC if len(_finite(cols[m]))]
     if not shown:
@@ -49,7 +60,7 @@ def _distributions(rep: Report, cols: dict, experiment: str) -> None:
         for ax, m in zip(axes, shown):
             v = _finite(cols[m])
             if kind == "hist":
-                ax.hist(v, bins=min(30, max(5, len(v) // 3)))
+                histogram(ax, v)
                 ax.set_ylabel("runs")
             else:
                 ax.step(np.sort(v), np.arange(1, len(v) + 1) / len(v), where="post")
