@@ -65,7 +65,7 @@ class Recorder:
     def start(self) -> "Recorder":
         self.started = time.time()
         self._sub = telemetry.subscribe(self.sysid, self.endpoint, self._on_message, on_error=self._on_error,
-                                        bundle=True)      # every topic in one zenoh sample per tick
+                                        bundle=True)      # every topic in one zenoh sample per bundle (docs/telemetry.md)
         return self
 
     def stop(self) -> None:

@@ -36,8 +36,10 @@ _LENGTH = struct.Struct("<I")   # a bundled frame's length (encoding.encode_bund
 BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (docs/telemetry.md, "The bundle")
 # ... and at least BUNDLE_MIN_WALL_S of wall time between two puts, unless BUNDLE_MAX_S of simulated time has gathered:
 # at 1x and 10x a bundle per 0.1 s and 0.2 s of simulated time, at --speedup max (100x) one per simulated second.
-# A put costs the vehicle ~40 us of CPU and zenoh's threads as much again, whatever its size (bench/view.py: ten
-# puts per simulated second were a third of what a recorder cost the vehicle at max).
+# A put costs the vehicle ~40 us of thread CPU and zenoh's threads as much again, whatever its size (measured on
+# 2026-12-17 with a subscriber in another process, payloads 100 B-30 kB; 15-25 us was the figure when the bundle came
+# in, a900d40; docs/telemetry.md). (bench/view.py: ten puts per simulated second were a third of what a recorder
+# cost the vehicle at max.)
 BUNDLE_MIN_WALL_S = 0.02
 BUNDLE_MAX_S = 1.0
 _RATE_SLACK = 1e-3  # fraction of a period: samples due "at" the period boundary are not lost to rounding
@@ -309,7 +311,8 @@ class TelemetryPublisher:
 
     def route(self, direct, bundle: bool) -> None:
         """Where frames go from now on: on their own key for the topics in `direct` (events always), and, with
-        bundle, also collected into one bundle per flush() (the vehicle asks its subscribers every 0.5 s)."""
+        bundle, also collected into bundles that flush() puts (one per bundle_period_s of simulated time at most,
+        fewer when bundle_min_wall_s holds them back; see flush). The vehicle asks its subscribers every 0.5 s."""
         for name, ch in self._channels.items():
             ch.direct = name in direct or name == "events" or not bundle
         if bundle and self._bundle is None:

@@ -13,9 +13,13 @@ stop at every sensor sample (a per-sample hook would: it looks between the steps
 with or without one. With nobody listening the telemetry costs almost nothing at --speedup max.
 
 A subscriber to the bundle key (rov-bundle/<sysid>: rov-gcs record and view) makes every topic wanted, collected
-into one bundle put per tick (TelemetryPublisher.route, flush); topics whose own keys have subscribers are put
-there too. A put with a subscriber costs the vehicle 15-25 us of CPU (zenoh's routing and transmission), so one
-per tick instead of ~18 is what makes recording every topic nearly free for the vehicle.
+into bundles (TelemetryPublisher.route, flush): on_tick calls flush() every tick, and the publisher puts a bundle
+once per BUNDLE_PERIOD_S (0.1 s) of simulated time but at most once per BUNDLE_MIN_WALL_S (20 ms) of wall time
+unless BUNDLE_MAX_S (1 s) of simulated time has gathered (docs/telemetry.md, "The bundle"); topics whose own keys
+have subscribers are put there too. A put with a subscriber costs the vehicle CPU in zenoh whatever its size
+(15-25 us when the bundle came in, a900d40; ~40 us of the vehicle thread's CPU measured on 2026-12-17 with the
+subscriber in another process, payloads 100 B-30 kB, and zenoh's own threads more), so one put per bundle instead
+of ~18 per tick is what makes recording every topic nearly free for the vehicle.
 """
 from __future__ import annotations
 
