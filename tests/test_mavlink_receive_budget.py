@@ -242,6 +242,8 @@ def test_a_tcp_flood_is_left_in_the_kernel_while_another_connection_is_served():
             writer.join(5)
         stats = link.stats
         assert stats.throttled > 0
+        texts = [e.text for e in rv.vehicle.autopilot.events_since(0)[0] if "MAV_RX_PEER_MAX" in e.text]
+        assert texts and all("reads over MAV_RX_PEER_MAX put off" in t and "dropped" not in t for t in texts), texts
         frames = stats.messages + stats.bad_frames + stats.unknown_ids
         assert frames < RATE * (elapsed + 2) + 2_000, (stats, elapsed)
         print(f"\ntcp flood: {written[0]} bytes written in {elapsed:.1f} s, {stats.bytes_in} read; {frames} frames "

@@ -174,14 +174,14 @@ class MavlinkEndpoint:
 
     def _report_throttling(self, link) -> None:
         """A warning event (STATUSTEXT on every link, a line on the vehicle's console): this link dropped
-        datagrams over its receive budget. At most once per THROTTLE_REPORT_S."""
+        datagrams over its receive budget (UDP) or put reads off (TCP). At most once per THROTTLE_REPORT_S."""
         now = self.clock()
         at, reported = self._throttle_reported[link]
         if now - at < THROTTLE_REPORT_S:
             return
         self._throttle_reported[link] = (now, link.stats.throttled)
         dropped = link.stats.throttled - reported
-        self.autopilot.event(f"{link.url}: {dropped} datagrams over MAV_RX_PEER_MAX dropped "
+        self.autopilot.event(f"{link.url}: {dropped} {link.THROTTLED} "
                              f"({link.stats.throttled} in all)", severity=M.MAV_SEVERITY_WARNING,
                              kind="mavlink_throttled", link=link.url, dropped=dropped, total=link.stats.throttled)
 

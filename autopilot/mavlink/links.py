@@ -153,6 +153,8 @@ def _reset_parser(parser: mavlink.MAVLink) -> None:
 class Link:
     """Base of the three link kinds. `receive(budget)` -> [(peer, message, trusted)]."""
 
+    THROTTLED = "datagrams over MAV_RX_PEER_MAX dropped"      # what stats.throttled counts, for the report
+
     def __init__(self, url: str, system: int, component: int, signing: Signing | None):
         self.url = url
         self.system = system
@@ -409,6 +411,8 @@ class UdpInLink(_UdpLink):
 
 class TcpInLink(Link):
     """`tcpin:HOST:PORT`: we listen; each accepted connection is a peer with a byte-stream parser."""
+
+    THROTTLED = "reads over MAV_RX_PEER_MAX put off (the bytes wait in the kernel: TCP slows the sender)"
 
     def __init__(self, host: str, port: int, url: str, system: int, component: int, signing=None):
         super().__init__(url, system, component, signing)
