@@ -26,11 +26,18 @@ def test_the_extension_is_built_from_the_sources_as_they_are():
     assert "sim/_snapshot.py" in manifest["sources"] and "autopilot/estimator/kernels.py" in manifest["sources"]
 
 
-def printed_in_a_fresh_process(code: str) -> list[str]:
-    """The words `code` prints, run by a Python process of its own in the default kernel mode (AOT when built)."""
+def fresh_process(code: str, mode: str | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+    """`code` run by a Python process of its own, in the default kernel mode (AOT when built) or ROV_KERNELS=mode."""
     env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
-                         timeout=300)
+    if mode is not None:
+        env[compiled.MODE_ENV] = mode
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def printed_in_a_fresh_process(code: str) -> list[str]:
+    """The words `code` prints in a fresh_process, which must succeed."""
+    out = fresh_process(code)
     assert out.returncode == 0, out.stderr
     return out.stdout.split()
 
@@ -75,8 +82,7 @@ def test_a_switch_to_the_jit_after_the_vehicles_start_is_a_warning():
             "compiled.warn_on_switch()\n"
             "compiled.jit_everywhere('a kernel missing')\n"
             "print(compiled.mode(), repr(compiled.reason))\n")
-    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    out = fresh_process(code)
     assert out.stdout.split() == ["aot", "jit", "'a", "kernel", "missing'"], out.stderr
     assert "WARNING:numba JIT from here on: a kernel missing (mid-flight" in out.stderr
 
@@ -84,8 +90,7 @@ def test_a_switch_to_the_jit_after_the_vehicles_start_is_a_warning():
 @pytest.mark.slow
 def test_rov_kernels_jit_makes_numbas_dispatchers():
     code = "import sys, compiled, autopilot.estimator.kernels as k\nprint(compiled.mode(), type(k.gated_update).__name__)"
-    env = dict(os.environ, **{compiled.MODE_ENV: "jit"})
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    out = fresh_process(code, mode="jit")
     assert out.stdout.split() == ["jit", "CPUDispatcher"], out.stderr
 
 
@@ -110,10 +115,8 @@ def test_every_export_is_numbas_jit_bit_for_bit_on_a_flights_arguments():
     In a process of its own: every kernel must be decorated in AOT mode, and a test run before it in the same
     process (test_plant_physics, test_ekf: a kernel the extension does not hold) may have switched the process
     to the JIT first (then the estimator's kernels were never Kernels and the export list came out short)."""
-    env = {k: v for k, v in os.environ.items() if k != compiled.MODE_ENV}
     code = "from tests.test_compiled import bit_for_bit_in_this_process as t; t(); print('bit for bit')"
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
-                         timeout=600)
+    out = fresh_process(code, timeout=600)
     assert out.returncode == 0 and out.stdout.split()[-3:] == ["bit", "for", "bit"], out.stderr[-3000:]
 
 

@@ -16,7 +16,6 @@ from autopilot.telemetry.encoding import BUNDLE_HEADER, FrameWriter, encode_bund
 from autopilot.telemetry.topics import BY_NAME, bundle_key
 
 N_THRUSTERS = 8
-CONTROL = tuple(f"control/{d}" for d in ("x", "y", "z", "roll", "pitch", "yaw"))
 
 
 def block_of(names):
@@ -37,20 +36,6 @@ def test_a_block_encodes_every_topic_as_the_frame_writer_does():
         assert entries == encode_bundle(frames)[BUNDLE_HEADER.size:]
         assert [block.frame(k) for k in range(len(names))] == frames
         assert split_bundle(BUNDLE_HEADER.pack(b"ROVB", 1, len(names)) + entries) == frames
-
-
-def test_a_table_is_the_rows_of_consecutive_topics():
-    block = block_of(("truth", *CONTROL, "control/tau"))
-    table = block.table(CONTROL)
-    table[:] = np.arange(48.0).reshape(6, 8)
-    for k, name in enumerate(CONTROL):
-        np.testing.assert_array_equal(block.view(name), np.arange(8.0) + 8 * k)
-    np.testing.assert_array_equal(block.view("truth"), 0.0)          # the neighbours are untouched
-    np.testing.assert_array_equal(block.view("control/tau"), 0.0)
-    with pytest.raises(ValueError, match="consecutive"):
-        block.table(("control/x", "control/z"))
-    with pytest.raises(ValueError, match="consecutive"):
-        block.table(("control/yaw", "control/tau"))
 
 
 def test_bad_blocks_and_times_are_refused():

@@ -168,12 +168,11 @@ class Controller:
     @property
     def outputs(self) -> ControlOutputs:
         """Per-DOF telemetry of the last update (built on demand, off the hot path); nan where a loop is idle."""
-        states = self._rows[self.structure][1]           # the rows of self.pids' states, (6, N_STATE)
-        m = np.where(self._active, self._M_array, np.nan)    # wrench scale of the active loops, nan elsewhere
+        target, error, ff, states, m = self.output_arrays
         rows = np.empty((7, 6))                          # one fresh array, handed out as its rows
-        rows[0] = self._target
-        np.multiply(m / m, self._error, out=rows[1])
+        rows[0] = target
+        np.multiply(m / m, error, out=rows[1])
         np.multiply(m, states[:, _PID_TERMS].T, out=rows[2:5])
-        np.multiply(m / m, self._ff, out=rows[5])
+        np.multiply(m / m, ff, out=rows[5])
         rows[6] = self._tau
         return ControlOutputs(*rows)

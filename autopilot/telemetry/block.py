@@ -4,7 +4,7 @@ A recorder makes the vehicle send every topic of every tick (the bundle, docs/te
 by one (a tuple of Python floats per topic, a struct pack per frame, a length prefix each) cost the vehicle ~100 us
 per tick. A FrameBlock instead holds the tick's bundle entries (uint32 length, then the frame exactly as
 FrameWriter.encode makes it) in one preallocated buffer whose headers never change. The caller writes the values
-into one aligned float64 array (`values`, with `view` and `table` into it), and encode() writes each frame's time and
+into one aligned float64 array (`values`, with `view` into it), and encode() writes each frame's time and
 sequence number, places all the values (one compiled call, `place`: ~1 us where eleven struct packs and a numpy
 scatter took 6-10 us) and returns a copy of the bytes.
 tests/test_telemetry_block.py holds it equal, byte for byte, to FrameWriter.encode with encoding.encode_bundle's
@@ -13,17 +13,15 @@ length prefixes.
 from __future__ import annotations
 
 import math
-import struct
 from typing import Sequence
 
 import numpy as np
 
 from compiled import njit
 
-from .encoding import HEADER, HEADER_SIZE, MAGIC, VERSION
+from .encoding import BUNDLE_LENGTH, HEADER, HEADER_SIZE, MAGIC, VERSION
 from .topics import Topic
 
-_LENGTH = struct.Struct("<I")      # the bundle's uint32 length before each frame (encoding.encode_bundle)
 _STAMP_AT = 8                      # their offset in the header (encoding.HEADER)
 
 
@@ -53,8 +51,7 @@ class FrameBlock:
     """The bundle entries of `topics` (pairs of Topic and value count; no text topics), all at one time.
 
     names: the topics' names in order; values: their values back to back (float64, in each topic's field order);
-    view(name) is one topic's slice of it, table(names) a (k, n) view of k consecutive topics of n values each (the
-    six control loops). encode(time_s, seqs) returns the entries of every topic, in order, for sequence numbers
+    view(name) is one topic's slice of it. encode(time_s, seqs) returns the entries of every topic, in order, for sequence numbers
     seqs; frame(k) the k-th frame of the last encode alone.
     """
 
@@ -73,7 +70,7 @@ class FrameBlock:
         spans, slices, first = [], {}, 0
         for t, n in topics:
             size = HEADER_SIZE + 8 * n
-            raw += _LENGTH.pack(size) + HEADER.pack(MAGIC, VERSION, 0, t.schema_id, 0.0, 0, n) + bytes(8 * n)
+            raw += BUNDLE_LENGTH.pack(size) + HEADER.pack(MAGIC, VERSION, 0, t.schema_id, 0.0, 0, n) + bytes(8 * n)
             spans.append((len(raw) - size, len(raw)))
             slices[t.name] = (first, first + n)
             first += n
@@ -94,16 +91,6 @@ class FrameBlock:
     def offset(self, name: str) -> int:
         """Where topic `name`'s values start in `values`."""
         return self._slices[name][0]
-
-    def table(self, names: Sequence[str]) -> np.ndarray:
-        """A writable (k, n) view of k topics that follow each other in the block and have n values each:
-        row i is topic names[i]."""
-        first, k = self.names.index(names[0]), len(names)
-        a, b = self._slices[names[0]]
-        if tuple(names) != self.names[first:first + k] or any(
-                self._slices[m][1] - self._slices[m][0] != b - a for m in names):
-            raise ValueError(f"table: {list(names)} are not consecutive topics of one size in this block")
-        return self.values[a:a + k * (b - a)].reshape(k, b - a)
 
     def encode(self, time_s: float, seqs: Sequence[int]) -> bytes:
         """Every topic's bundle entry (uint32 length, frame) at simulated time_s [s] with sequence numbers seqs

@@ -146,19 +146,24 @@ def split_fields(topic: Topic, values: np.ndarray) -> dict[str, object]:
 
 
 # The bundle (docs/telemetry.md): several frames in one zenoh sample, so a tool that wants every topic costs the
-# vehicle one put per control tick instead of one per frame. Little-endian: magic b"ROVB", version uint8
+# vehicle one put per bundle instead of one per frame. Little-endian: magic b"ROVB", version uint8
 # (BUNDLE_VERSION), 3 bytes 0, uint32 count; then per frame a uint32 byte length and the frame as above.
 BUNDLE_MAGIC = b"ROVB"
 BUNDLE_VERSION = 1
 BUNDLE_HEADER = struct.Struct("<4sB3xI")
-_LENGTH = struct.Struct("<I")
+BUNDLE_LENGTH = struct.Struct("<I")     # before each bundled frame: its length in bytes
+
+
+def bundle_header(count: int) -> bytes:
+    """The header of a bundle of `count` frames."""
+    return BUNDLE_HEADER.pack(BUNDLE_MAGIC, BUNDLE_VERSION, count)
 
 
 def encode_bundle(frames: Sequence[bytes]) -> bytes:
     """One bundle payload of complete frames (encode() outputs), in the order given."""
-    parts = [BUNDLE_HEADER.pack(BUNDLE_MAGIC, BUNDLE_VERSION, len(frames))]
+    parts = [bundle_header(len(frames))]
     for frame in frames:
-        parts += (_LENGTH.pack(len(frame)), frame)
+        parts += (BUNDLE_LENGTH.pack(len(frame)), frame)
     return b"".join(parts)
 
 
@@ -174,9 +179,9 @@ def split_bundle(payload: bytes | bytearray | memoryview) -> list[bytes]:
         raise VersionMismatchError(f"bundle version {version}, this decoder reads version {BUNDLE_VERSION}")
     frames, at = [], BUNDLE_HEADER.size
     for _ in range(count):
-        if at + _LENGTH.size > len(data):
+        if at + BUNDLE_LENGTH.size > len(data):
             raise TelemetryFormatError(f"bundle truncated: {len(frames)} of {count} frames")
-        (n,), at = _LENGTH.unpack_from(data, at), at + _LENGTH.size
+        (n,), at = BUNDLE_LENGTH.unpack_from(data, at), at + BUNDLE_LENGTH.size
         if at + n > len(data):
             raise TelemetryFormatError(f"bundle truncated: {len(frames)} of {count} frames")
         frames.append(data[at:at + n])

@@ -14,7 +14,6 @@ import atexit
 import json
 import logging
 import math
-import struct
 import time
 import weakref
 from collections.abc import Callable
@@ -25,14 +24,13 @@ from typing import Sequence
 import zenoh
 
 from .block import FrameBlock
-from .encoding import BUNDLE_HEADER, BUNDLE_MAGIC, BUNDLE_VERSION, FrameWriter
+from .encoding import BUNDLE_LENGTH, FrameWriter, bundle_header
 from .topics import BY_NAME, TOPICS, bundle_key, key, topic as lookup
 
 log = logging.getLogger(__name__)
 
 DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
 _LOGGED_ERRORS = 5  # per topic; later failures are only counted
-_LENGTH = struct.Struct("<I")   # a bundled frame's length (encoding.encode_bundle)
 BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (docs/telemetry.md, "The bundle")
 # ... and at least BUNDLE_MIN_WALL_S of wall time between two puts, unless BUNDLE_MAX_S of simulated time has gathered:
 # at 1x and 10x a bundle per 0.1 s and 0.2 s of simulated time, at --speedup max (100x) one per simulated second.
@@ -192,7 +190,7 @@ class TelemetryPublisher:
             payload = ch.writer.encode(time_s, ch.seq, values)
         self._advance(ch, time_s)
         if self._bundle is not None:
-            self._bundle += (_LENGTH.pack(len(payload)), payload)
+            self._bundle += (BUNDLE_LENGTH.pack(len(payload)), payload)
             self._bundle_count += 1
         return self._send(ch, time_s, payload)
 
@@ -207,12 +205,12 @@ class TelemetryPublisher:
                     lookup(name)        # raises the ValueError that names the known topics
                 continue                # disabled or closed
             if ch.period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * ch.period:
-                ch.stats.skipped += 1   # _skip
+                ch.stats.skipped += 1   # _skip (_held inline)
                 continue
             payload = ch.writer.encode(time_s, ch.seq, values)
             self._advance(ch, time_s)
             if bundle is not None:
-                bundle += (_LENGTH.pack(len(payload)), payload)
+                bundle += (BUNDLE_LENGTH.pack(len(payload)), payload)
                 self._bundle_count += 1
                 if not ch.direct:       # _send's bundle-only case
                     ch.seq = (ch.seq + 1) & 0xFFFFFFFF
@@ -235,7 +233,7 @@ class TelemetryPublisher:
                     lookup(name)        # an unknown topic raises; a known one means disabled or closed
                 return 0
             self._groups[block.names] = channels = tuple(channels)
-        for ch in channels:             # _skip without the call: is any topic held back by its rate limit?
+        for ch in channels:             # _held without the call: is any topic held back by its rate limit?
             period = ch.period
             if period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * period:
                 return sum(self.publish(name, time_s, block.view(name)) for name in block.names)
@@ -259,9 +257,16 @@ class TelemetryPublisher:
         return sent
 
     @staticmethod
+    def _held(ch: _Channel, time_s: float) -> bool:
+        """Whether the topic's rate limit holds back a frame at time_s: before its next due time, and not earlier
+        than its last frame (time going backwards is a reset, which sends at once). publish_many and
+        publish_block test the same inline, in their loops."""
+        return bool(ch.period) and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * ch.period
+
+    @staticmethod
     def _skip(ch: _Channel, time_s: float) -> bool:
-        """Whether the topic's rate limit holds back a frame at time_s (counted as skipped)."""
-        if ch.period and time_s >= ch.last_t and time_s < ch.next_due - _RATE_SLACK * ch.period:
+        """_held, counted as skipped."""
+        if TelemetryPublisher._held(ch, time_s):
             ch.stats.skipped += 1
             return True
         return False
@@ -299,7 +304,7 @@ class TelemetryPublisher:
         """Whether publish(topic, time_s, ...) would send a frame now (the rate limit; nothing counted or changed),
         so a caller can skip assembling the values of a frame that would be held back."""
         ch = self._channels.get(topic)
-        return ch is not None and not (ch.period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * ch.period)
+        return ch is not None and not self._held(ch, time_s)
 
     def publish_event(self, time_s: float, severity: int, text: str) -> bool:
         """An event (MAV_SEVERITY 0..7 and its text): never rate-limited."""
@@ -346,7 +351,7 @@ class TelemetryPublisher:
         self.puts += 1
         self._bundle_wall = self._clock()
         try:
-            self._bundle_pub.put(b"".join((BUNDLE_HEADER.pack(BUNDLE_MAGIC, BUNDLE_VERSION, count), *parts)))
+            self._bundle_pub.put(b"".join((bundle_header(count), *parts)))
         except Exception as e:
             log.warning("zenoh put of a bundle of %d frames failed: %s", count, e)
             return False

@@ -53,6 +53,17 @@ _SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro.tolist(), *s
 _SENSOR_TOPIC_NAMES = frozenset(topic for topic, _ in _SENSOR_TOPICS.values())
 
 
+def _estimate_flags(est) -> int:
+    """The estimate topic's flags field: bit i set where ESTIMATE_FLAGS[i] holds (docs/telemetry.md)."""
+    return sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
+
+
+def _innovations(ap) -> tuple:
+    """The innovations topic's values: the EKF's last DVL, position, depth and magnetometer innovations."""
+    inn = ap.estimator.innovations
+    return (*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"])
+
+
 class VehicleTelemetry:
     """Publishes one vehicle's signals; `on_samples` and `on_tick` are the vehicle's hooks."""
 
@@ -115,13 +126,12 @@ class VehicleTelemetry:
         est = ap.estimate
         eta = est.eta.tolist()         # once: Estimate.eta concatenates on every access
         if "estimate" in wanted:
-            flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
             pub.publish("estimate", t, (*eta, *est.nu, *est.gyro_bias, *est.accel_bias, *est.position_std,
                                         *est.velocity_std, *est.attitude_std, est.velocity_test_ratio,
-                                        est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio, flags))
+                                        est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio,
+                                        _estimate_flags(est)))
         if "innovations" in wanted:
-            inn = ap.estimator.innovations
-            pub.publish("innovations", t, (*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]))
+            pub.publish("innovations", t, _innovations(ap))
         if not wanted.isdisjoint(_CONTROL_TOPICS):
             out = ap.controller.outputs
             rows = zip(out.target.tolist(), eta, out.error.tolist(), out.p.tolist(), out.i.tolist(), out.d.tolist(),
@@ -160,12 +170,10 @@ class VehicleTelemetry:
                 raise RuntimeError("sim/sitl/_tick_fill.py's OFFSETS do not match the telemetry topics")
             self._block = block
         est = ap.estimate
-        flags = sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
-        inn = ap.estimator.innovations
         fill_tick(block.values, tv, est.position_ned, est.euler, est.quaternion, est.velocity_ned, est.omega_body, est.biases,
                   est.std, np.array((est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
-                                     est.mag_test_ratio, flags), np.float64),
-                  np.array((*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"]), np.float64),
+                                     est.mag_test_ratio, _estimate_flags(est)), np.float64),
+                  np.array(_innovations(ap), np.float64),
                   *ap.controller.output_arrays, ap.tau, ap.allocator.delivered, ap.last_command.u)
         return block
 
