@@ -19,10 +19,11 @@ $(STAMP): pyproject.toml | $(PY)
 
 # rov-vehicle's numba kernels compiled ahead of time (numba.pycc; gcc and Python's headers): the vehicle then starts
 # without importing numba (compiled/__init__.py). Rebuilt when a source changes; until then the vehicle uses the JIT
-# and says so. Written last: the manifest.
+# and says so. Written last: the manifest. A failed build (no C compiler) does not stop run or test, which then use
+# the JIT: the manifest is not written, so every later make tries again (a second when there is no compiler).
 AOT := compiled/_aot.json
 $(AOT): $(STAMP) compiled/__init__.py $(wildcard sim/*.py sim/*/*.py autopilot/*.py autopilot/*/*.py)
-	$(PY) -m sim.sitl.aot
+	$(PY) -m sim.sitl.aot || echo "make: the kernels were not compiled ahead of time; rov-vehicle will use numba's JIT"
 
 kernels: $(AOT)
 

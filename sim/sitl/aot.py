@@ -50,6 +50,15 @@ def sources(modules: set[str]) -> list[str]:
                   for n in seen if n in sys.modules and getattr(sys.modules[n], "__file__", None))
 
 
+def failed(e: Exception) -> int:
+    """Say in one line why compiled._aot was not built; the exit status for it."""
+    first = str(e).splitlines()[0] if str(e) else ""
+    print(f"sim.sitl.aot: building compiled._aot failed ({type(e).__name__}: {first}); it needs a C compiler "
+          f"(gcc) and Python's headers; rov-vehicle will use numba's JIT (about 0.6 s more start-up)",
+          file=sys.stderr)
+    return 1
+
+
 def main() -> int:
     if compiled.mode() != "jit" or os.environ.get(MODE_ENV) != "jit":
         # `-m sim.sitl.aot` imported sim (and its kernels) first: build from numba's dispatchers in a process that
@@ -76,6 +85,20 @@ def main() -> int:
         return call(self, *args, **kws)
 
     t0 = time.monotonic()
+    # the compiler first: without one (numba.pycc's Toolchain finds none) make fails in a second, not after the
+    # warm-up's minute, and so does every later make that retries; nothing is written, the manifest stays
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", numba.NumbaPendingDeprecationWarning)    # pycc: no successor yet
+        try:
+            from numba.pycc import CC
+        except ImportError as e:
+            print(f"sim.sitl.aot: numba {numba.__version__} has no numba.pycc ({e}); rov-vehicle will use numba's "
+                  f"JIT (about 0.6 s more start-up)", file=sys.stderr)
+            return 1
+    try:
+        cc = CC("_aot")                                 # raises when distutils finds no working C compiler
+    except Exception as e:
+        return failed(e)
     Dispatcher.__call__ = recorded
     try:
         for toml in sorted(VEHICLE_DIR.glob("*.toml")):
@@ -102,28 +125,15 @@ def main() -> int:
     if not kernels:
         print("sim.sitl.aot: the warm-up called no kernel under numba's JIT; nothing to build", file=sys.stderr)
         return 1
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", numba.NumbaPendingDeprecationWarning)    # pycc: no successor yet
-        try:
-            from numba.pycc import CC
-        except ImportError as e:
-            print(f"sim.sitl.aot: numba {numba.__version__} has no numba.pycc ({e}); rov-vehicle will use numba's "
-                  f"JIT (about 0.6 s more start-up)", file=sys.stderr)
-            return 1
     MANIFEST.unlink(missing_ok=True)                    # no stale manifest beside a half-written extension
     try:
-        cc = CC("_aot")                                 # raises when numpy.distutils finds no C compiler
         cc.output_dir = str(HERE)
         cc.target_cpu = binding.get_host_cpu_name()     # as numba's JIT: the same instructions, the same bits
         for name, (dispatcher, signature) in sorted(kernels.items()):
             cc.export(name, signature)(dispatcher.py_func)
         cc.compile()
-    except Exception as e:      # no gcc (RuntimeError), distutils' CompileError / LinkError (no headers), OSError
-        first = str(e).splitlines()[0] if str(e) else ""
-        print(f"sim.sitl.aot: building compiled._aot failed ({type(e).__name__}: {first}); it needs a C compiler "
-              f"(gcc) and Python's headers; rov-vehicle will use numba's JIT (about 0.6 s more start-up)",
-              file=sys.stderr)
-        return 1
+    except Exception as e:      # distutils' CompileError / LinkError (no headers), OSError
+        return failed(e)
     manifest = {
         "numpy": numpy.__version__, "python": sys.version, "numba": numba.__version__,
         "exports": sorted(kernels),
