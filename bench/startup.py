@@ -9,7 +9,8 @@ runs in the seconds after it, with numba's cache warm and cold (a fresh install)
 The vehicle runs the kernels `make install` compiled ahead of time (compiled._aot) when they are fresh; numba's
 cache matters only with the JIT (--jit, or after a kernel's source changed). "Cold" points NUMBA_CACHE_DIR at an
 empty directory, so every JIT kernel compiles as on a fresh checkout; "warm" uses numba's own cache beside the
-sources (filled by an untimed run first).
+sources (filled by an untimed run first). The "kernels:" line is what the vehicle's console said it ran (the bench
+gives the vehicle ROV_KERNELS=jit only with --jit, whatever its own environment holds).
 "CPU" is the CPU time the vehicle process had used when its first heartbeat arrived (/proc/PID/stat utime +
 stime): what the wall time would be on an idle core, so the figure means something on a shared, loaded machine.
 "Behind" is the largest (wall time since the first heartbeat) - (simulated time since boot, ATTITUDE time_boot_ms;
@@ -44,9 +45,20 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def one_run(cache_dir: str | None, warmup: bool, jit: bool = False) -> tuple[float, float, float]:
+def kernels_of(console: str) -> str:
+    """The kernels the vehicle ran, in words, from its console: sim/sitl/main.py logs "kernels: numba's JIT, ...:
+    why" before its first heartbeat when it is on the JIT, nothing when on compiled._aot, and compiled/'s "numba JIT
+    from here on: why" if it switched in flight."""
+    jit = [line.split("kernels: ", 1)[1] for line in console.splitlines() if "kernels: numba's JIT" in line]
+    switched = [line.split("numba JIT from here on: ", 1)[1] for line in console.splitlines()
+                if "numba JIT from here on: " in line]
+    words = jit[0] if jit else "compiled ahead of time"
+    return words + (f"; then numba's JIT in flight: {switched[0]}" if switched else "")
+
+
+def one_run(cache_dir: str | None, warmup: bool, jit: bool = False) -> tuple[float, float, float, str]:
     """(wall seconds to the first heartbeat, the vehicle's CPU seconds by then, seconds behind real time at
-    worst in the WATCH_S after it)."""
+    worst in the WATCH_S after it, the kernels it ran in words)."""
     port = free_port()
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     with tempfile.TemporaryDirectory() as store:
@@ -63,7 +75,9 @@ def one_run(cache_dir: str | None, warmup: bool, jit: bool = False) -> tuple[flo
         if jit:
             env[compiled.MODE_ENV] = "jit"
         t0 = time.monotonic()
-        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        console = Path(store) / "console.log"       # the vehicle's own word on its kernels (kernels_of)
+        with console.open("wb") as out:
+            proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=out)
         try:
             hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=900)
             if hb is None:
@@ -84,7 +98,7 @@ def one_run(cache_dir: str | None, warmup: bool, jit: bool = False) -> tuple[flo
                 if m is not None:
                     sim = m.time_boot_ms / 1000.0
                     behind = max(behind, (time.monotonic() - first) - sim)
-            return to_heartbeat, cpu, behind
+            return to_heartbeat, cpu, behind, kernels_of(console.read_text(errors="replace"))
         finally:
             stop(proc, grace_s=20)     # still compiling (no warm-up): it hears SIGTERM only after
             gcs.close()
@@ -96,16 +110,18 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="only the cold runs")
     ap.add_argument("--jit", action="store_true", help="the vehicle on numba's JIT (ROV_KERNELS=jit)")
     args = ap.parse_args()
-    kernels = "numba's JIT (--jit)" if args.jit else (
-        "compiled ahead of time" if compiled.mode() == "aot" else f"numba's JIT: {compiled.reason}")
-    print(f"kernels: {kernels}")
     cases = ([] if args.cold else [("warm", True), ("warm", False)]) + \
         ([] if args.warm else [("cold", True), ("cold", False)])
+    said = None
     if not args.cold:
-        one_run(None, True, args.jit)              # numba's own cache filled: the warm runs load from it
+        said = one_run(None, True, args.jit)[3]    # numba's own cache filled: the warm runs load from it
+        print(f"kernels: {said}")
     for cache, warmup in cases:
         with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
-            to_hb, cpu, behind = one_run(None if cache == "warm" else cold, warmup, args.jit)
+            to_hb, cpu, behind, kernels = one_run(None if cache == "warm" else cold, warmup, args.jit)
+        if kernels != said:         # the vehicle's own console, once, and again if a run differs
+            print(f"kernels: {kernels}")
+            said = kernels
         print(f"startup {cache} cache, {'warm-up' if warmup else 'no warm-up'}: first heartbeat after "
               f"{to_hb:.2f} s wall ({cpu:.2f} s CPU), then at most {behind:.2f} s behind real time over its first {WATCH_S:g} s")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
