@@ -54,3 +54,17 @@ def test_rov_gcs_and_rov_lab_say_the_same_of_a_bad_helix_radius(capsys):
         with pytest.raises(SystemExit):
             parser.parse_args(["helix", "--radius", "-1"])
         assert "argument --radius: expected a number > 0, got '-1'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("turns, message", [("-1", "expected a number > 0, got '-1'"),
+                                            ("0", "expected a number > 0, got '0'"),
+                                            ("nan", "expected a finite number, got 'nan'")])
+def test_rov_lab_all_refuses_bad_turns_before_it_tunes(capsys, tmp_path, turns, message):
+    """Before, `rov-lab all --turns -1` ran tune, step and sweep (minutes) and failed in helix with exit 1; and
+    `if args.turns` would have passed --turns 0 over as helix's default."""
+    out = tmp_path / "all"
+    with pytest.raises(SystemExit) as stop:
+        lab_cli.main(["all", "--out", str(out), "--turns", turns, "--quiet"])
+    assert stop.value.code == 2
+    assert f"rov-lab all: error: argument --turns: {message}" in capsys.readouterr().err
+    assert not out.exists()                     # nothing ran

@@ -146,7 +146,7 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("all", help="tune, then step, sweep and helix flying the gains tune wrote, in one report", formatter_class=conventions.DefaultsHelp)
     _common(p, "all")
     p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None, help="sweep only these axes")
-    p.add_argument("--turns", type=float, default=None, help="helix turns (default: helix's default)")
+    p.add_argument("--turns", type=conventions.positive, default=None, help="helix turns (default: helix's default)")
     conventions.finish(ap, "rov-lab")
     return ap
 
@@ -186,7 +186,7 @@ def run_all_commands(args) -> dict:
             "sweep": sweep.run(_sub_args("sweep", out / "sweep", args, *flown,
                                          *(["--axes", *args.axes] if args.axes else []))),
             "helix": helix.run(_sub_args("helix", out / "helix", args, *flown,
-                                         *(["--turns", str(args.turns)] if args.turns else [])))}
+                                         *(["--turns", str(args.turns)] if args.turns is not None else [])))}
     _merged_report(out, f"rov-lab all: tuned, then flown on {tuned['params']['label']}",
                    ["tune", "step", "sweep", "helix"])
     return data
