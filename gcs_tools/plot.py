@@ -93,6 +93,25 @@ def timeline(rec: Recording) -> list[dict]:
     return sorted(marks, key=lambda m: m["t"])
 
 
+def segment(t: np.ndarray, keep: np.ndarray, armed: np.ndarray | None = None,
+            mode: np.ndarray | None = None) -> tuple[np.ndarray, str, str]:
+    """The tracking segment (module docstring) of samples at times t [s]: of those `keep` marks usable, the ones
+    armed in AUTO, else in GUIDED, else armed (SEGMENTS); every kept one without armed and mode (each sample's
+    armed flag and mode number, -1 unknown), or when no sample is armed. Returns (the samples, its name in
+    tracking.json, its words with its time span). One rule for a recording's plot and a tlog's (gcs_tools.tlog)."""
+    modes, words = "all", "every sample with position set-points"
+    if armed is not None:
+        for numbers, name in SEGMENTS:
+            inside = keep & armed & (np.isin(mode, numbers) if numbers else True)
+            if np.any(inside):
+                keep, modes = inside, name
+                words = f"{'/'.join(mode_name(n) for n in numbers)} and armed" if numbers else "armed"
+                break
+    if np.any(keep):
+        words += f", {t[keep][0]:.1f}-{t[keep][-1]:.1f} s"
+    return keep, modes, words
+
+
 def tracking(rec: Recording, all_modes: bool = False) -> dict:
     """Reference and actual position on the control loops' clock over the tracking segment (module
     docstring): {'t', 'reference' (n, 3), 'actual' (n, 3), 'error' (n, 3) = actual - reference, 'source'
@@ -112,17 +131,10 @@ def tracking(rec: Recording, all_modes: bool = False) -> dict:
         actual = np.column_stack([loop["measurement"][i] for loop, i in zip(loops, at)])
         source = "estimate"
     keep = np.all(np.isfinite(reference), axis=1)
-    modes, words = "all", "every sample with position set-points"
     if not all_modes and "status" in rec:
-        armed, mode = status_at(rec, "armed", t) > 0.5, mode_at(rec, t)
-        for numbers, name in SEGMENTS:
-            inside = keep & armed & (np.isin(mode, numbers) if numbers else True)
-            if np.any(inside):
-                keep, modes = inside, name
-                words = (f"{'/'.join(mode_name(n) for n in numbers)} and armed" if numbers else "armed")
-                break
-    if np.any(keep):
-        words += f", {t[keep][0]:.1f}-{t[keep][-1]:.1f} s"
+        keep, modes, words = segment(t, keep, status_at(rec, "armed", t) > 0.5, mode_at(rec, t))
+    else:
+        keep, modes, words = segment(t, keep)
     return {"t": t[keep], "reference": reference[keep], "actual": actual[keep],
             "error": tracking_error(actual[keep], reference[keep]), "source": source, "modes": modes,
             "segment": words}

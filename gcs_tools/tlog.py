@@ -20,13 +20,11 @@ from matplotlib.figure import Figure
 
 from gcs_tools.angles import unwrap
 from gcs_tools.lab.metrics import ERROR_SIGN, tracking_error
+from gcs_tools.plot import mode_name, segment
 
 os.environ.setdefault("MAVLINK20", "1")      # before pymavlink loads its dialect (as gcs_tools.client)
 from pymavlink import mavutil  # noqa: E402
 
-AUTO = 3                        # ArduSub custom_mode numbers
-MODE_NAMES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE", 9: "SURFACE",
-              16: "POSHOLD", 19: "MANUAL", 20: "MOTOR_DETECT", 21: "SURFTRAK"}
 ARMED_FLAG = 128                # MAV_MODE_FLAG_SAFETY_ARMED
 
 
@@ -82,31 +80,24 @@ def read(path: str | Path, sysid: int | None = None) -> dict[str, np.ndarray]:
 
 def tracking(log: dict, all_modes: bool = False) -> dict:
     """Estimate minus set-point (actual - reference) [m NED] at each POSITION_TARGET_LOCAL_NED sample (the
-    estimate interpolated to its time), over the tracking segment of a recording's plot (plot.SEGMENTS: armed in
+    estimate interpolated to its time), over the tracking segment of a recording's plot (plot.segment: armed in
     AUTO, else armed in GUIDED, else armed; `all_modes` keeps every sample): {'t', 'error' (n, 3), 'modes',
     'segment' (its words)}."""
-    from gcs_tools.plot import SEGMENTS, mode_name
     target, pos = log["target"], log["position"]
     if len(target) == 0 or len(pos) < 2:
         raise TlogError("the log holds no position set-points (POSITION_TARGET_LOCAL_NED): nothing to track")
     t = target[:, 0]
     inside = (t >= pos[0, 0]) & (t <= pos[-1, 0]) & np.all(np.isfinite(target[:, 1:]), axis=1)
     estimate = np.column_stack([np.interp(t, pos[:, 0], pos[:, i]) for i in (1, 2, 3)])
-    modes, words = "all", "every sample with position set-points"
     if not all_modes and len(log["mode"]):
         m = log["mode"]
         i = np.searchsorted(m[:, 0], t, side="right") - 1
         known = i >= 0
         mode = np.where(known, m[np.clip(i, 0, None), 1], -1)
         armed = known & (m[np.clip(i, 0, None), 2] > 0.5)
-        for numbers, name in SEGMENTS:
-            chosen = inside & armed & (np.isin(mode, numbers) if numbers else True)
-            if np.any(chosen):
-                inside, modes = chosen, name
-                words = f"{'/'.join(mode_name(n) for n in numbers)} and armed" if numbers else "armed"
-                break
-    if np.any(inside):
-        words += f", {t[inside][0]:.1f}-{t[inside][-1]:.1f} s"
+        inside, modes, words = segment(t, inside, armed, mode)
+    else:
+        inside, modes, words = segment(t, inside)
     return {"t": t[inside], "error": tracking_error(estimate[inside], target[inside, 1:]), "modes": modes,
             "segment": words}
 
@@ -132,7 +123,7 @@ def _mode_changes(ax, log: dict) -> None:
     change = np.flatnonzero(np.diff(m[:, 1]) != 0) + 1
     for k in change:
         ax.axvline(m[k, 0], color="grey", linewidth=0.6, linestyle=":")
-        ax.annotate(MODE_NAMES.get(int(m[k, 1]), str(int(m[k, 1]))), (m[k, 0], 1.0), xycoords=("data", "axes fraction"),
+        ax.annotate(mode_name(m[k, 1]), (m[k, 0], 1.0), xycoords=("data", "axes fraction"),
                     fontsize="x-small", rotation=90, va="top", ha="right", color="grey")
     for k in np.flatnonzero(np.diff(m[:, 2]) != 0) + 1:
         ax.axvline(m[k, 0], color="tab:red" if m[k, 2] == 0 else "tab:green", linewidth=0.8)
