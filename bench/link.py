@@ -40,7 +40,7 @@ from gcs_tools.waypoints import Waypoint  # noqa: E402
 from tests.gcs_helpers import free_port, start_vehicle, stop_vehicle  # noqa: E402
 from tests.impairment import ImpairmentRelay  # noqa: E402
 from tests.test_mavlink_clients import MavProxy  # noqa: E402
-from tests.test_mavlink_receive_budget import flood_pool  # noqa: E402
+from tests.test_mavlink_receive_budget import Flood, flood_pool  # noqa: E402
 
 LOCAL_NED, NAV_WAYPOINT = 1, 16
 N_ITEMS = 50
@@ -190,61 +190,32 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")     # utime + stime
 
 
-def flood(address, pool: list[bytes], stop: threading.Event, sent: list) -> None:
-    """FLOOD_HZ datagrams per wall second to address, in bursts of 50 paced on the wall clock."""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setblocking(False)
-    t0, n = time.monotonic(), 0
-    try:
-        while not stop.is_set():
-            for _ in range(50):
-                try:
-                    s.sendto(pool[n % len(pool)], address)
-                except (BlockingIOError, ConnectionRefusedError):
-                    pass
-                n += 1
-            ahead = n / FLOOD_HZ - (time.monotonic() - t0)
-            if ahead > 0:
-                time.sleep(ahead)
-            try:
-                while True:
-                    s.recv(65535)                    # what the vehicle answers the hostile peer
-            except (BlockingIOError, ConnectionRefusedError):
-                pass
-    finally:
-        sent[0] = n / (time.monotonic() - t0)
-        s.close()
-
-
 def hostile_run(speedup: str, hostile: bool, window_s: float, pool: list[bytes]) -> dict:
     """Simulated s per wall s, vehicle CPU s per simulated s, and the flood's achieved rate, over window_s."""
     clock = SimClock()
     hostile_port = free_port()
-    stop, sent = threading.Event(), [0.0]
+    flood = Flood(("127.0.0.1", hostile_port), hz=FLOOD_HZ, pool=pool) if hostile else None
     with tempfile.TemporaryDirectory() as tmp:
         proc = start_vehicle(Path(tmp) / "store", clock.port, "--no-zenoh", "-w",
                              "--mavlink", f"udpin:127.0.0.1:{hostile_port}", speedup=speedup)
-        sender = None
         try:
             deadline = time.monotonic() + 300
             while clock.sim_s < 2.0:
                 if time.monotonic() > deadline or proc.poll() is not None:
                     raise RuntimeError("the vehicle did not start streaming")
                 time.sleep(0.1)
-            if hostile:
-                sender = threading.Thread(target=flood, args=(("127.0.0.1", hostile_port), pool, stop, sent))
-                sender.start()
+            if flood is not None:
+                flood.start()
             time.sleep(3.0)                                          # settle
             w0, s0, c0 = time.monotonic(), clock.sim_s, cpu_s(proc.pid)
             time.sleep(window_s)
             w1, s1, c1 = time.monotonic(), clock.sim_s, cpu_s(proc.pid)
         finally:
-            stop.set()
-            if sender is not None:
-                sender.join()
+            if flood is not None:
+                flood.stop()
             stop_vehicle(proc)
             clock.close()
-    return {"rate": (s1 - s0) / (w1 - w0), "cpu_per_sim_s": (c1 - c0) / (s1 - s0), "flood_hz": sent[0]}
+    return {"rate": (s1 - s0) / (w1 - w0), "cpu_per_sim_s": (c1 - c0) / (s1 - s0), "flood_hz": flood.rate if flood else 0.0}
 
 
 def hostile_figures(window_s: float) -> list[str]:

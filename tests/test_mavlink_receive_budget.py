@@ -137,12 +137,16 @@ def flood_pool(n: int, seed: int = 16) -> list[bytes]:
 
 
 class Flood:
-    """A hostile peer sending `hz` datagrams per wall second from one socket until stopped."""
+    """A hostile peer sending `hz` datagrams per wall second (of `pool`, default flood_pool(2000)) from one socket,
+    in bursts of 50 paced on the wall clock, reading what the vehicle answers it; from start() to stop() (or as a
+    context manager). sent: datagrams so far; rate: the achieved datagrams per second, once stopped.
+    bench/link.py's hostile peer is this one."""
 
-    def __init__(self, address, hz: float = 10_000):
-        self.pool = flood_pool(2000)
+    def __init__(self, address, hz: float = 10_000, pool: list[bytes] | None = None):
+        self.pool = pool if pool is not None else flood_pool(2000)
         self.address, self.hz = address, hz
         self.sent = 0
+        self.rate = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
@@ -166,14 +170,22 @@ class Flood:
                         s.recv(65535)          # what the vehicle answers it
                 except (BlockingIOError, ConnectionRefusedError):
                     pass
+            self.rate = self.sent / (time.monotonic() - t0)
 
-    def __enter__(self) -> "Flood":
+    def start(self) -> "Flood":
         self._thread.start()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def stop(self) -> None:
         self._stop.set()
-        self._thread.join(5)
+        if self._thread.ident is not None:      # started
+            self._thread.join(5)
+
+    def __enter__(self) -> "Flood":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
 
 
 @pytest.mark.slow
