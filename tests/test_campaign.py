@@ -310,12 +310,16 @@ def test_a_count_metric_gets_a_bar_per_whole_number_and_whole_ticks():
     import numpy as np
 
     from gcs_tools.lab.campaign.report import histogram
-    fig, (counts, floats) = plt.subplots(1, 2)
+    fig, (counts, zeros, floats) = plt.subplots(1, 3)
     histogram(counts, np.array([0.0, 0.0, 1.0, 3.0]))
+    histogram(zeros, np.zeros(48))                    # every run without a failsafe (the walkthrough's campaign)
     histogram(floats, np.linspace(0.1, 0.3, 30))
     fig.canvas.draw()
     centres = [p.get_x() + p.get_width() / 2 for p in counts.patches]
     assert centres == pytest.approx([0, 1, 2, 3]) and [p.get_height() for p in counts.patches] == [2, 1, 0, 1]
-    assert all(t == round(t) for t in counts.get_xticks())
+    for ax in (counts, zeros):
+        ticks = [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
+        assert ticks and all(t == round(t) for t in ticks), ticks
+    assert [p.get_height() for p in zeros.patches] == [48]
     assert len(floats.patches) == 10
     plt.close(fig)

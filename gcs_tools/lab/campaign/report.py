@@ -44,9 +44,14 @@ def histogram(ax, v: np.ndarray) -> None:
     """A metric's histogram on ax: a bar per whole number for a count (failsafes fired: a bar from -0.5 to 0.5 and
     ticks at -0.4 read as fractional failsafes), else up to 30 bins."""
     if np.all(v == np.round(v)):
-        from matplotlib.ticker import MaxNLocator
-        ax.hist(v, bins=np.arange(v.min() - 0.5, v.max() + 1.5), rwidth=0.8)
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        lo, hi = v.min(), v.max()
+        ax.hist(v, bins=np.arange(lo - 0.5, hi + 1.5), rwidth=0.8)
+        ax.set_xlim(lo - 1, hi + 1)
+        if hi - lo <= 10:                   # every whole number (MaxNLocator falls back to fractions on a narrow range)
+            ax.set_xticks(np.arange(lo, hi + 1))
+        else:
+            from matplotlib.ticker import MaxNLocator
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     else:
         ax.hist(v, bins=min(30, max(5, len(v) // 3)))
 
