@@ -113,6 +113,16 @@ def write_tlog_frame(f, msg) -> None:
     f.write(struct.pack(">Q", int(time.time() * 1e6)) + msg.get_msgbuf())
 
 
+class SnapshotSet(set):
+    """pymavlink's set of a udpin link's peers (mavudp.clients): its write() iterates the set, in our heartbeat
+    thread, while its recv() adds each new sender's address, in our reader thread; iterating the live set then
+    raised "Set changed size during iteration" and killed the heartbeat thread (seen with two vehicles on one
+    port). Each iteration here walks a copy, taken in one step under the interpreter lock."""
+
+    def __iter__(self):
+        return iter(list(set.__iter__(self)))
+
+
 def _result_name(result: int) -> str:
     e = M.enums["MAV_RESULT"].get(result)
     return e.name[len("MAV_RESULT_"):] if e else str(result)
@@ -277,6 +287,7 @@ class Connection:
         alive = getattr(conn, "clients_last_alive", None)
         if not getattr(conn, "udp_server", False) or alive is None:
             return
+        conn.clients = SnapshotSet(conn.clients)          # written from two threads (SnapshotSet)
         recv = conn.recv
 
         def recv_noting_source(n=None):
