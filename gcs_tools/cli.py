@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name: str, help: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=help, description=help, formatter_class=conventions.DefaultsHelp)
+        return sub.add_parser(name, help=help, description=help)
 
     s = command("status", "the vehicle's state (once, or --watch until interrupted)")
     s.add_argument("--watch", action="store_true", help="print the state every --interval")
@@ -232,8 +232,6 @@ def run_fault(v: gcs.Vehicle, args) -> dict:
 
 
 def run_mission(v: gcs.Vehicle, args) -> dict:
-    if args.action in ("upload", "download") and not args.file:
-        raise gcs.BadInput(f"usage: mission {args.action} FILE")
     if args.action == "upload":
         return dict(v.mission_upload(waypoints.read(args.file)), file=args.file)
     if args.action == "download":

@@ -89,14 +89,19 @@ def json_requested(argv: list[str] | None) -> bool:
 
 
 def finish(parser: argparse.ArgumentParser, prog: str) -> None:
-    """Add --version and --print-completion, and repeat the global options on every subcommand."""
+    """Add --version and --print-completion, repeat the global options on every subcommand, and show every
+    option's default in its help (DefaultsHelp, where a parser has argparse's plain formatter)."""
     parser.add_argument("--version", action="version", version=version(prog))
     shtab.add_argument_to(parser, ["--print-completion"], help="print a bash or zsh completion script")
     globals_ = [a for a in parser._actions if a.option_strings and a.dest not in ("help", "version")
                 and not isinstance(a, (argparse._VersionAction, argparse._HelpAction))
                 and "--print-completion" not in a.option_strings]
+    if parser.formatter_class is argparse.HelpFormatter:
+        parser.formatter_class = DefaultsHelp
     for sub_action in parser._subparsers._group_actions if parser._subparsers else []:
         for sub in set(sub_action.choices.values()):
+            if sub.formatter_class is argparse.HelpFormatter:
+                sub.formatter_class = DefaultsHelp
             for action in globals_:
                 if any(flag in sub._option_string_actions for flag in action.option_strings):
                     continue              # the subcommand's own option of that name wins (e.g. wait --timeout)

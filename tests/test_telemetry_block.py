@@ -1,5 +1,5 @@
 """The fast twin of the frame encoder (autopilot/telemetry/block.py) and of the per-topic telemetry path
-(sim/sitl/telemetry.py, _publish_block) held equal, byte for byte, to the readable ones: FrameWriter.encode with
+(sim/sitl/telemetry.py, fill_block and publish_block) held equal, byte for byte, to the readable ones: FrameWriter.encode with
 encode_bundle's length prefixes, and _publish_state on a flying vehicle seen by a real bundle subscriber."""
 from __future__ import annotations
 

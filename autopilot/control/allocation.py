@@ -144,7 +144,7 @@ class Allocator:
         scale = np.where(limits > 0.0, limits, np.nan)
         for group in (slice(0, 3), slice(3, 6)):
             known = np.sort(scale[group][np.isfinite(scale[group])])
-            # their median, as np.nanmedian (which imports numpy.ma: 10 ms of rov-vehicle's start)
+            # their median, as np.median would give (it and np.nanmedian import numpy.ma: 10 ms of rov-vehicle's start)
             fill = 0.5 * (known[(known.size - 1) // 2] + known[known.size // 2]) if known.size else 1.0
             scale[group] = np.where(np.isfinite(scale[group]), scale[group], fill)
         priority = np.array([1.0, 1.0, 1.0, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY])

@@ -92,19 +92,18 @@ class ReceiveBudget:
             return OWN
         if now is None:
             now = self.clock()
-        tokens = min(rate, bucket.tokens + rate * (now - bucket.at))
+        tokens = bucket.tokens = min(rate, bucket.tokens + rate * (now - bucket.at))
         bucket.at = now
         if tokens >= 0.5 * rate:
-            bucket.tokens = tokens
             self._refill_standing(now)
             if self.standing >= 1.0:
                 return OWN
         if now != self._shared_at:
             self._refill_shared(now)
         if self.shared >= 1.0:
-            bucket.tokens = tokens
             return SHARED
-        bucket.tokens = max(tokens - 1.0, -DEBT_MAX) if charge_refused else tokens
+        if charge_refused:
+            bucket.tokens = max(tokens - 1.0, -DEBT_MAX)
         return REFUSED
 
     def charge(self, bucket: SourceBucket, frames: int, paid_by: int) -> None:

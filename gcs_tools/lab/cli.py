@@ -83,13 +83,12 @@ def _connect(p: argparse.ArgumentParser) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="rov-lab", description=__doc__.split("\n")[0],
-                                 formatter_class=conventions.DefaultsHelp)
+    ap = argparse.ArgumentParser(prog="rov-lab", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("linearize", help="numerical Jacobian at hover, per-DOF models, controllability", formatter_class=conventions.DefaultsHelp)
+    p = sub.add_parser("linearize", help="numerical Jacobian at hover, per-DOF models, controllability")
     _common(p, "linearize")
     p.add_argument("--depth", type=float, default=5.0, help="hover depth to linearise at [m]")
-    p = sub.add_parser("tune", help="PID tuning on the linear model, verified on the nonlinear plant", formatter_class=conventions.DefaultsHelp)
+    p = sub.add_parser("tune", help="PID tuning on the linear model, verified on the nonlinear plant")
     _common(p, "tune")
     p.add_argument("--rise", type=float, default=None, help="rise-time target [s] (seed: 2)")
     p.add_argument("--settle", type=float, default=None, help="settling-time target [s] (seed: 5)")
@@ -99,7 +98,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--parm", default=None, metavar="FILE",
                    help="output .parm (default OUT/tuned_<vehicle>.parm; the committed params/ file is never "
                         "overwritten unless named here)")
-    p = sub.add_parser("step", help="Table 3, Fig. 8a and Fig. 8b", formatter_class=conventions.DefaultsHelp)
+    p = sub.add_parser("step", help="Table 3, Fig. 8a and Fig. 8b")
     _common(p, "step")
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf",
                    help="what the loops close on: the EKF's estimate or the true state")
@@ -113,7 +112,7 @@ def parser() -> argparse.ArgumentParser:
                    help="with --connect/--in-process: seconds recorded after each step (default 30)")
     p.add_argument("--current", nargs="+", action=_Vector3, default=None, metavar="N,E,D",
                    help="with --in-process: the water current [m/s NED] (rov-vehicle --current)")
-    p = sub.add_parser("sweep", help="Table 4: settling error over many set points", formatter_class=conventions.DefaultsHelp)
+    p = sub.add_parser("sweep", help="Table 4: settling error over many set points")
     _common(p, "sweep")
     p.add_argument("--feedback", choices=("ekf", "truth"), default="ekf",
                    help="what the loops close on: the EKF's estimate or the true state")
@@ -122,8 +121,8 @@ def parser() -> argparse.ArgumentParser:
                    help="a run stops once within +-band %% of its step ...")
     p.add_argument("--tail", type=conventions.positive, default=2.0, help="... for this many seconds")
     _recordings(p)
-    sub.add_parser("campaign", help="many seeded runs from a spec file on Dask (rov-lab campaign -h)", formatter_class=conventions.DefaultsHelp)
-    p = sub.add_parser("helix", help="paper eq. 16 under current, Fig. 9-10", formatter_class=conventions.DefaultsHelp)
+    sub.add_parser("campaign", help="many seeded runs from a spec file on Dask (rov-lab campaign -h)")
+    p = sub.add_parser("helix", help="paper eq. 16 under current, Fig. 9-10")
     _common(p, "helix")
     p.add_argument("--radius", type=conventions.positive, default=10.0, metavar="M", help="helix radius [m]")
     depth = p.add_mutually_exclusive_group()
@@ -139,11 +138,11 @@ def parser() -> argparse.ArgumentParser:
                    help="current [m/s NED] (overrides), as rov-vehicle --current; 'N E D' also accepted")
     _recordings(p)
     _connect(p)
-    p = sub.add_parser("compare", help="runs side by side: tables and overlaid plots (docs/ardupilot.md)", formatter_class=conventions.DefaultsHelp)
+    p = sub.add_parser("compare", help="runs side by side: tables and overlaid plots (docs/ardupilot.md)")
     p.add_argument("runs", nargs="+", help="JSON files of rov-lab step/helix --connect runs")
     p.add_argument("--out", default="lab_reports/compare", help="folder for report.md and the PNG plots")
     p.add_argument("--quiet", action="store_true")
-    p = sub.add_parser("all", help="tune, then step, sweep and helix flying the gains tune wrote, in one report", formatter_class=conventions.DefaultsHelp)
+    p = sub.add_parser("all", help="tune, then step, sweep and helix flying the gains tune wrote, in one report")
     _common(p, "all")
     p.add_argument("--axes", nargs="+", choices=steps.DOFS, default=None, help="sweep only these axes")
     p.add_argument("--turns", type=conventions.positive, default=None, help="helix turns (default: helix's default)")

@@ -31,7 +31,7 @@ from gcs_tools.angles import angle_error, unwrap
 from gcs_tools.lab.metrics import step_info
 from gcs_tools.lab.remote import RemoteVehicle
 from gcs_tools.lab.report import Report, write_json
-from gcs_tools.mcapfile.lab import LabRun, requested, write_requested
+from gcs_tools.mcapfile.lab import DOFS, LabRun, requested, write_requested
 
 DEPTH_M, STEP_S, HOLD_S = 5.0, 30.0, 15.0
 STEPS = {"z": 1.0, "yaw": math.radians(10.0), "x": 1.0}
@@ -74,7 +74,7 @@ def _step_run(runs, dof: str, t, rows, target) -> None:
     """A step's lab run (module docstring) appended to runs (None: not recording)."""
     if runs is not None and len(t):
         reference = np.array(rows[0, :6], dtype=float)
-        reference["x y z roll pitch yaw".split().index(dof)] = target
+        reference[DOFS.index(dof)] = target
         runs.append(LabRun.of(f"step_{dof}", t, rows[:, :6], reference))
 
 

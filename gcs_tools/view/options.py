@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import argparse
 
-from gcs_tools import conventions
-
 
 def _lat_lon(text: str) -> tuple[float, float]:
     try:
@@ -17,8 +15,7 @@ def _lat_lon(text: str) -> tuple[float, float]:
 
 
 def add_parser(sub) -> None:
-    s = sub.add_parser("view", help="live 3-D view and plots of the Zenoh telemetry in Rerun (native or --web)",
-                       formatter_class=conventions.DefaultsHelp)
+    s = sub.add_parser("view", help="live 3-D view and plots of the Zenoh telemetry in Rerun (native or --web)")
     s.add_argument("--sysid", dest="view_sysids", type=int, nargs="+", default=[1], metavar="N",
                    help="vehicles to show, one entity tree each (default 1)")
     s.add_argument("--zenoh", action="append", default=None, metavar="ENDPOINT",

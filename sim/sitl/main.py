@@ -136,11 +136,12 @@ def check_world(args) -> str:
     return ""
 
 
-def warm_up(vehicle_name: str) -> float:
+def warm_up(vehicle_name: str, telemetry: bool = True) -> float:
     """Run every numba kernel a flight uses once, on a scratch vehicle in memory, before the first heartbeat;
     returns the wall seconds it took. The kernels are compiled on first call (cache=True keeps them on disk):
     on a fresh install that is 10-20 s, and done in flight it put the vehicle 13 s behind real time. Warm,
-    it loads them from numba's cache (about 0.1 s)."""
+    it loads them from numba's cache (about 0.1 s). telemetry: also fill and encode one telemetry block (what a
+    recorder makes the vehicle do each tick), which imports zenoh; False under --no-zenoh."""
     from sim.sitl import SimulatedVehicle
     t0 = time.monotonic()
     v = SimulatedVehicle(vehicle=vehicle_name, store=None, eta=[0.0, 0.0, 5.0, 0.0, 0.0, 0.0])
@@ -152,8 +153,9 @@ def warm_up(vehicle_name: str) -> float:
             v.set_mode(mode)
             v.set_pilot(x=0.5, z=0.2)
             v.run(0.1)              # the control law, PIDs and allocation
-        from sim.sitl import telemetry
-        telemetry.warm_up(v)        # what a recorder's bundle makes the vehicle fill at each tick
+        if telemetry:
+            from sim.sitl import telemetry as tele
+            tele.warm_up(v)         # what a recorder's bundle makes the vehicle fill at each tick
     finally:
         v.params.close()
     return time.monotonic() - t0
@@ -233,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     listen = [] if args.no_zenoh else (args.zenoh_listen or [f"tcp/127.0.0.1:{ZENOH_PORT + args.instance}"])
     try:
         if not args.no_warmup:
-            log.debug("kernels warmed in %.2f s", warm_up(args.vehicle))
+            log.debug("kernels warmed in %.2f s", warm_up(args.vehicle, telemetry=not args.no_zenoh))
         vehicle = SimulatedVehicle(vehicle=args.vehicle, seed=args.seed, store=store, current=args.current,
                                    params=args.params, eta=[0, 0, args.depth, 0, 0, 0], param_values=values,
                                    home=(args.home[0], args.home[1], 0.0), wipe=args.wipe,

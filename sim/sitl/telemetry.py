@@ -108,7 +108,7 @@ class VehicleTelemetry:
         self._refresh(t)
         wanted, pub, ap = self._wanted, self.pub, vehicle.autopilot
         if self.fast and wanted.issuperset(_BLOCK_TOPICS):
-            self._publish_block(t, vehicle, ap, pub)
+            pub.publish_block(self.fill_block(vehicle, ap), t)
             if "status" in wanted and pub.due("status", t):
                 self._publish_status(t, ap, pub)
         elif wanted:
@@ -153,10 +153,6 @@ class VehicleTelemetry:
                      if capacity_ah > 0 and math.isfinite(ap.battery.voltage_v) else math.nan)
         pub.publish("status", t, (ap.mode.number, float(ap.armed), ap.system_status, bits,
                                   ap.battery.voltage_v, ap.battery.current_a, remaining))
-
-    def _publish_block(self, t, vehicle, ap, pub) -> None:
-        """The topics of _BLOCK_TOPICS with the values _publish_state gives them, encoded in one call."""
-        pub.publish_block(self.fill_block(vehicle, ap), t)
 
     def fill_block(self, vehicle, ap) -> FrameBlock:
         """The block of _BLOCK_TOPICS with the vehicle's values now, written by one compiled call
