@@ -32,18 +32,22 @@ class Params:
         return (pid.decode("ascii", "replace") if isinstance(pid, bytes) else str(pid)).split("\x00")[0]
 
     def get(self, name: str, timeout: float | None = None) -> float:
-        """A parameter's value (PARAM_REQUEST_READ by name, asked up to 3 times); BadInput if unknown."""
+        """A parameter's value (PARAM_REQUEST_READ by name, asked again every second until the timeout, as set()
+        sends PARAM_SET); BadInput if unknown. ArduPilot answers an unknown name with silence, so only the whole
+        timeout tells one from a lossy link: three tries of a second each were all lost about one time in eight
+        on a link losing 30 % each way, and a known parameter was reported unknown (test_mavlink_lossy)."""
         name = name.upper()
         timeout = self.vehicle._timeout(timeout)
+        deadline = time.monotonic() + timeout
         with self.vehicle._watch("PARAM_VALUE") as w:
-            for _ in range(3):
+            while time.monotonic() < deadline:
                 self.vehicle._send(lambda mav: mav.param_request_read_send(
                     self.vehicle.target_system, self.vehicle.target_component, name.encode("ascii"), -1))
-                msg = w.get(lambda m: self._pname(m) == name, min(1.0, timeout / 3))
+                msg = w.get(lambda m: self._pname(m) == name, max(0.0, min(1.0, deadline - time.monotonic())))
                 if msg is not None:
                     self.types[name] = msg.param_type
                     return float(msg.param_value)
-        raise BadInput(f"unknown parameter {name} (the vehicle did not answer)")
+        raise BadInput(f"unknown parameter {name} (the vehicle did not answer in {timeout:g} s)")
 
     def set(self, name: str, value: float, timeout: float | None = None) -> dict:
         """PARAM_SET, waiting for the PARAM_VALUE echo; Refused if the echo holds another value with the vehicle's
