@@ -129,3 +129,57 @@ def test_publish_many_sends_what_publish_sends_one_by_one():
                {k: (s.sent, s.skipped) for k, s in many.stats.items()}
         with pytest.raises(ValueError, match="unknown telemetry topic"):
             many.publish_many([("sensors/sonar", 1.0, [0.0])])
+
+
+def test_kept_rows_encode_as_each_row_would_alone():
+    """commit() keeps rows and encode_rows() returns each row's entries, equal to FrameWriter's frames of that row's
+    values, time and sequence numbers (rows at both alignments in the buffer, times and seqs wrapping)."""
+    names = [t.name for t in TOPICS if not t.text]
+    block = FrameBlock([(BY_NAME[n], BY_NAME[n].n_values(N_THRUSTERS)) for n in names], capacity=5)
+    rng = np.random.default_rng(21)
+    for rounds in range(3):
+        want = []
+        for r in range(5 - rounds):
+            t = rng.normal(0, 1000)
+            seqs = rng.integers(0, 2**32, len(names))
+            values = {n: rng.normal(0, 100, len(block.view(n))) for n in names}
+            for n in names:
+                block.view(n)[:] = values[n]
+            block.row_seqs[:] = seqs
+            full = block.commit(t)
+            assert full == (r == 4)
+            want.append(encode_bundle([FrameWriter(BY_NAME[n]).encode(t, int(s), values[n].tolist())
+                                       for n, s in zip(names, seqs)])[BUNDLE_HEADER.size:])
+        pieces = block.encode_rows()
+        assert [bytes(p) for p in pieces] == want
+        assert block.count == 0 and block.encode_rows() == []
+
+
+def test_publish_block_keeping_rows_bundles_what_publish_sends_one_by_one():
+    """TelemetryPublisher.publish_block on a bundle-only route keeps the block's rows and encodes them at the put,
+    each in its place among other frames; against publish() per topic on a second publisher: the same bundle bytes,
+    counters and sequence numbers, with the block filling up (capacity 3) and a topic held back by its rate."""
+    from autopilot.telemetry import TelemetryPublisher
+    names = ("truth", "estimate", "thrusters")
+    block = FrameBlock([(BY_NAME[n], BY_NAME[n].n_values(N_THRUSTERS)) for n in names], capacity=3)
+    rng = np.random.default_rng(3)
+    with TelemetryPublisher(1, listen=(_free_endpoint(),)) as one, TelemetryPublisher(1, listen=(_free_endpoint(),)) \
+            as rows:
+        for pub in (one, rows):
+            pub.route(set(), bundle=True)
+        times = [0.02 * k for k in range(20)] + [0.405, 0.41, 0.5, 0.1, 0.12]   # early frames, then a reset
+        for k, t in enumerate(times):
+            values = {n: rng.normal(0, 10, len(block.view(n))).tolist() for n in names}
+            for n in names:
+                block.view(n)[:] = values[n]
+            sent_rows = rows.publish_block(block, t)
+            sent_one = sum(one.publish(n, t, values[n]) for n in names)
+            assert sent_rows == sent_one, k
+            if k % 4 == 0:                                      # a frame of another topic between the ticks
+                for pub in (one, rows):
+                    pub.publish("sensors/leak", t, [float(k)])
+        rows._encode_kept()
+        assert b"".join(one._bundle) == b"".join(rows._bundle) and one._bundle_count == rows._bundle_count
+        assert {k: (s.sent, s.skipped) for k, s in one.stats.items()} == \
+               {k: (s.sent, s.skipped) for k, s in rows.stats.items()}
+        assert [one._channels[n].seq for n in names] == [rows._channels[n].seq for n in names]

@@ -407,7 +407,7 @@ def test_sample_batch_hook_attached_only_while_a_sensor_topic_has_a_subscriber()
     attached only while someone listens to a sensors/ topic; never a per-sample hook, which would make the
     vehicle stop its plant at every sensor sample. The listener then receives the samples."""
     from sim.sitl import SimulatedVehicle
-    from sim.sitl.telemetry import MATCH_REFRESH_S, attach_telemetry
+    from sim.sitl.telemetry import attach_telemetry
     endpoint = free_endpoint()
     v = SimulatedVehicle()
     close = attach_telemetry(v, listen=(endpoint,))
@@ -415,20 +415,24 @@ def test_sample_batch_hook_attached_only_while_a_sensor_topic_has_a_subscriber()
         v.run(2.0)
         assert v.sample_batch_hooks == [] and v.sample_hooks == [] and len(v.control_hooks) == 1   # nobody listens
         listener = start_listener(endpoint, "rov/1/sensors/pressure", 5)
+        attached = []
         try:
-            pub_ready = time.monotonic() + 10.0
-            while not v.sample_batch_hooks and time.monotonic() < pub_ready:
-                v.run(MATCH_REFRESH_S)
-            assert len(v.sample_batch_hooks) == 1 and v.sample_hooks == []
-            deadline = time.monotonic() + 10.0
+            deadline = time.monotonic() + 20.0
             while listener.poll() is None and time.monotonic() < deadline:
-                v.run(0.5)                                          # 20 Hz pressure: 10 samples per run
+                v.run(0.02)           # a tick at a time: it attaches at the tick after zenoh reports the subscriber
+                attached.append(len(v.sample_batch_hooks))
+                assert v.sample_hooks == []
         finally:
-            received = finish_listener(listener)
+            received = finish_listener(listener)     # it leaves after 5 samples (20 Hz: within 0.25 s of attaching)
+        assert 1 in attached and set(attached) <= {0, 1}
         assert len(received) >= 5 and all(r["key"] == "rov/1/sensors/pressure" for r in received)
         assert all(r["time_s"] > 2.0 for r in received)
         times = [r["time_s"] for r in received]
         assert times == sorted(times) and len(set(times)) == len(times)     # each sample once, in time order
+        deadline = time.monotonic() + 20.0
+        while v.sample_batch_hooks and time.monotonic() < deadline:
+            v.run(0.02)                                           # the listener has gone: the hook comes off
+        assert v.sample_batch_hooks == [] and v.sample_hooks == []
     finally:
         close()
     assert v.sample_batch_hooks == [] and v.sample_hooks == [] and v.control_hooks == []
@@ -484,7 +488,7 @@ def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_bundle_period():
     topic, and the frames in it are the topics' own, every sequence number in order."""
     from autopilot.telemetry.publisher import BUNDLE_MAX_S, BUNDLE_PERIOD_S
     from sim.sitl import SimulatedVehicle
-    from sim.sitl.telemetry import MATCH_REFRESH_S, attach_telemetry
+    from sim.sitl.telemetry import attach_telemetry
     endpoint = free_endpoint()
     v = SimulatedVehicle()
     close = attach_telemetry(v, listen=(endpoint,))
@@ -495,7 +499,7 @@ def test_a_bundle_subscriber_gets_every_topic_in_one_put_per_bundle_period():
         deadline = time.monotonic() + 20.0
         while not pub.bundle_has_subscribers() and time.monotonic() < deadline:
             time.sleep(0.05)
-        v.run(2 * MATCH_REFRESH_S)                          # the vehicle notices the bundle subscriber
+        v.run(1.0)                                          # the vehicle notices the bundle subscriber
         puts0, bundles0, frames0 = pub.puts, pub.bundles_sent, sum(st.sent for st in pub.stats.values())
         v.run(4.0)                                          # 200 ticks
         puts, bundles = pub.puts - puts0, pub.bundles_sent - bundles0

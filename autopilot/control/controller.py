@@ -160,15 +160,16 @@ class Controller:
     @property
     def output_arrays(self) -> tuple:
         """What `outputs` is computed from, for a compiled reader (the vehicle's telemetry, sim/sitl/_tick_fill.py):
-        (target (6), error (6), ff (6), the PIDs' state rows (6, N_STATE), m (6): the wrench scale of the active loops,
-        nan elsewhere), float64. The first four are the controller's own arrays: read them, never write."""
-        return (self._target, self._error, self._ff, self._rows[self.structure][1],
-                np.where(self._active, self._M_array, np.nan))
+        (target (6), error (6), ff (6), the PIDs' state rows (6, N_STATE), float64; active (6, bool): the loops that
+        ran; M (6): each loop's wrench scale). m = M where active, nan elsewhere, scales the outputs. They are the
+        controller's own arrays: read them, never write."""
+        return self._target, self._error, self._ff, self._rows[self.structure][1], self._active, self._M_array
 
     @property
     def outputs(self) -> ControlOutputs:
         """Per-DOF telemetry of the last update (built on demand, off the hot path); nan where a loop is idle."""
-        target, error, ff, states, m = self.output_arrays
+        target, error, ff, states, active, M = self.output_arrays
+        m = np.where(active, M, np.nan)
         rows = np.empty((7, 6))                          # one fresh array, handed out as its rows
         rows[0] = target
         np.multiply(m / m, error, out=rows[1])

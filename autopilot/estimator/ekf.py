@@ -419,6 +419,12 @@ class Estimator(MeasurementFusion):
         return {k: g.innovation for k, g in self._gates.items()}
 
     @property
+    def innovation_values(self) -> tuple:
+        """innovations' values back to back: dvl (3), position (2), depth, mag (the telemetry's innovations topic)."""
+        g = self._gates
+        return g["dvl"].innovation + g["position"].innovation + g["depth"].innovation + g["mag"].innovation
+
+    @property
     def rejected(self) -> dict[str, int]:
         return {k: g.rejected for k, g in self._gates.items()}
 

@@ -21,10 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
 import zenoh
 
 from .block import FrameBlock
 from .encoding import BUNDLE_LENGTH, FrameWriter, bundle_header
+from .rate_limit import RATE_SLACK, advance_all, advanced, held
 from .topics import BY_NAME, TOPICS, bundle_key, key, topic as lookup
 
 log = logging.getLogger(__name__)
@@ -40,7 +42,7 @@ BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (
 # cost the vehicle at max.)
 BUNDLE_MIN_WALL_S = 0.02
 BUNDLE_MAX_S = 1.0
-_RATE_SLACK = 1e-3  # fraction of a period: samples due "at" the period boundary are not lost to rounding
+BLOCK_ROWS = 64     # ticks a block keeps for the bundle before it encodes them (50 in a BUNDLE_MAX_S at 50 Hz)
 
 
 class TelemetryError(OSError):
@@ -58,7 +60,7 @@ class TopicStats:
 
 class _Channel:
     """One topic's publisher, encoder and rate-limit state (next_due and last time on simulated time)."""
-    __slots__ = ("key", "publisher", "writer", "period", "next_due", "last_t", "seq", "stats", "direct")
+    __slots__ = ("key", "publisher", "writer", "period", "next_due", "last_t", "seq", "stats", "direct", "group")
 
     def __init__(self, key: str, publisher, writer: FrameWriter, rate_hz: float):
         self.key = key
@@ -70,6 +72,54 @@ class _Channel:
         self.seq = 0
         self.stats = TopicStats()
         self.direct = True          # put on its own key (route(): False while only the bundle wants it)
+        self.group: _Group | None = None    # the group holding its schedule while a block's rows are kept
+
+
+class _Group:
+    """The channels of a FrameBlock's topics while the block keeps their rows for the bundle (publish_block): their
+    schedules and sequence numbers in arrays for rate_limit.advance_all, loaded from the channels at the first kept
+    row and stored back when the rows are encoded (TelemetryPublisher._encode_kept). slots: where each kept row's
+    entries go in the bundle."""
+    __slots__ = ("block", "channels", "keep", "period", "next_due", "last_t", "seq", "slots", "loaded")
+
+    def __init__(self, block: FrameBlock, channels: tuple[_Channel, ...]):
+        self.block = block
+        self.channels = channels
+        self.keep = False           # only the bundle wants these topics: keep the rows (route() sets it)
+        self.period = np.array([ch.period for ch in channels], np.float64)
+        self.next_due = np.empty(len(channels), np.float64)
+        self.last_t = np.empty(len(channels), np.float64)
+        self.seq = np.empty(len(channels), np.int64)
+        self.slots: list[int] = []
+        self.loaded = False
+
+    def load(self) -> None:
+        for k, ch in enumerate(self.channels):
+            self.next_due[k], self.last_t[k], self.seq[k] = ch.next_due, ch.last_t, ch.seq
+            ch.group = self
+        self.loaded = True
+
+    def store(self) -> None:
+        """The arrays back into the channels, each counted sent once per kept row."""
+        rows = len(self.slots)
+        for ch, next_due, last_t, seq in zip(self.channels, self.next_due.tolist(), self.last_t.tolist(),
+                                             self.seq.tolist()):
+            ch.next_due, ch.last_t, ch.seq, ch.group = next_due, last_t, seq, None
+            ch.stats.sent += rows
+        self.slots = []
+        self.loaded = False
+
+
+def _on_matching(name: str, matched: dict[str, bool], changes: list[int]) -> zenoh.handlers.Callback:
+    """A matching listener's handler: the status it reports (whether topic `name` has subscribers now) into matched,
+    and one more change counted. The status is taken from the report: asking the publisher's matching_status at once
+    can still give the old one. It runs on zenoh's own thread (indirect=False: no Python thread per listener, which
+    would keep the interpreter from exiting), and holds the dict and list, not the publisher, so that zenoh does not
+    keep the publisher alive."""
+    def on_change(status) -> None:
+        matched[name] = status.matching
+        changes[0] += 1
+    return zenoh.handlers.Callback(on_change, indirect=False)
 
 
 def _endpoints(name: str, value) -> list[str]:
@@ -135,7 +185,7 @@ class TelemetryPublisher:
         self.enabled = bool(enabled)
         self._session = None
         self._channels: dict[str, _Channel] = {}
-        self._groups: dict[tuple[str, ...], tuple[_Channel, ...]] = {}   # publish_block's channels per block
+        self._groups: dict[FrameBlock, _Group] = {}  # publish_block's channels per block
         self._bundle_pub = None
         self._bundle: list[bytes] | None = None     # length-prefixed frames waiting for flush() while bundling
         self._bundle_count = 0                      # frames in it
@@ -146,6 +196,9 @@ class TelemetryPublisher:
         self._bundle_wall = -math.inf               # clock() at the last bundle put
         self.bundles_sent = 0
         self.puts = 0            # zenoh puts so far (a frame on its key or a bundle): what a subscriber costs
+        self._matching = [0]     # changes of any publisher's matching status so far (zenoh's listeners count them)
+        self._matched: dict[str, bool] = {}     # topic name ("" the bundle) -> has subscribers, as last reported
+        self._listeners = []
         if not self.enabled:
             return
         config = build_config(listen, connect, config_file)
@@ -161,6 +214,9 @@ class TelemetryPublisher:
                 self._channels[t.name] = _Channel(k, pub, FrameWriter(t), t.rate_hz)
             self._bundle_pub = self._session.declare_publisher(bundle_key(sysid),
                                                                congestion_control=zenoh.CongestionControl.DROP)
+            for name, pub in (*((name, ch.publisher) for name, ch in self._channels.items()), ("", self._bundle_pub)):
+                self._listeners.append(pub.declare_matching_listener(_on_matching(name, self._matched, self._matching)))
+                self._matched.setdefault(name, pub.matching_status.matching)    # unless a listener has said already
         except Exception:
             self.close()
             raise
@@ -181,6 +237,8 @@ class TelemetryPublisher:
             if topic not in BY_NAME:
                 lookup(topic)  # raises the ValueError that names the known topics
             return False  # disabled or closed
+        if ch.group is not None:
+            self._encode_kept()         # its schedule is in a block's group: back into the channel first
         if self._skip(ch, time_s):
             return False
         if ch.writer.topic.text:
@@ -204,7 +262,9 @@ class TelemetryPublisher:
                 if name not in BY_NAME:
                     lookup(name)        # raises the ValueError that names the known topics
                 continue                # disabled or closed
-            if ch.period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * ch.period:
+            if ch.group is not None:
+                self._encode_kept()
+            if ch.period and ch.last_t <= time_s < ch.next_due - RATE_SLACK * ch.period:
                 ch.stats.skipped += 1   # _skip (_held inline)
                 continue
             payload = ch.writer.encode(time_s, ch.seq, values)
@@ -222,23 +282,40 @@ class TelemetryPublisher:
 
     def publish_block(self, block: FrameBlock, time_s: float) -> int:
         """Send the frames of block's topics at simulated time_s [s], each as publish() would (rate limit, sequence,
-        own key and bundle); the caller has written their values into the block. The frames are encoded together
-        (FrameBlock.encode) when every topic is due, as at every control tick; otherwise the due ones are encoded
-        one by one from the block's values. Returns the number of frames sent."""
-        channels = self._groups.get(block.names)
-        if channels is None:
+        own key and bundle); the caller has written their values into the block's row being filled.
+
+        When only the bundle wants them (route) and every topic is due, as at every control tick beside a recorder,
+        the block keeps the row (its rate limits and sequence numbers moved on by one compiled call,
+        rate_limit.advance_all) and all its kept rows are encoded together when the bundle is put, each in its place
+        among the bundle's frames. Else the frames are encoded now, together (FrameBlock.encode) when every topic is
+        due, one by one otherwise. Returns the number of frames sent."""
+        group = self._groups.get(block)
+        if group is None:
             channels = [self._channels.get(name) for name in block.names]
             if None in channels:
                 for name in block.names:
                     lookup(name)        # an unknown topic raises; a known one means disabled or closed
                 return 0
-            self._groups[block.names] = channels = tuple(channels)
+            self._groups[block] = group = _Group(block, tuple(channels))
+            group.keep = self._bundle is not None and not any(ch.direct for ch in channels)
+        channels, bundle = group.channels, self._bundle
+        if group.keep:
+            if not group.loaded:
+                group.load()
+            if advance_all(time_s, group.period, group.next_due, group.last_t, group.seq, block.row_seqs):
+                group.slots.append(len(bundle))
+                bundle.append(b"")      # its place; _encode_kept puts the row's entries there
+                self._bundle_count += len(channels)
+                if block.commit(time_s):
+                    self._encode_kept()
+                return len(channels)
+        if group.loaded:
+            self._encode_kept()
         for ch in channels:             # _held without the call: is any topic held back by its rate limit?
             period = ch.period
-            if period and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * period:
+            if period and ch.last_t <= time_s < ch.next_due - RATE_SLACK * period:
                 return sum(self.publish(name, time_s, block.view(name)) for name in block.names)
         entries = block.encode(time_s, [ch.seq for ch in channels])
-        bundle = self._bundle
         if bundle is not None:
             bundle.append(entries)
             self._bundle_count += len(channels)
@@ -256,12 +333,23 @@ class TelemetryPublisher:
                 sent += self._send(ch, time_s, block.frame(k))
         return sent
 
+    def _encode_kept(self) -> None:
+        """Every block's kept rows encoded into their places in the bundle, and their channels' schedules stored
+        back (before a put, a change of route, anything else publishing those topics, or counting)."""
+        bundle = self._bundle
+        for group in self._groups.values():
+            if group.loaded:
+                pieces = group.block.encode_rows()
+                if bundle is not None:
+                    for at, piece in zip(group.slots, pieces):
+                        bundle[at] = piece
+                group.store()
+
     @staticmethod
     def _held(ch: _Channel, time_s: float) -> bool:
-        """Whether the topic's rate limit holds back a frame at time_s: before its next due time, and not earlier
-        than its last frame (time going backwards is a reset, which sends at once). publish_many and
+        """Whether the topic's rate limit holds back a frame at time_s (rate_limit.held). publish_many and
         publish_block test the same inline, in their loops."""
-        return bool(ch.period) and ch.last_t <= time_s < ch.next_due - _RATE_SLACK * ch.period
+        return held(ch.period, ch.last_t, ch.next_due, time_s)
 
     @staticmethod
     def _skip(ch: _Channel, time_s: float) -> bool:
@@ -273,11 +361,8 @@ class TelemetryPublisher:
 
     @staticmethod
     def _advance(ch: _Channel, time_s: float) -> None:
-        """A frame at time_s was encoded: the topic's schedule moves on."""
-        # Keep the average rate when samples come faster than it, restart the schedule after a gap
-        # or when time goes backwards (a reset of the simulation).
-        due = ch.next_due + ch.period
-        ch.next_due = due if ch.last_t <= time_s < due else time_s + ch.period
+        """A frame at time_s was encoded: the topic's schedule moves on (rate_limit.advanced)."""
+        ch.next_due = advanced(ch.period, ch.last_t, ch.next_due, time_s)
         ch.last_t = time_s
 
     def _send(self, ch: _Channel, time_s: float, payload: bytes) -> bool:
@@ -304,6 +389,8 @@ class TelemetryPublisher:
         """Whether publish(topic, time_s, ...) would send a frame now (the rate limit; nothing counted or changed),
         so a caller can skip assembling the values of a frame that would be held back."""
         ch = self._channels.get(topic)
+        if ch is not None and ch.group is not None:
+            self._encode_kept()
         return ch is not None and not self._held(ch, time_s)
 
     def publish_event(self, time_s: float, severity: int, text: str) -> bool:
@@ -317,9 +404,13 @@ class TelemetryPublisher:
     def route(self, direct, bundle: bool) -> None:
         """Where frames go from now on: on their own key for the topics in `direct` (events always), and, with
         bundle, also collected into bundles that flush() puts (one per bundle_period_s of simulated time at most,
-        fewer when bundle_min_wall_s holds them back; see flush). The vehicle asks its subscribers every 0.5 s."""
+        fewer when bundle_min_wall_s holds them back; see flush). The vehicle asks again when zenoh says its
+        subscribers changed (matching_changes)."""
+        self._encode_kept()
         for name, ch in self._channels.items():
             ch.direct = name in direct or name == "events" or not bundle
+        for group in self._groups.values():
+            group.keep = bundle and not any(ch.direct for ch in group.channels)
         if bundle and self._bundle is None:
             self._bundle, self._bundle_count, self._bundle_t0 = [], 0, math.nan
         elif not bundle:
@@ -342,10 +433,11 @@ class TelemetryPublisher:
                     return False
             elif t0 <= time_s:                      # (time went backwards: a reset, put at once)
                 gathered = time_s - t0
-                if gathered < period * (1.0 - _RATE_SLACK) or (
-                        gathered < BUNDLE_MAX_S * (1.0 - _RATE_SLACK)
+                if gathered < period * (1.0 - RATE_SLACK) or (
+                        gathered < BUNDLE_MAX_S * (1.0 - RATE_SLACK)
                         and self._clock() - self._bundle_wall < self.bundle_min_wall_s):
                     return False
+        self._encode_kept()
         count, self._bundle, self._bundle_count = self._bundle_count, [], 0
         self._bundle_t0 = math.nan if time_s is None else time_s       # the next bundle's period starts here
         self.puts += 1
@@ -358,8 +450,14 @@ class TelemetryPublisher:
         self.bundles_sent += 1
         return True
 
+    @property
+    def matching_changes(self) -> int:
+        """How many times some topic's (or the bundle's) subscribers came or went so far, as zenoh's matching
+        listeners report it: a caller asks has_subscribers again only when this has moved."""
+        return self._matching[0]
+
     def bundle_has_subscribers(self) -> bool:
-        return self._bundle_pub is not None and self._bundle_pub.matching_status.matching
+        return self._bundle_pub is not None and self._matched[""]
 
     # -- inspection --------------------------------------------------------------------------------
 
@@ -368,13 +466,15 @@ class TelemetryPublisher:
         return key(self.sysid, topic)
 
     def has_subscribers(self, topic: str) -> bool:
-        """True when some zenoh subscriber matches this topic's key (lets tools and tests wait for one)."""
-        ch = self._channels.get(lookup(topic).name)
-        return ch is not None and ch.publisher.matching_status.matching
+        """True when some zenoh subscriber matches this topic's key, as zenoh's matching listener last said (lets
+        tools and tests wait for one)."""
+        name = lookup(topic).name
+        return name in self._channels and self._matched[name]
 
     @property
     def stats(self) -> dict[str, TopicStats]:
         """Counters per topic name."""
+        self._encode_kept()
         return {name: ch.stats for name, ch in self._channels.items()}
 
     @property
@@ -386,11 +486,18 @@ class TelemetryPublisher:
     def close(self) -> None:
         """Undeclare every publisher and close the session; safe to call twice."""
         session, self._session = self._session, None
-        channels, self._channels, self._groups = self._channels, {}, {}
         if session is None:
+            self._channels, self._groups = {}, {}
             return
         atexit.unregister(self._atexit)
-        self.flush()
+        self.flush()                                     # (the blocks' kept rows with it)
+        channels, self._channels, self._groups = self._channels, {}, {}
+        listeners, self._listeners = self._listeners, []
+        for listener in listeners:
+            try:
+                listener.undeclare()
+            except Exception as e:
+                log.warning("undeclaring a zenoh matching listener: %s", e)
         bundle, self._bundle_pub = self._bundle_pub, None
         if bundle is not None:
             try:

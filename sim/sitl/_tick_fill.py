@@ -9,7 +9,7 @@ tests/test_telemetry_block.py can hold the bundles of the two paths equal byte f
 
 Layout: OFFSETS, the first index in the block's `values` of each topic of _BLOCK_TOPICS (sim/sitl/telemetry.py, which
 checks them against the block): truth, estimate, innovations, control/x .. control/yaw, control/tau, thrusters;
-fields as docs/telemetry.md. Every argument is a float64 array (compiled/: the kernel is built ahead of time from
+fields as docs/telemetry.md. Every argument but one is a float64 array (compiled/: the kernel is built ahead of time from
 the vehicle's warm-up, sim/sitl/main.py, with the types it passes).
 """
 from __future__ import annotations
@@ -26,15 +26,15 @@ OFFSETS = (TRUTH_AT, ESTIMATE_AT, INNOVATIONS_AT, *(CONTROL_AT + 8 * k for k in 
 
 
 @njit(cache=True)
-def fill_tick(values, tv, pos, euler, quat, vel_ned, omega, biases, std, scalars, innovations,
-              target, error, ff, pid_states, m, tau, delivered, u) -> None:
-    """values (the block's, laid out as OFFSETS) <- every topic's values; all arguments float64 arrays.
+def fill_tick(values, tv, pos, euler, quat, vel_ned, omega, biases, std, scalars,
+              target, error, ff, pid_states, active, M, tau, delivered, u) -> None:
+    """values (the block's, laid out as OFFSETS) <- every topic's values; all arguments float64 arrays but active.
 
     tv: the plant's truth vector (sim/truth.py); pos, euler, quat, vel_ned, omega, biases, std: the Estimate's
     (position_ned, euler, quaternion, velocity_ned, omega_body, biases, std); scalars: its four test ratios
-    (velocity, position, height, mag) and the flags bit mask; innovations: dvl (3), position (2), depth, mag; target, error, ff,
-    pid_states, m: Controller.output_arrays; tau: the wrench asked for, delivered: the allocator's;
-    u: the thruster commands.
+    (velocity, position, height, mag), its four flags in ESTIMATE_FLAGS' order (1.0 or 0.0), then the EKF's
+    innovations: dvl (3), position (2), depth, mag; target, error, ff, pid_states, active (bool), M:
+    Controller.output_arrays; tau: the wrench asked for, delivered: the allocator's; u: the thruster commands.
     """
     a = TRUTH_AT
     for k in range(6):
@@ -53,11 +53,17 @@ def fill_tick(values, tv, pos, euler, quat, vel_ned, omega, biases, std, scalars
         values[a + 12 + k] = biases[k]
     for k in range(9):
         values[a + 18 + k] = std[k]
-    for k in range(5):
+    flags = 0
+    for k in range(4):
         values[a + 27 + k] = scalars[k]
+        if scalars[4 + k] != 0.0:
+            flags += 1 << k                              # _estimate_flags
+    values[a + 31] = flags
     for k in range(7):
-        values[INNOVATIONS_AT + k] = innovations[k]
+        values[INNOVATIONS_AT + k] = scalars[8 + k]
+    m = np.empty(6)
     for k in range(6):                                   # control/<dof>: Controller.outputs' arithmetic
+        m[k] = M[k] if active[k] else np.nan             # (its np.where)
         a = CONTROL_AT + 8 * k
         values[a] = target[k]
         values[a + 1] = pos[k] if k < 3 else euler[k - 3]

@@ -4,8 +4,8 @@ This is bridge code: it is the one place that sees both the plant's truth and th
 so it lives beside sim/sitl/vehicle.py. The publisher rate-limits each topic on simulated time.
 
 A topic nobody subscribes to is not even assembled: which topics have subscribers is asked of zenoh
-every MATCH_REFRESH_S of simulated time, so a new subscriber starts receiving within that (events are
-always published). The per-tick topics are filled by a control hook (at the tick, before the plant moves:
+again when its matching listeners say they changed (TelemetryPublisher.matching_changes), so a new subscriber
+starts receiving at the next control tick (events are always published). The per-tick topics are filled by a control hook (at the tick, before the plant moves:
 truth and estimate of the same instant, and no extra plant call). The sensor topics are filled by a sample
 *batch* hook (SimulatedVehicle.sample_batch_hooks), attached only while some sensor topic has a subscriber:
 it gets the samples of the steps up to each tick together, so a sensor subscriber does not make the plant
@@ -24,20 +24,21 @@ of ~18 per tick is what makes recording every topic nearly free for the vehicle.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from autopilot import hal
 from autopilot.telemetry.block import FrameBlock
-from autopilot.telemetry.publisher import TelemetryPublisher
+from autopilot.telemetry.publisher import BLOCK_ROWS, TelemetryPublisher
+from autopilot.telemetry.rate_limit import advance_all
 from autopilot.telemetry.topics import BY_NAME, DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
 from sim.sitl._tick_fill import OFFSETS, fill_tick
 from sim.truth import THRUST
 
 # Failsafe names of autopilot/failsafe.py for each status.failsafe bit of the telemetry schema.
 _FAILSAFE_SOURCES = {"gcs": "gcs", "ekf": "ekf", "depth_sensor": "depth", "leak": "leak", "battery": "battery"}
-MATCH_REFRESH_S = 0.5
 _TICK_TOPICS = ("truth", "estimate", "innovations", *(f"control/{dof}" for dof in DOFS), "control/tau", "thrusters",
                 "status")
 _CONTROL_TOPICS = tuple(f"control/{dof}" for dof in DOFS)
@@ -53,15 +54,12 @@ _SENSOR_TOPICS = {hal.ImuSample: ("sensors/imu", lambda s: (*s.gyro.tolist(), *s
 _SENSOR_TOPIC_NAMES = frozenset(topic for topic, _ in _SENSOR_TOPICS.values())
 
 
+_flags_of = operator.attrgetter(*ESTIMATE_FLAGS)
+
+
 def _estimate_flags(est) -> int:
     """The estimate topic's flags field: bit i set where ESTIMATE_FLAGS[i] holds (docs/telemetry.md)."""
-    return sum(1 << i for i, name in enumerate(ESTIMATE_FLAGS) if getattr(est, name))
-
-
-def _innovations(ap) -> tuple:
-    """The innovations topic's values: the EKF's last DVL, position, depth and magnetometer innovations."""
-    inn = ap.estimator.innovations
-    return (*inn["dvl"], *inn["position"], *inn["depth"], *inn["mag"])
+    return sum(1 << i for i, on in enumerate(_flags_of(est)) if on)
 
 
 class VehicleTelemetry:
@@ -72,27 +70,26 @@ class VehicleTelemetry:
         self.pub = publisher
         self._event_cursor = 0
         self._wanted: set[str] = set()
-        self._wanted_until = -math.inf
+        self._matching_seen = -1          # publisher.matching_changes when the subscribers were last asked
         self.fast = True            # False: always the readable per-topic path (the test's reference)
         self._block: FrameBlock | None = None
 
-    def _refresh(self, t: float) -> None:
-        """Which topics have a subscriber now (asked of zenoh at most every MATCH_REFRESH_S), and the sample
-        batch hook attached only while a sensor topic has one."""
-        if not self._wanted_until - MATCH_REFRESH_S <= t < self._wanted_until:
-            has = self.pub.has_subscribers
-            direct = {name for name in (*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES) if has(name)}
-            bundle = self.pub.bundle_has_subscribers()
-            self.pub.route(direct, bundle)
-            self._wanted = {*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES} if bundle else direct
-            self._wanted_until = t + MATCH_REFRESH_S
-            hooks = self.vehicle.sample_batch_hooks
-            attached = self.on_samples in hooks
-            wanted = not self._wanted.isdisjoint(_SENSOR_TOPIC_NAMES)
-            if wanted and not attached:
-                hooks.append(self.on_samples)
-            elif attached and not wanted:
-                hooks.remove(self.on_samples)
+    def _refresh(self) -> None:
+        """Which topics have a subscriber now (on_tick asks when zenoh says they changed), and the sample batch
+        hook attached only while a sensor topic has one."""
+        self._matching_seen = self.pub.matching_changes    # (first: a change while asking is seen at the next tick)
+        has = self.pub.has_subscribers
+        direct = {name for name in (*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES) if has(name)}
+        bundle = self.pub.bundle_has_subscribers()
+        self.pub.route(direct, bundle)
+        self._wanted = {*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES} if bundle else direct
+        hooks = self.vehicle.sample_batch_hooks
+        attached = self.on_samples in hooks
+        wanted = not self._wanted.isdisjoint(_SENSOR_TOPIC_NAMES)
+        if wanted and not attached:
+            hooks.append(self.on_samples)
+        elif attached and not wanted:
+            hooks.remove(self.on_samples)
 
     def on_samples(self, vehicle, samples) -> None:
         """The HAL samples delivered since the last batch, each on its topic at its own time."""
@@ -104,9 +101,10 @@ class VehicleTelemetry:
         self.pub.publish_many(frames)
 
     def on_tick(self, vehicle) -> None:
-        t = vehicle.time_s
-        self._refresh(t)
-        wanted, pub, ap = self._wanted, self.pub, vehicle.autopilot
+        t, pub = vehicle.time_s, self.pub
+        if pub.matching_changes != self._matching_seen:
+            self._refresh()
+        wanted, ap = self._wanted, vehicle.autopilot
         if self.fast and wanted.issuperset(_BLOCK_TOPICS):
             pub.publish_block(self.fill_block(vehicle, ap), t)
             if "status" in wanted and pub.due("status", t):
@@ -131,7 +129,7 @@ class VehicleTelemetry:
                                         est.position_test_ratio, est.height_test_ratio, est.mag_test_ratio,
                                         _estimate_flags(est)))
         if "innovations" in wanted:
-            pub.publish("innovations", t, _innovations(ap))
+            pub.publish("innovations", t, ap.estimator.innovation_values)
         if not wanted.isdisjoint(_CONTROL_TOPICS):
             out = ap.controller.outputs
             rows = zip(out.target.tolist(), eta, out.error.tolist(), out.p.tolist(), out.i.tolist(), out.d.tolist(),
@@ -161,15 +159,15 @@ class VehicleTelemetry:
         tv = vehicle.plant.truth_vector()
         if block is None:
             n = (len(tv) - THRUST) // 2
-            block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS])
+            block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS], BLOCK_ROWS)
             if tuple(block.offset(name) for name in _BLOCK_TOPICS) != OFFSETS:
                 raise RuntimeError("sim/sitl/_tick_fill.py's OFFSETS do not match the telemetry topics")
             self._block = block
         est = ap.estimate
-        fill_tick(block.values, tv, est.position_ned, est.euler, est.quaternion, est.velocity_ned, est.omega_body, est.biases,
-                  est.std, np.array((est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
-                                     est.mag_test_ratio, _estimate_flags(est)), np.float64),
-                  np.array(_innovations(ap), np.float64),
+        fill_tick(block.values, tv, est.position_ned, est.euler, est.quaternion, est.velocity_ned, est.omega_body,
+                  est.biases, est.std, np.array((est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
+                                                 est.mag_test_ratio, *_flags_of(est), *ap.estimator.innovation_values),
+                                                np.float64),
                   *ap.controller.output_arrays, ap.tau, ap.allocator.delivered, ap.last_command.u)
         return block
 
@@ -197,7 +195,13 @@ def attach_telemetry(vehicle, listen: Sequence[str] = ("tcp/127.0.0.1:7447",), c
 
 
 def warm_up(vehicle) -> None:
-    """Fill and encode one block of the vehicle's present tick, without a publisher: the compiled fill's first call
-    (sim/sitl/main.py's warm-up, from which compiled/ builds the kernels ahead of time)."""
+    """Fill one block of the vehicle's present tick and encode it, then keep it as a row the way a bundle does and
+    encode that, without a publisher: the compiled kernels' first calls (sim/sitl/main.py's warm-up, from which
+    compiled/ builds them ahead of time)."""
     block = VehicleTelemetry(vehicle, TelemetryPublisher(1, enabled=False)).fill_block(vehicle, vehicle.autopilot)
-    block.encode(vehicle.time_s, [0] * len(block.names))
+    t, n = vehicle.time_s, len(block.names)
+    block.encode(t, [0] * n)
+    advance_all(t, np.full(n, 0.02), np.full(n, -math.inf), np.full(n, -math.inf), np.zeros(n, np.int64),
+                block.row_seqs)
+    block.commit(t)
+    block.encode_rows()
