@@ -42,7 +42,7 @@ BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (
 # cost the vehicle at max.)
 BUNDLE_MIN_WALL_S = 0.02
 BUNDLE_MAX_S = 1.0
-BLOCK_ROWS = 64     # ticks a block keeps for the bundle before it encodes them (50 in a BUNDLE_MAX_S at 50 Hz)
+KEPT_ROWS = 64     # ticks a block keeps for the bundle before it encodes them (50 in a BUNDLE_MAX_S at 50 Hz)
 
 
 class TelemetryError(OSError):
@@ -60,7 +60,8 @@ class TopicStats:
 
 class _Channel:
     """One topic's publisher, encoder and rate-limit state (next_due and last time on simulated time)."""
-    __slots__ = ("key", "publisher", "writer", "period", "next_due", "last_t", "seq", "stats", "direct", "group")
+    __slots__ = ("key", "publisher", "writer", "period", "next_due", "last_t", "seq", "stats", "direct", "group",
+                 "length", "prefix")
 
     def __init__(self, key: str, publisher, writer: FrameWriter, rate_hz: float):
         self.key = key
@@ -73,6 +74,7 @@ class _Channel:
         self.stats = TopicStats()
         self.direct = True          # put on its own key (route(): False while only the bundle wants it)
         self.group: _Group | None = None    # the group holding its schedule while a block's rows are kept
+        self.length, self.prefix = 0, BUNDLE_LENGTH.pack(0)     # its last frame's length, packed (bundle entries)
 
 
 class _Group:
@@ -264,13 +266,19 @@ class TelemetryPublisher:
                 continue                # disabled or closed
             if ch.group is not None:
                 self._encode_kept()
-            if ch.period and ch.last_t <= time_s < ch.next_due - RATE_SLACK * ch.period:
+            period, last_t = ch.period, ch.last_t
+            if period and last_t <= time_s < ch.next_due - RATE_SLACK * period:
                 ch.stats.skipped += 1   # _skip (_held inline)
                 continue
             payload = ch.writer.encode(time_s, ch.seq, values)
-            self._advance(ch, time_s)
+            due = ch.next_due + period  # _advance inline
+            ch.next_due = due if last_t <= time_s < due else time_s + period
+            ch.last_t = time_s
             if bundle is not None:
-                bundle += (BUNDLE_LENGTH.pack(len(payload)), payload)
+                size = len(payload)
+                if size != ch.length:   # (a topic's frames have one length but for variable-length topics)
+                    ch.length, ch.prefix = size, BUNDLE_LENGTH.pack(size)
+                bundle += (ch.prefix, payload)
                 self._bundle_count += 1
                 if not ch.direct:       # _send's bundle-only case
                     ch.seq = (ch.seq + 1) & 0xFFFFFFFF

@@ -31,7 +31,7 @@ import numpy as np
 
 from autopilot import hal
 from autopilot.telemetry.block import FrameBlock
-from autopilot.telemetry.publisher import BLOCK_ROWS, TelemetryPublisher
+from autopilot.telemetry.publisher import KEPT_ROWS, TelemetryPublisher
 from autopilot.telemetry.rate_limit import advance_all
 from autopilot.telemetry.topics import BY_NAME, DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
 from sim.sitl._tick_fill import OFFSETS, fill_tick
@@ -70,6 +70,7 @@ class VehicleTelemetry:
         self.pub = publisher
         self._event_cursor = 0
         self._wanted: set[str] = set()
+        self._all_block = False           # every topic of the block wanted (publish_block's path)
         self._matching_seen = -1          # publisher.matching_changes when the subscribers were last asked
         self.fast = True            # False: always the readable per-topic path (the test's reference)
         self._block: FrameBlock | None = None
@@ -83,6 +84,7 @@ class VehicleTelemetry:
         bundle = self.pub.bundle_has_subscribers()
         self.pub.route(direct, bundle)
         self._wanted = {*_TICK_TOPICS, *_SENSOR_TOPIC_NAMES} if bundle else direct
+        self._all_block = self._wanted.issuperset(_BLOCK_TOPICS)
         hooks = self.vehicle.sample_batch_hooks
         attached = self.on_samples in hooks
         wanted = not self._wanted.isdisjoint(_SENSOR_TOPIC_NAMES)
@@ -105,7 +107,7 @@ class VehicleTelemetry:
         if pub.matching_changes != self._matching_seen:
             self._refresh()
         wanted, ap = self._wanted, vehicle.autopilot
-        if self.fast and wanted.issuperset(_BLOCK_TOPICS):
+        if self.fast and self._all_block:
             pub.publish_block(self.fill_block(vehicle, ap), t)
             if "status" in wanted and pub.due("status", t):
                 self._publish_status(t, ap, pub)
@@ -159,7 +161,7 @@ class VehicleTelemetry:
         tv = vehicle.plant.truth_vector()
         if block is None:
             n = (len(tv) - THRUST) // 2
-            block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS], BLOCK_ROWS)
+            block = FrameBlock([(BY_NAME[name], BY_NAME[name].n_values(n)) for name in _BLOCK_TOPICS], KEPT_ROWS)
             if tuple(block.offset(name) for name in _BLOCK_TOPICS) != OFFSETS:
                 raise RuntimeError("sim/sitl/_tick_fill.py's OFFSETS do not match the telemetry topics")
             self._block = block
