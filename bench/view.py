@@ -3,9 +3,12 @@
 
 Prints, for the view: CPU seconds of the view process (and of its Rerun viewer child) per simulated second,
 frames received and lost per topic; for the recorder: frames lost, and the vehicle's own CPU per simulated
-second (and its real-time factor) at --speedup max alone, then with the recorder attached (interleaved A/B).
+second (and its real-time factor) at --speedup max alone, then with the recorder attached (interleaved A/B), and
+with --neighbour beside a process that only burns a core (subscribed to nothing): on a 2-core VM any busy neighbour
+slows the vehicle's own CPU by sharing the machine, which is not what publishing costs it (that part is counted
+exactly by bench/telemetry_instructions.py).
 
-    .venv/bin/python bench/view.py [--seconds 20] [--sim 300] [--rounds 2] [--no-view]
+    .venv/bin/python bench/view.py [--seconds 20] [--sim 300] [--rounds 2] [--no-view] [--neighbour]
 """
 from __future__ import annotations
 
@@ -85,17 +88,20 @@ def bench_view_cpu(tmp: Path, seconds: float) -> dict:
             "sim_rate": sim_rate, "topics": len(result["frames"])}
 
 
-def vehicle_cost(tmp: Path, with_recorder: bool, sim_s: float) -> tuple[float, float, dict]:
+def vehicle_cost(tmp: Path, beside: str, sim_s: float) -> tuple[float, float, dict]:
     """(real-time factor, vehicle CPU ms per simulated second, the recorder's frames and losses) of a vehicle at
-    --speedup max over sim_s simulated seconds, alone (only the probe's status topic subscribed) or with
-    `rov-gcs record --mcap` subscribed to every topic. The CPU is the vehicle process's own (user + system, from
-    /proc) between the probe's first and last status frame: fairer than wall time on a shared machine."""
+    --speedup max over sim_s simulated seconds, beside nothing ("alone": only the probe's status topic subscribed),
+    `rov-gcs record --mcap` subscribed to every topic ("recorder"), or a process burning a core ("neighbour"). The
+    CPU is the vehicle process's own (user + system, from /proc) between the probe's first and last status frame:
+    fairer than wall time on a shared machine."""
     zport = free_port()
     zenoh = f"tcp/127.0.0.1:{zport}"
     v = vehicle(tmp, zenoh, "max", duration=None)
     wait_listening(zport)
-    rec = None
-    if with_recorder:
+    rec = burner = None
+    if beside == "neighbour":
+        burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    if beside == "recorder":
         rec = subprocess.Popen([str(BIN / "rov-gcs"), "--json", "record", "--mcap", str(tmp / "bench.mcap"), "--zenoh",
                                 zenoh], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         while "recording to" not in rec.stderr.readline():
@@ -106,6 +112,9 @@ def vehicle_cost(tmp: Path, with_recorder: bool, sim_s: float) -> tuple[float, f
     span_s, rtf = (float(x) for x in probe.stdout.readline().split())
     c1 = cpu_s(v.pid)
     probe.wait(60)
+    if burner is not None:
+        burner.kill()
+        burner.wait()
     lost = {}
     if rec is not None:
         rec.send_signal(signal.SIGINT)
@@ -144,6 +153,8 @@ def main() -> None:
     ap.add_argument("--sim", type=float, default=300.0, help="simulated seconds per real-time-factor probe")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--no-view", action="store_true", help="only the recorder's cost to the vehicle")
+    ap.add_argument("--neighbour", action="store_true",
+                    help="each round also beside a process that burns a core and subscribes to nothing")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
@@ -153,12 +164,14 @@ def main() -> None:
                   f"at {view['sim_rate']:.1f}x): {view['cpu_s'] / (view['wall_s'] * view['sim_rate']) * 1000:.0f} ms "
                   f"CPU per simulated second (view process and its Rerun viewer, {view['cpu_s']:.1f} s CPU over "
                   f"{view['wall_s']:.1f} s wall); lost frames: {view['lost'] or 'none'}")
-        alone, together, losses = [], [], []
+        alone, together, neighbour, losses = [], [], [], []
         for _ in range(args.rounds):
-            alone.append(vehicle_cost(tmp, False, args.sim))
-            *cost, lost = vehicle_cost(tmp, True, args.sim)
+            alone.append(vehicle_cost(tmp, "alone", args.sim))
+            *cost, lost = vehicle_cost(tmp, "recorder", args.sim)
             together.append(cost)
             losses.append(lost)
+            if args.neighbour:
+                neighbour.append(vehicle_cost(tmp, "neighbour", args.sim))
         load = Path("/proc/loadavg").read_text().split()[0]
 
         def runs(xs, k, unit):
@@ -167,6 +180,9 @@ def main() -> None:
               f"(runs {runs(alone, 1, ' ms')}), with rov-gcs record --mcap {min(t[1] for t in together):.1f} ms "
               f"(runs {runs(together, 1, ' ms')}); real-time factor alone {runs(alone, 0, 'x')}, with the recorder "
               f"{runs(together, 0, 'x')} (load average {load} at the end)")
+        if neighbour:
+            print(f"beside a process burning a core (no subscriber): {min(n[1] for n in neighbour):.1f} ms (runs "
+                  f"{runs(neighbour, 1, ' ms')}), real-time factor {runs(neighbour, 0, 'x')}")
         runs_text = ", ".join(f"{x['frames']} frames, lost {x['lost'] or 'none'}, exit {x['code']}" for x in losses)
         print(f"rov-gcs record --mcap at --speedup max: {runs_text}")
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import operator
+import struct
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -55,6 +56,7 @@ _SENSOR_TOPIC_NAMES = frozenset(topic for topic, _ in _SENSOR_TOPICS.values())
 
 
 _flags_of = operator.attrgetter(*ESTIMATE_FLAGS)
+_SCALARS = struct.Struct("<15d")     # fill_tick's scalars: 4 test ratios, 4 flags, 7 innovations
 
 
 def _estimate_flags(est) -> int:
@@ -74,6 +76,8 @@ class VehicleTelemetry:
         self._matching_seen = -1          # publisher.matching_changes when the subscribers were last asked
         self.fast = True            # False: always the readable per-topic path (the test's reference)
         self._block: FrameBlock | None = None
+        self._scalars_raw = bytearray(_SCALARS.size)             # fill_tick's scalars, as float64 (fill_block)
+        self._scalars = np.frombuffer(self._scalars_raw, np.float64)
 
     def _refresh(self) -> None:
         """Which topics have a subscriber now (on_tick asks when zenoh says they changed), and the sample batch
@@ -166,11 +170,12 @@ class VehicleTelemetry:
                 raise RuntimeError("sim/sitl/_tick_fill.py's OFFSETS do not match the telemetry topics")
             self._block = block
         est = ap.estimate
+        # the 15 scalars packed into their buffer by one struct call (np.array of the tuple took ~13,000 instructions)
+        _SCALARS.pack_into(self._scalars_raw, 0, est.velocity_test_ratio, est.position_test_ratio,
+                           est.height_test_ratio, est.mag_test_ratio, *_flags_of(est), *ap.estimator.innovation_values)
         fill_tick(block.values, tv, est.position_ned, est.euler, est.quaternion, est.velocity_ned, est.omega_body,
-                  est.biases, est.std, np.array((est.velocity_test_ratio, est.position_test_ratio, est.height_test_ratio,
-                                                 est.mag_test_ratio, *_flags_of(est), *ap.estimator.innovation_values),
-                                                np.float64),
-                  *ap.controller.output_arrays, ap.tau, ap.allocator.delivered, ap.last_command.u)
+                  est.biases, est.std, self._scalars, *ap.controller.output_arrays, ap.tau, ap.allocator.delivered,
+                  ap.last_command.u)
         return block
 
     def reboot(self) -> None:
