@@ -98,7 +98,8 @@ def main() -> None:
         flight(args.flight[0], float(args.flight[1]))
         return
     if shutil.which("valgrind") is None:
-        raise SystemExit("bench/telemetry_instructions.py needs valgrind (apt install valgrind)")
+        print("bench/telemetry_instructions.py: skipped, it needs valgrind (apt install valgrind)")
+        return
     if not args.long > args.short > 0:
         raise SystemExit("--long must be longer than --short, both positive")
     span = args.long - args.short

@@ -3,23 +3,22 @@
 This is bridge code: it is the one place that sees both the plant's truth and the autopilot's insides,
 so it lives beside sim/sitl/vehicle.py. The publisher rate-limits each topic on simulated time.
 
-A topic nobody subscribes to is not even assembled: which topics have subscribers is asked of zenoh
-again when its matching listeners say they changed (TelemetryPublisher.matching_changes), so a new subscriber
-starts receiving at the next control tick (events are always published). The per-tick topics are filled by a control hook (at the tick, before the plant moves:
-truth and estimate of the same instant, and no extra plant call). The sensor topics are filled by a sample
-*batch* hook (SimulatedVehicle.sample_batch_hooks), attached only while some sensor topic has a subscriber:
-it gets the samples of the steps up to each tick together, so a sensor subscriber does not make the plant
-stop at every sensor sample (a per-sample hook would: it looks between the steps) and the run is the same
-with or without one. With nobody listening the telemetry costs almost nothing at --speedup max.
+A topic nobody subscribes to is not even assembled: which topics have subscribers is asked of the publisher again
+when zenoh's matching listeners say they changed (TelemetryPublisher.matching_changes), so a new subscriber starts
+receiving at the next control tick (events are always published). The per-tick topics are filled by a control hook
+(at the tick, before the plant moves: truth and estimate of the same instant, and no extra plant call). The sensor
+topics are filled by a sample *batch* hook (SimulatedVehicle.sample_batch_hooks), attached only while some sensor
+topic has a subscriber: it gets the samples of the steps up to each tick together, so a sensor subscriber does not
+make the plant stop at every sensor sample (a per-sample hook would: it looks between the steps) and the run is the
+same with or without one. With nobody listening the telemetry costs almost nothing at --speedup max.
 
 A subscriber to the bundle key (rov-bundle/<sysid>: rov-gcs record and view) makes every topic wanted, collected
 into bundles (TelemetryPublisher.route, flush): on_tick calls flush() every tick, and the publisher puts a bundle
 once per BUNDLE_PERIOD_S (0.1 s) of simulated time but at most once per BUNDLE_MIN_WALL_S (20 ms) of wall time
-unless BUNDLE_MAX_S (1 s) of simulated time has gathered (docs/telemetry.md, "The bundle"); topics whose own keys
-have subscribers are put there too. A put with a subscriber costs the vehicle CPU in zenoh whatever its size
-(15-25 us when the bundle came in, a900d40; ~40 us of the vehicle thread's CPU measured on 2026-12-17 with the
-subscriber in another process, payloads 100 B-30 kB, and zenoh's own threads more), so one put per bundle instead
-of ~18 per tick is what makes recording every topic nearly free for the vehicle.
+unless BUNDLE_MAX_S (1 s) of simulated time has gathered (docs/telemetry.md, "The bundle"). The tick's 50 Hz topics
+are written as a row of a FrameBlock (fill_block, one compiled call) that the publisher keeps until the put and then
+encodes with the other kept rows; topics whose own keys have subscribers are put there too. What a recorder still
+costs the vehicle is counted by bench/telemetry_instructions.py (docs/view.md).
 """
 from __future__ import annotations
 
