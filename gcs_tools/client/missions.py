@@ -48,7 +48,8 @@ class Missions:
         again until the first MISSION_REQUEST_INT comes, and an item the vehicle has not answered within
         ITEM_RESEND_S is sent again (the vehicle answers a repeat of an item it has with its request for the next
         one, re-asks for one that got lost after 1 s, and answers a repeat of the last item with its MISSION_ACK
-        again, for a lost ACK).
+        again, for a lost ACK). An ACCEPTED that comes before the last item was sent answers an earlier upload (a
+        datagram late or duplicated on the way) and is not taken for this one's.
         The vehicle replaces its mission only when the last item has come: a cut-off upload changes nothing."""
         timeout = self.vehicle._timeout(timeout)
         if not items:
@@ -86,6 +87,9 @@ class Missions:
                         continue        # our resend of an item it already had (ArduPilot's answer to it): MAVLink
                                         # counts out-of-sequence items recoverable, not errors
                     if msg.type == M.MAV_MISSION_ACCEPTED:
+                        if sent != len(items) - 1:
+                            continue    # not ours: the vehicle accepts only after the last item, so this is a late
+                                        # or duplicated ACK of an earlier upload
                         return {"command": "mission upload", "items": len(items)}
                     raise self._refusal(w, "mission upload", msg.type)
                 if not 0 <= msg.seq < len(items):
