@@ -100,7 +100,9 @@ def flight(tmp_path_factory):
             time.sleep(3)
             out["alive_after_disconnect"] = view.poll() is None
         stop_vehicle(vehicle)                              # ... and the vehicle stops publishing
-        out["stall"] = err.wait_for("telemetry stopped", 30)
+        # the view says so --stale 3 s after the last frame it drew: a view starved of CPU (three test workers beside
+        # Chromium's software rasteriser) still draws a backlog first, seen to pass 30 s under extra load
+        out["stall"] = err.wait_for("telemetry stopped", 120)
         out["alive_after_stall"] = view.poll() is None
         truth.stop()
         view.send_signal(signal.SIGINT)
