@@ -1,8 +1,7 @@
 """The vehicle's Zenoh session: one declared publisher per telemetry topic, rate-limited on simulated time.
 
-Embedded default (issue 5): peer mode, multicast scouting off, listening on tcp/127.0.0.1:7447, so tools
-connect there and nothing else is needed. `--zenoh-listen`, `--zenoh-connect` and `--zenoh-config FILE`
-(standard zenoh JSON5) map onto `listen`, `connect` and `config_file`; `--no-zenoh` onto enabled=False.
+The session's configuration is session_config.py's (peer, no multicast scouting, listening on 127.0.0.1:7447 by
+default); `--no-zenoh` maps onto enabled=False.
 
 Publishing never stops the control loop: a failed put is logged with its key, time and sequence
 (the first few per topic, then counted in `stats`), and the loop carries on. Bad input from the
@@ -11,7 +10,6 @@ caller (unknown topic, wrong number of values) is a programming error and raises
 from __future__ import annotations
 
 import atexit
-import json
 import logging
 import math
 import time
@@ -27,11 +25,11 @@ import zenoh
 from .block import FrameBlock
 from .encoding import BUNDLE_LENGTH, FrameWriter, bundle_header
 from .rate_limit import RATE_SLACK, advance_all, advanced, held
+from .session_config import DEFAULT_LISTEN, TelemetryError, build_config
 from .topics import BY_NAME, TOPICS, bundle_key, key, topic as lookup
 
 log = logging.getLogger(__name__)
 
-DEFAULT_LISTEN = ("tcp/127.0.0.1:7447",)
 _LOGGED_ERRORS = 5  # per topic; later failures are only counted
 BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (docs/telemetry.md, "The bundle")
 # ... and at least BUNDLE_MIN_WALL_S of wall time between two puts, unless BUNDLE_MAX_S of simulated time has gathered:
@@ -43,11 +41,6 @@ BUNDLE_PERIOD_S = 0.1  # simulated s of frames per bundle put: 5 control ticks (
 BUNDLE_MIN_WALL_S = 0.02
 BUNDLE_MAX_S = 1.0
 KEPT_ROWS = 64     # ticks a block keeps for the bundle before it encodes them (50 in a BUNDLE_MAX_S at 50 Hz)
-
-
-class TelemetryError(OSError):
-    """The telemetry session could not be set up (bad config file, endpoint in use): an OSError, like
-    the socket error underneath, so a launcher's start-up error handling covers it."""
 
 
 @dataclass(slots=True)
@@ -122,47 +115,6 @@ def _on_matching(name: str, matched: dict[str, bool], changes: list[int]) -> zen
         matched[name] = status.matching
         changes[0] += 1
     return zenoh.handlers.Callback(on_change, indirect=False)
-
-
-def _endpoints(name: str, value) -> list[str]:
-    items = [value] if isinstance(value, str) else list(value)
-    if not all(isinstance(e, str) and "/" in e for e in items):
-        raise ValueError(f"{name} must be zenoh endpoints like 'tcp/127.0.0.1:7447', got {value!r}")
-    return items
-
-
-def _get(config: zenoh.Config, path: str):
-    """A config value as a Python object (zenoh returns JSON text; None when unset)."""
-    return json.loads(config.get_json(path))
-
-
-def build_config(listen=DEFAULT_LISTEN, connect=(), config_file: str | Path | None = None) -> zenoh.Config:
-    """The session's zenoh.Config: the file (if any) as the base, the embedded defaults where it is silent.
-
-    Without a file: peer mode, multicast scouting off, listen on `listen`, connect to `connect`.
-    With a file: its own mode, scouting and endpoints are kept; what it leaves unset gets the defaults
-    above, and listen/connect arguments other than the defaults override it (command line over file).
-    """
-    listen, connect = _endpoints("listen", listen), _endpoints("connect", connect)
-    if config_file is None:
-        config = zenoh.Config()
-        pristine = True
-    else:
-        try:
-            config = zenoh.Config.from_file(str(config_file))
-        except Exception as e:  # zenoh raises its own ZError with the parser's message
-            raise TelemetryError(f"zenoh config {config_file}: {e}") from None
-        pristine = False
-    default_listen = _get(zenoh.Config(), "listen/endpoints")
-    if pristine or _get(config, "mode") is None:
-        config.insert_json5("mode", '"peer"')
-    if pristine or _get(config, "scouting/multicast/enabled") is None:
-        config.insert_json5("scouting/multicast/enabled", "false")
-    if pristine or tuple(listen) != DEFAULT_LISTEN or _get(config, "listen/endpoints") == default_listen:
-        config.insert_json5("listen/endpoints", json.dumps(listen))
-    if pristine or connect:
-        config.insert_json5("connect/endpoints", json.dumps(connect))
-    return config
 
 
 class TelemetryPublisher:
