@@ -11,6 +11,8 @@ the repository root on sys.path): `from tests.sitl_helpers import aligned_vehicl
     tests/impaired_vehicle.py   a real rov-vehicle behind such relays; the bad-link tests' mission and frames
     tests/mavproxy_process.py   mavproxy.py as a subprocess driven through stdin/stdout
 
+Order: the longest files first (tests/suite_order.py), for make test's workers.
+
 Markers: `slow` (registered in pyproject.toml) marks the tests that start processes or external clients.
 `pytest -m "not slow"` is the fast inner loop; `make test` runs everything.
 
@@ -26,6 +28,14 @@ import sys
 import termios
 
 import pytest
+
+from tests.suite_order import file_seconds
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """The longest test files first (tests/suite_order.py): make test's workers take whole files in this order. The
+    sort is stable, so each file's tests stay together and in their order."""
+    items.sort(key=lambda item: -file_seconds(item.nodeid.split("::", 1)[0]))
 
 
 def pytest_report_header(config) -> str:

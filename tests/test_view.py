@@ -56,7 +56,9 @@ def flight(tmp_path_factory):
     cmd_port, zenoh_port = free_port(), free_port(socket.SOCK_STREAM)
     grpc_port, web_port = free_port(socket.SOCK_STREAM), free_port(socket.SOCK_STREAM)
     zenoh = f"tcp/127.0.0.1:{zenoh_port}"
-    vehicle = start_vehicle(tmp / "store", cmd_port, "--zenoh-listen", zenoh, "--depth", "2")
+    # at 3x: the view draws every topic (45 ms of CPU a simulated second at 10x, docs/view.md) on a machine the other
+    # test workers share; the picture and the data checks need the flight, not its speed
+    vehicle = start_vehicle(tmp / "store", cmd_port, "--zenoh-listen", zenoh, "--depth", "2", speedup=3)
     truth = record.Recorder(1, zenoh)
     rrd = tmp / "view.rrd"
     view = browser = None
@@ -73,7 +75,8 @@ def flight(tmp_path_factory):
             v.set_mode("GUIDED")
             v.arm()
             out["helix"] = v.helix(radius=1.5, depth_per_turn=0.5, turns=2, speed=0.3)
-            browser = Chromium(url)
+            # the software rasteriser's work grows with the pixels: the README's picture full size, the test's smaller
+            browser = Chromium(url, *((1600, 900) if os.environ.get("VIEW_SCREENSHOT") else (1120, 630)))
             deadline, best = time.monotonic() + RENDER_TIMEOUT_S, (-1, b"")
             while time.monotonic() < deadline:
                 time.sleep(3)
