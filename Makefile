@@ -34,10 +34,10 @@ run: $(STAMP) $(AOT)
 
 # The suite spends most of its time waiting on protocols paced in wall time (lossy links, GCS timeouts, vehicles
 # at 1x): one process used about one core of two (16 min). Three pytest-xdist workers, each running whole files
-# (module fixtures stay on one worker), took 6 min 41 s on the quiet 2-core machine (a fresh clone's CI run at
-# 5294c6b, 2026-12-17: 1212 passed, 6 skipped; README). They take the files longest first (tests/suite_order.py;
-# --no-loadscope-reorder keeps that order, where xdist would sort by number of tests). PYTEST_ARGS= runs it in one
-# process.
+# (module fixtures stay on one worker), take the files longest first (tests/suite_order.py; --no-loadscope-reorder
+# keeps that order, where xdist would sort by number of tests): 7 min 20 s in a fresh clone's CI run at 4074861,
+# 2026-12-17, 1221 passed, 6 skipped, where xdist's own order took 9 min 13 s that day (README). PYTEST_ARGS= runs
+# it in one process.
 PYTEST_ARGS ?= -n 3 --dist loadfile --no-loadscope-reorder
 test: $(STAMP) $(AOT)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
