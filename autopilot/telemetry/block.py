@@ -74,7 +74,7 @@ class FrameBlock:
     """
 
     __slots__ = ("topics", "names", "capacity", "count", "values", "row_seqs", "_rows", "_times", "_seqs", "_raw",
-                 "_bytes", "_row_bytes", "_slices", "_spans", "_stamps", "_values_at")
+                 "_bytes", "_mem", "_row_bytes", "_slices", "_spans", "_stamps", "_values_at")
 
     def __init__(self, topics: Sequence[tuple[Topic, int]], capacity: int = 1):
         if not topics:
@@ -104,6 +104,7 @@ class FrameBlock:
         self.row_seqs = self._seqs[0]
         self._raw = row * capacity                     # every row's headers, laid out once
         self._bytes = np.frombuffer(self._raw, np.uint8)
+        self._mem = memoryview(self._raw)              # slices of it copy once (a bytearray slice copies, then bytes())
         self._row_bytes = len(row)
         self._slices = slices
         self._spans = tuple(spans)
@@ -128,16 +129,18 @@ class FrameBlock:
             raise ValueError(f"telemetry block: time must be finite, got {time_s!r}")
         if len(seqs) != len(self._stamps):
             raise ValueError(f"telemetry block: {len(self._stamps)} sequence numbers needed, got {len(seqs)}")
-        k = self.count                   # the row being filled: its own values, its own place in the buffer
-        place_rows(self._bytes[k * self._row_bytes:], self._stamps, self._row_bytes,
-                   np.array((float(time_s),)), np.array((seqs,), np.int64), self._rows[k:k + 1], self._values_at)
-        return bytes(self._raw[k * self._row_bytes:(k + 1) * self._row_bytes])
+        k, rb = self.count, self._row_bytes      # the row being filled: its own values, its own place in the buffer
+        self._times[k] = time_s
+        self._seqs[k] = seqs                      # (row_seqs: the row is not kept, so they are free to take these)
+        place_rows(self._bytes[k * rb:], self._stamps, rb, self._times[k:k + 1], self._seqs[k:k + 1],
+                   self._rows[k:k + 1], self._values_at)
+        return bytes(self._mem[k * rb:(k + 1) * rb])
 
     def frame(self, k: int) -> bytes:
         """The k-th topic's frame (without its length) as the last encode() left it."""
         a, b = self._spans[k]
         base = self.count * self._row_bytes
-        return bytes(self._raw[base + a:base + b])
+        return bytes(self._mem[base + a:base + b])
 
     def commit(self, time_s: float) -> bool:
         """Keep the row being filled, at simulated time_s [s] with the sequence numbers in row_seqs, and start the
@@ -157,7 +160,7 @@ class FrameBlock:
         if k == 0:
             return []
         place_rows(self._bytes, self._stamps, rb, self._times[:k], self._seqs[:k], self._rows[:k], self._values_at)
-        data = memoryview(bytes(self._raw[:k * rb]))
+        data = memoryview(bytes(self._mem[:k * rb]))
         self.count = 0
         self.values = self._rows[0]
         self.row_seqs = self._seqs[0]

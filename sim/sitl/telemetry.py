@@ -33,6 +33,7 @@ from autopilot import hal
 from autopilot.telemetry.block import FrameBlock
 from autopilot.telemetry.publisher import KEPT_ROWS, TelemetryPublisher
 from autopilot.telemetry.rate_limit import advance_all
+from autopilot.telemetry.session_config import DEFAULT_LISTEN
 from autopilot.telemetry.topics import BY_NAME, DOFS, ESTIMATE_FLAGS, FAILSAFE_BITS
 from sim.sitl._tick_fill import OFFSETS, fill_tick
 from sim.truth import THRUST
@@ -182,7 +183,7 @@ class VehicleTelemetry:
         self._event_cursor = 0
 
 
-def attach_telemetry(vehicle, listen: Sequence[str] = ("tcp/127.0.0.1:7447",), connect: Sequence[str] = (),
+def attach_telemetry(vehicle, listen: Sequence[str] = DEFAULT_LISTEN, connect: Sequence[str] = (),
                      config_file=None) -> Callable[[], None]:
     """Open a publisher for the vehicle's MAV_SYSID, hook it into the vehicle, and return the function that
     detaches and closes it."""
