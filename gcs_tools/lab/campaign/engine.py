@@ -154,14 +154,21 @@ class Engine:
         while next_item < len(items) and len(batch_of) < window:
             ac.add(submit())
         for fut in ac:
+            status = fut.status
+            if status not in ("finished", "error", "cancelled"):
+                # "lost": done when as_completed gave it, its result then died with its worker, and the scheduler
+                # runs it again (seen in tests/test_campaign.py's killed worker: a run recorded failed with no error)
+                ac.add(fut)
+                continue
             batch = batch_of.pop(fut.key)
-            if fut.status == "finished":
+            if status == "finished":
                 elapsed_s, outcomes = fut.result()
                 ran_s, ran_items = ran_s + elapsed_s, ran_items + len(batch)
                 for i, (ok, value) in zip(batch, outcomes):
                     yield i, ok, value
             else:                                   # the task itself failed (e.g. KilledWorker): all its items
-                exc = fut.exception()
+                exc = fut.exception() if status == "error" else None
+                exc = exc or RuntimeError(f"dask task {fut.key} {status}")
                 for i in batch:
                     yield i, False, exc
             fut.release()
