@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink import MavlinkEndpoint
 from autopilot.mavlink.ftp import MAX_SESSIONS
-from autopilot.mavlink.links import MAX_PEERS_PER_LINK
+from autopilot.mavlink.link import MAX_PEERS_PER_LINK
 from sim.sitl import SimulatedVehicle
 from tests.mavlink_fixtures import Out, polled_endpoint
 

@@ -10,7 +10,8 @@ import pytest
 from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mavlink.links import open_link, parse_url
+from autopilot.mavlink.link import parse_url
+from autopilot.mavlink.links import open_link
 from autopilot.mavlink.signing import Signing, key_from_bytes
 from tests.mavlink_fixtures import Out
 
@@ -211,7 +212,7 @@ def test_signing_key_file_forms():
 
 
 def test_held_frames_leave_in_whole_frame_datagrams_under_the_size_limit():
-    from autopilot.mavlink.links import DATAGRAM_MAX
+    from autopilot.mavlink.udp_link import DATAGRAM_MAX
     gcs = udp_client()
     link = open_link(f"udpout:127.0.0.1:{gcs.getsockname()[1]}", system=7)
     try:

@@ -27,7 +27,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mavlink import commands, messages, targets
 from autopilot.mavlink.ftp import FtpServer
-from autopilot.mavlink.links import Link, open_link
+from autopilot.mavlink.link import Link
+from autopilot.mavlink.links import open_link
 from autopilot.mavlink.mission_protocol import MissionProtocol
 from autopilot.mavlink.param_protocol import ParamProtocol
 from autopilot.mavlink.signing import Signing, key_from_bytes, load_signing_key
@@ -57,7 +58,7 @@ class MavlinkEndpoint:
 
     home: (lat, lon) [deg] the caller believes is the NED origin; it must agree with the autopilot's
     origin (a ValueError says so otherwise), since GLOBAL_POSITION_INT and HOME_POSITION come from it.
-    signing_key: None, the bytes of a key file, or a path to one (see links.key_from_bytes).
+    signing_key: None, the bytes of a key file, or a path to one (see signing.key_from_bytes).
     clock: wall-clock seconds for protocol timeouts (mission retries), injectable for tests.
     """
 

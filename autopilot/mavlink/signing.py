@@ -5,7 +5,7 @@ MAVProxy's `signing setup PASSPHRASE` does). With a key, every frame we send is 
 MAVLinkSigning packs the signature). Incoming signed frames are checked here, hash first and then the
 timestamp, so a forged frame cannot poison the replay state (which pymavlink's own check would let it do):
 a timestamp must be newer than the last one of its stream (link id, system, component), and a new stream
-may lag our clock by at most SIGNING_NEW_STREAM_WINDOW. links.py drops and counts what fails.
+may lag our clock by at most SIGNING_NEW_STREAM_WINDOW. link.py drops and counts what fails.
 """
 from __future__ import annotations
 
