@@ -35,7 +35,7 @@ from pathlib import Path
 
 from gcs_tools import client as gcs
 from gcs_tools import conventions
-from gcs_tools import faults, paramfile, waypoints
+from gcs_tools import faults, paramfile, telemetry, waypoints
 from gcs_tools.paramfile import ParamFileError
 from gcs_tools.view import options as view_options
 from gcs_tools.waypoints import WaypointFileError
@@ -153,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=_positive, default=None, metavar="S", help="wall seconds (default: until interrupted)")
     s.add_argument("--sysid", type=_identifier, default=None, dest="record_sysid", metavar="N",
                    help="the vehicle's sysid on zenoh (default: rov-gcs --sysid, else the one heard, else 1)")
-    s.add_argument("--zenoh", default="tcp/127.0.0.1:7447", metavar="ENDPOINT", help="the vehicle's zenoh endpoint")
+    s.add_argument("--zenoh", default=telemetry.DEFAULT_ENDPOINT, metavar="ENDPOINT", help="the vehicle's zenoh endpoint")
     s.add_argument("--tlog", metavar="FILE", help="also log the MAVLink stream heard on --connect (a port of its own)")
     s.add_argument("--passive", action="store_true", help="with --tlog: listen only, send no heartbeat")
     s = sub.add_parser("convert", help="a MAVLink telemetry log (.tlog) to MCAP (Foxglove, PlotJuggler, Rerun)")

@@ -33,7 +33,6 @@ from gcs_tools import telemetry
 from gcs_tools.client import Vehicle
 
 FORMAT, VERSION = "rov-gcs recording", 1
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 class RecordingError(ValueError):
@@ -44,7 +43,7 @@ class Recorder:
     """Collects decoded telemetry of one vehicle (sysid) from a zenoh endpoint until stop(): in memory, or
     straight into an MCAP writer (gcs_tools.mcapfile.writer.McapWriter) when one is given."""
 
-    def __init__(self, sysid: int = 1, endpoint: str = DEFAULT_ENDPOINT, mcap=None):
+    def __init__(self, sysid: int = 1, endpoint: str = telemetry.DEFAULT_ENDPOINT, mcap=None):
         self.sysid, self.endpoint, self.mcap = sysid, endpoint, mcap
         self._rows: dict[str, list] = defaultdict(list)
         self._lock = threading.Lock()
@@ -114,7 +113,7 @@ class Recorder:
 
 
 def record(out: str | Path, duration: float | None = None, sysid: int | None = None,
-           endpoint: str = DEFAULT_ENDPOINT, tlog: str | Path | None = None, mavlink_url: str | None = None,
+           endpoint: str = telemetry.DEFAULT_ENDPOINT, tlog: str | Path | None = None, mavlink_url: str | None = None,
            stop: threading.Event | None = None, on_tick=None, beat: bool = True, timeout: float = 10.0,
            **link_options) -> dict:
     """Record until `duration` wall seconds have passed or `stop` is set; write `out` (MCAP, or .npz by its

@@ -27,6 +27,7 @@ VERSION = 1
 MAGIC = b"ROVT"
 HEADER = struct.Struct("<4sBBHdII")  # magic, version, flags, schema id, time, sequence, n_values
 _QUEUE = 10_000  # frames buffered between zenoh and the callback
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"   # where a vehicle listens by default (docs/telemetry.md)
 FALLBACK_S = 3.0  # wall s of status without a bundle before a bundle subscription subscribes to every key
 _JOIN_S = 30.0  # wall s close() lets the callback work through the frames already queued, then drops the rest
 

@@ -27,6 +27,7 @@ from gcs_tools import conventions
 from gcs_tools.lab import helix, linearize, steps, sweep, tune
 from gcs_tools.lab.metrics import DEFINITIONS
 from gcs_tools.lab.report import DEFAULT_SEED, param_set, write_json
+from gcs_tools.telemetry import DEFAULT_ENDPOINT
 
 
 class _Vector3(argparse.Action):
@@ -76,7 +77,7 @@ def _connect(p: argparse.ArgumentParser) -> None:
                    help="with --connect/--in-process: the depth [m] dived to and held before the experiment (default 5)")
     p.add_argument("--hold-s", type=float, default=15.0,
                    help="with --connect/--in-process: seconds of each hold before a step and the helix (default 15)")
-    p.add_argument("--zenoh", default="tcp/127.0.0.1:7447", help="with --connect: the plant's Zenoh endpoint (truth)")
+    p.add_argument("--zenoh", default=DEFAULT_ENDPOINT, help="with --connect: the plant's Zenoh endpoint (truth)")
     p.add_argument("--sysid", type=int, default=1, help="with --connect: the plant's telemetry sysid")
     p.add_argument("--label", default=None, help="with --connect/--in-process: the run's name in reports")
     p.add_argument("--timeout", type=float, default=120.0, help="with --connect: wall seconds for each wait")

@@ -28,7 +28,6 @@ from gcs_tools import processes, telemetry
 from gcs_tools.view import blueprint, mission, scene, series
 from gcs_tools.view.columns import Columns
 
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 FLUSH_S = 0.1          # wall s between column flushes (how late the viewer is at most)
 VIEWER_START_S = 30.0  # wall s the viewer's proxy has to start listening
 
@@ -207,7 +206,7 @@ def run(args, say=lambda text: print(f"rov-gcs view: {text}", file=sys.stderr, f
     started, silent = time.monotonic(), set()
     viewer_gone = False
     try:
-        endpoints = args.zenoh or [DEFAULT_ENDPOINT]
+        endpoints = args.zenoh or [telemetry.DEFAULT_ENDPOINT]
         feeds = [Feed(s, endpoints, shape, columns, send_layout if i == 0 else None) for i, s in enumerate(sysids)]
         say(f"listening for {', '.join(f'rov{s}' for s in sysids)} on {', '.join(endpoints)}"
             + (f"; saving to {save}" if save else ""))

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from gcs_tools.telemetry import DEFAULT_ENDPOINT
+
 
 def _lat_lon(text: str) -> tuple[float, float]:
     try:
@@ -19,7 +21,7 @@ def add_parser(sub) -> None:
     s.add_argument("--sysid", dest="view_sysids", type=int, nargs="+", default=[1], metavar="N",
                    help="vehicles to show, one entity tree each (default 1)")
     s.add_argument("--zenoh", action="append", default=None, metavar="ENDPOINT",
-                   help="zenoh endpoint of the vehicles (default tcp/127.0.0.1:7447); repeat it for vehicles that "
+                   help=f"zenoh endpoint of the vehicles (default {DEFAULT_ENDPOINT}); repeat it for vehicles that "
                         "listen on endpoints of their own")
     s.add_argument("--vehicle", default="bluerov2_heavy", help="vehicle name in sim/vehicles/ or a TOML path (drawn)")
     s.add_argument("--web", action="store_true", help="serve the browser viewer instead of opening a window")

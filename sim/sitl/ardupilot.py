@@ -16,6 +16,7 @@ import logging
 import sys
 
 from autopilot.telemetry.publisher import TelemetryPublisher
+from autopilot.telemetry.session_config import DEFAULT_LISTEN
 from sim.ardupilot_json import FRAME_CONFIG, JsonServer, Lockstep, motor_map, parse_address
 from sim.plant import Plant
 
@@ -79,7 +80,7 @@ def run(args, stop: dict) -> int:
         closers.append(server.close)
         if not args.no_zenoh:
             sysid = args.sysid if args.sysid is not None else 1
-            pub = TelemetryPublisher(sysid, listen=tuple(args.zenoh_listen or ["tcp/127.0.0.1:7447"]),
+            pub = TelemetryPublisher(sysid, listen=tuple(args.zenoh_listen or DEFAULT_LISTEN),
                                      connect=tuple(args.zenoh_connect), config_file=args.zenoh_config)
             closers.append(pub.close)
             JsonTelemetry(lockstep, pub)
