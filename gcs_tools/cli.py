@@ -156,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--zenoh", default=telemetry.DEFAULT_ENDPOINT, metavar="ENDPOINT", help="the vehicle's zenoh endpoint")
     s.add_argument("--tlog", metavar="FILE", help="also log the MAVLink stream heard on --connect (a port of its own)")
     s.add_argument("--passive", action="store_true", help="with --tlog: listen only, send no heartbeat")
+    s.add_argument("--stale", type=_positive, default=2.0, metavar="S",
+                   help="say so when no telemetry came for this long (wall s), and again when it resumes")
     s = sub.add_parser("convert", help="a MAVLink telemetry log (.tlog) to MCAP (Foxglove, PlotJuggler, Rerun)")
     s.add_argument("tlog")
     s.add_argument("--mcap", required=True, metavar="OUT")
@@ -377,13 +379,20 @@ def _record(args) -> dict:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
 
-    started = []
+    started, heard = [], {"frames": 0, "at": 0.0, "silent": False}
 
     def tick(frames, elapsed):
         if not started:          # one line once subscribed, for people and for scripts waiting on it
             started.append(True)
-            print(f"rov-gcs record: recording to {args.out or args.mcap} (SIGINT or Ctrl-C stops)", file=sys.stderr,
-                  flush=True)
+            conventions.note(f"rov-gcs record: recording to {args.out or args.mcap} (SIGINT or Ctrl-C stops)")
+        if frames != heard["frames"]:
+            if heard["silent"]:
+                conventions.note("rov-gcs record: telemetry resumed")
+            heard.update(frames=frames, at=elapsed, silent=False)
+        elif elapsed - heard["at"] >= args.stale and not heard["silent"]:     # as rov-gcs view says it
+            heard["silent"] = True
+            conventions.note(f"rov-gcs record: {'telemetry stopped' if frames else 'no telemetry'} for "
+                             f"{elapsed - heard['at']:.1f} s (still recording)")
         if not args.json and sys.stderr.isatty():
             sys.stderr.write(f"\rrecording: {frames} frames in {elapsed:.0f} s")
     if (args.out is None) == (args.mcap is None):
@@ -391,11 +400,11 @@ def _record(args) -> dict:
     if args.mcap is not None and args.mcap.endswith(".npz"):
         raise gcs.BadInput(f"--mcap {args.mcap}: an MCAP file does not end in .npz")
     if args.tlog is None:
-        print("rov-gcs: recording zenoh only: no MAVLink link, so this recorder sends no heartbeat "
-              "(--tlog FILE on a port of its own makes it a ground station that beats)", file=sys.stderr)
+        conventions.note("rov-gcs: recording zenoh only: no MAVLink link, so this recorder sends no heartbeat "
+                         "(--tlog FILE on a port of its own makes it a ground station that beats)")
     elif args.passive:
-        print("rov-gcs: --passive: this recorder sends no heartbeat; the vehicle's GCS failsafe counts only "
-              "the other ground stations", file=sys.stderr)
+        conventions.note("rov-gcs: --passive: this recorder sends no heartbeat; the vehicle's GCS failsafe counts "
+                         "only the other ground stations")
     return record.record(args.out or args.mcap, args.duration, args.record_sysid or args.sysid, args.zenoh, tlog=args.tlog,
                          mavlink_url=args.connect, stop=stop, on_tick=tick, beat=not args.passive,
                          timeout=args.timeout, target_component=args.target_component,
@@ -453,17 +462,17 @@ def _say_whom(v: gcs.Vehicle) -> None:
     others = v.others()
     if others:
         heard = ", ".join(f"sysid {s}" + (f" component {c}" if c != 1 else "") for s, c in others)
-        print(f"rov-gcs: talked to sysid {v.target_system} component {v.target_component}; also heard {heard} "
-              f"on {v.url} (--sysid N chooses)", file=sys.stderr)
+        conventions.note(f"rov-gcs: talked to sysid {v.target_system} component {v.target_component}; also heard "
+                         f"{heard} on {v.url} (--sysid N chooses)")
 
 
 def _hint_armed(v: gcs.Vehicle, args) -> None:
     """After `arm` (or driving that ends armed) without a session: between runs nothing of ours beats."""
     ends_armed = args.command == "arm" or (args.command == "drive" and args.keys and v.armed)
     if ends_armed and v.session is None:
-        print("rov-gcs: armed; no rov-gcs session holds this link, so between runs only another ground station "
-              "(QGC, a beating recorder) keeps the GCS failsafe (FS_GCS_TIMEOUT) from acting: "
-              "`rov-gcs session` keeps one on it", file=sys.stderr)
+        conventions.note("rov-gcs: armed; no rov-gcs session holds this link, so between runs only another ground "
+                         "station (QGC, a beating recorder) keeps the GCS failsafe (FS_GCS_TIMEOUT) from acting: "
+                         "`rov-gcs session` keeps one on it")
 
 
 def _watch(v: gcs.Vehicle, args) -> None:

@@ -3,8 +3,10 @@
 - global options work before or after the subcommand (`rov-gcs --json status` = `rov-gcs status --json`):
   each subcommand also accepts the global options whose flags it does not define itself, without a default
   of its own, so the value given before the subcommand stands unless one is given after it;
-- under --json every error is one JSON object on stderr, {"error": text, "exit_code": n}, usage errors too;
-- `--version`, and `--print-completion bash|zsh` (shtab: the script is generated from the parser, so it
+- under --json every error is one JSON object on stderr, {"error": text, "exit_code": n}, usage errors too, and
+  every note (a line for people: what a recorder does, which vehicle answered) one {"note": text}, so that each
+  line of stderr parses;
+- `--version` (also after a subcommand), and `--print-completion bash|zsh` (shtab: the script is generated from the parser, so it
   cannot fall behind it);
 - every option's default is in its help line (DefaultsHelp), unless the help says it already;
 - a quantity that must be positive or finite is checked by the parser (`positive`, `finite`), so a bad value
@@ -83,6 +85,12 @@ def emit_error(text: str, code: int, as_json: bool | None = None) -> None:
     print(json.dumps({"error": text, "exit_code": code}) if as_json else text, file=sys.stderr, flush=True)
 
 
+def note(text: str, as_json: bool | None = None) -> None:
+    """A line for people on stderr (not an error): the text, or {"note": text} under --json."""
+    as_json = Parser.json_errors if as_json is None else as_json
+    print(json.dumps({"note": text}) if as_json else text, file=sys.stderr, flush=True)
+
+
 def json_requested(argv: list[str] | None) -> bool:
     """--json anywhere on the command line (so that even a usage error before parsing is JSON)."""
     return "--json" in (sys.argv[1:] if argv is None else argv)
@@ -102,6 +110,8 @@ def finish(parser: argparse.ArgumentParser, prog: str) -> None:
         for sub in set(sub_action.choices.values()):
             if sub.formatter_class is argparse.HelpFormatter:
                 sub.formatter_class = DefaultsHelp
+            if "--version" not in sub._option_string_actions:
+                sub.add_argument("--version", action="version", version=version(prog), help=argparse.SUPPRESS)
             for action in globals_:
                 if any(flag in sub._option_string_actions for flag in action.option_strings):
                     continue              # the subcommand's own option of that name wins (e.g. wait --timeout)

@@ -6,13 +6,14 @@ one protobuf channel per topic, on simulated time (gcs_tools/mcapfile/writer.py,
 The `.npz` format (numpy's zip of arrays, version 1, kept for numpy users; held in memory until the end). For every topic that sent at least one frame
 (topic = key suffix of docs/telemetry.md, e.g. `estimate`, `sensors/imu`, `control/z`):
 
-    "<topic>.t"        (n,)    float64   the frame's time [s, vehicle clock]
+    "<topic>.t"        (n,)    float64   the frame's time [s, vehicle clock; after a reboot continued from where
+                                          the last boot ended, gcs_tools/boot_clock.py]
     "<topic>.seq"      (n,)    int64     the frame's sequence number (gaps = lost frames)
     "<topic>.<field>"  (n,) or (n, k)    the field's values as float64 (ints and bools too), in the
                                           units, frames and order of docs/telemetry.md
     "events.text"      (n,)    str       the events topic's text
     "meta"             ()      str       JSON: format, version, sysid, endpoint, wall start/stop,
-                                          frames per topic, lost frames per topic, decode errors
+                                          frames per topic, lost frames per topic, decode errors, reboots
 
 Frames of each topic are stored in the order they arrived. `load(path)` reads a recording back as a
 `Recording` (`rec["control/z"]["setpoint"]`, `rec.topics`, `rec.meta`), from either format. The .tlog is pymavlink's: each
@@ -30,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs_tools import telemetry
+from gcs_tools.boot_clock import BootClock
 from gcs_tools.client import Vehicle
 
 FORMAT, VERSION = "rov-gcs recording", 1
@@ -50,8 +52,10 @@ class Recorder:
         self._sub = None
         self.errors = 0
         self.started = self.stopped = None
+        self.clock = BootClock()        # frames are stamped on one timeline across the vehicle's reboots
 
     def _on_message(self, m: telemetry.Message) -> None:
+        m = m._replace(time_s=self.clock.time(m.topic, m.time_s))
         if self.mcap is not None:
             self.mcap.add(self.sysid, m)
             return
@@ -72,6 +76,12 @@ class Recorder:
             self._sub.close()
             self._sub = None
         self.stopped = time.time()
+
+    @property
+    def reboots(self) -> list[dict]:
+        """The vehicle's reboots heard: where on the recording's timeline each new boot starts [s], and the clock
+        the vehicle had reached before it [s]."""
+        return [{"at_s": at, "clock_before_s": before} for at, before in self.clock.reboots]
 
     @property
     def frames(self) -> int:
@@ -98,7 +108,7 @@ class Recorder:
             lost[topic] = int(np.sum(np.clip(np.diff(ordered) - 1, 0, None))) if len(seq) > 1 else 0
         meta = {"format": FORMAT, "version": VERSION, "sysid": self.sysid, "endpoint": self.endpoint,
                 "wall_start": self.started, "wall_stop": self.stopped, "frames": counts, "lost": lost,
-                "decode_errors": self.errors}
+                "decode_errors": self.errors, "reboots": self.reboots}
         out["meta"] = np.array(json.dumps(meta))
         return out
 
@@ -146,7 +156,12 @@ def record(out: str | Path, duration: float | None = None, sysid: int | None = N
             link.close()
         raise
     try:
-        rec.start()
+        try:
+            rec.start()
+        except BaseException:
+            if writer_mcap is not None:
+                writer_mcap.discard()
+            raise
         t0 = time.monotonic()
         while not stop.is_set():
             elapsed = time.monotonic() - t0
@@ -164,7 +179,7 @@ def record(out: str | Path, duration: float | None = None, sysid: int | None = N
         prefix = f"/rov/{sysid}/"      # the channels' counts by topic, as the .npz meta gives them
         for key in ("frames", "lost"):
             meta[key] = {name[len(prefix):]: n for name, n in meta[key].items() if name.startswith(prefix)}
-        meta.update(decode_errors=rec.errors, wall_start=rec.started, wall_stop=rec.stopped)
+        meta.update(decode_errors=rec.errors, wall_start=rec.started, wall_stop=rec.stopped, reboots=rec.reboots)
     else:
         meta = rec.save(out)
     meta["file"] = str(out)

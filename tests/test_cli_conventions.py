@@ -55,6 +55,12 @@ def test_every_command_has_a_version(command):
     assert p.returncode == 0 and p.stdout.startswith(f"{command} 0.")
 
 
+@pytest.mark.parametrize("args", [("status", "--version"), ("mission", "--version"), ("record", "--version")])
+def test_version_works_after_a_subcommand_too(args):
+    p = run(*args)
+    assert p.returncode == 0 and p.stdout.startswith("rov-gcs 0."), p.stderr
+
+
 @pytest.mark.parametrize("command", COMMANDS)
 def test_bash_loads_the_completion_script(command, tmp_path):
     p = run("--print-completion", "bash", command=str(VENV_BIN / command))

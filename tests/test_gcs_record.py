@@ -152,3 +152,36 @@ def test_plot_reads_the_tlog(flight):
     assert result["tracking"]["rms_3d_m"] < 0.2
     for name in ("attitude", "position", "track"):
         assert imread(out / f"{name}.png").shape[0] > 100
+
+
+def test_a_reboot_and_a_stopped_vehicle_in_one_recording(tmp_path):
+    """The vehicle reboots while recorded, then stops: the MCAP keeps one timeline (its clock restarted; the
+    recording goes on where the first boot ended), the recorder says the telemetry stopped and still writes a
+    complete file, and the tlog converts onto the same timeline."""
+    from mcap.reader import make_reader
+
+    from tests.gcs_helpers import stop_vehicle
+    out, tlog_path = tmp_path / "reboot.mcap", tmp_path / "reboot.tlog"
+    with RecordedFlight(tmp_path, out, tlog_path) as f:
+        time.sleep(2.0)
+        f.v.reboot()
+        time.sleep(2.0)
+        stop_vehicle(f.vehicle)
+        f.vehicle = None
+        assert f.err.wait_for("telemetry stopped", 60), f.err.lines
+        meta = f.stop_recorder()
+    assert len(meta["reboots"]) == 1 and meta["reboots"][0]["clock_before_s"] > 5.0, meta
+    with open(out, "rb") as fh:
+        times: dict[str, list] = {}
+        for _, ch, m in make_reader(fh).iter_messages(log_time_order=False):
+            times.setdefault(ch.topic, []).append(m.log_time)
+    for topic in ("/rov/1/truth", "/rov/1/estimate", "/rov/1/status"):
+        assert np.all(np.diff(times[topic]) >= 0), topic           # never back to 0
+    assert times["/rov/1/truth"][-1] / 1e9 > meta["reboots"][0]["at_s"] + 5.0    # the second boot, after the first
+    converted = tmp_path / "converted.mcap"
+    subprocess.run([ROV_GCS, "convert", str(tlog_path), "--mcap", str(converted)], check=True, timeout=120,
+                   capture_output=True)
+    with open(converted, "rb") as fh:
+        attitude = [m.log_time for _, ch, m in make_reader(fh).iter_messages(log_time_order=False)
+                    if ch.topic == "/mavlink/1/ATTITUDE"]
+    assert np.all(np.diff(attitude) >= 0) and attitude[-1] / 1e9 > meta["reboots"][0]["at_s"] + 5.0

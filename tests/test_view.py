@@ -69,7 +69,8 @@ def flight(tmp_path_factory):
                                      "--web-port", str(web_port), "--save", str(rrd), "--stale", "3"],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             err = Lines(view.stderr)
-            url = err.wait_for("open http", 60).split("open ", 1)[1].strip()
+            said = json.loads(err.wait_for("open http", 60))["note"]    # under --json a note is JSON too
+            url = said.split("open ", 1)[1].strip()
             truth.start()
             out["listeners"] = loopback_listeners({grpc_port, web_port})
             v.set_mode("GUIDED")

@@ -2,7 +2,10 @@
 that open our recordings show a real ArduSub dive too (`rov-gcs convert FILE.tlog --mcap OUT`).
 
 Time: each message is stamped on the vehicle's clock, its own time_boot_ms where it has one,
-else the last such time heard from that vehicle; messages before the first timed one are skipped.
+else the last such time heard from that vehicle; messages before the first timed one are skipped. A reboot (the
+clock starting again from 0) goes on from where the last boot ended (gcs_tools/boot_clock.py) and is written to the
+vehicle's log channel. A file without one MAVLink message of the vehicle's (pymavlink reads any bytes as some
+"messages" of unknown ids) is refused, and so is an output that would overwrite the input.
 Channels, for each vehicle (MAVLink system id) N:
     /mavlink/N/<TYPE>      mavlink.<TYPE>            every field of ATTITUDE, LOCAL_POSITION_NED,
                                                       GLOBAL_POSITION_INT, VFR_HUD, SCALED_PRESSURE*,
@@ -27,6 +30,7 @@ from foxglove.messages import FrameTransform, Log, PoseInFrame, Vector3
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from gcs_tools.boot_clock import BootClock  # noqa: E402
 from gcs_tools.mcapfile.schemas import MessageType, message_type  # noqa: E402
 from gcs_tools.mcapfile.writer import LEVELS, NED, NED_IN_WORLD, WORLD, ns, pose, position, quaternion, stamp  # noqa: E402
 
@@ -73,6 +77,10 @@ def convert(tlog: str | Path, out: str | Path) -> dict:
         raise OSError(f"{tlog}: no such file")
     if not out.parent.is_dir():
         raise OSError(f"{out}: no folder {out.parent}")
+    if out.is_dir():
+        raise OSError(f"{out}: is a folder")
+    if out.exists() and out.samefile(tlog):
+        raise OSError(f"{out}: is the tlog itself; converting would overwrite it")
     log = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega", notimestamps=False)
     partial = out.with_name(out.name + ".part")
     context = foxglove.Context()
@@ -80,7 +88,7 @@ def convert(tlog: str | Path, out: str | Path) -> dict:
     channels: dict[str, object] = {}
     types: dict[str, MessageType] = {}
     counts: dict[str, int] = {}
-    clock: dict[int, float] = {}
+    clock: dict[int, BootClock] = {}
     attitude: dict[int, tuple] = {}
     tf = FrameTransformChannel("/tf", context=context)
     world_sent = False
@@ -98,17 +106,26 @@ def convert(tlog: str | Path, out: str | Path) -> dict:
             if msg is None:
                 break
             kind = msg.get_type()
-            if kind == "BAD_DATA":
-                bad += 1
+            if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
+                bad += 1                # (a message of an id the dialect lacks: random bytes make them)
                 continue
             seen += 1
             sysid = msg.get_srcSystem()
             t = _clock_s(msg)
             if t is not None:
-                clock[sysid] = max(t, clock.get(sysid, t))
-            if sysid not in clock:
+                boots = clock.setdefault(sysid, BootClock())
+                rebooted = len(boots.reboots)
+                t = boots.time(kind, t)
+                if len(boots.reboots) > rebooted:
+                    at, before = boots.reboots[-1]
+                    channel(f"/mavlink/{sysid}/log", lambda: LogChannel(f"/mavlink/{sysid}/log", context=context)).log(
+                        Log(timestamp=stamp(at), level=LEVELS.get(5), name=f"sysid {sysid}",
+                            message=f"rov-gcs convert: the vehicle's clock started again from 0 after {before:.3f} s "
+                                    f"(a reboot); its times go on from {at:.3f} s"), log_time=ns(at))
+            elif sysid in clock:
+                t = clock[sysid].now
+            else:
                 continue
-            t = clock[sysid]
             when = ns(t)
             if not world_sent:
                 world_sent = True
@@ -138,12 +155,21 @@ def convert(tlog: str | Path, out: str | Path) -> dict:
                 channel(f"{root}/log", lambda: LogChannel(f"{root}/log", context=context)).log(
                     Log(timestamp=stamp(t), level=LEVELS.get(msg.severity), message=msg.text, name=f"sysid {sysid}"),
                     log_time=when)
+    except BaseException:
+        writer.close()
+        partial.unlink(missing_ok=True)     # nothing half-written is left behind
+        raise
     finally:
         writer.close()
         log.close()
-    if seen == 0:
+    if seen == 0 or not counts:
         partial.unlink(missing_ok=True)
-        raise TlogError(f"{tlog}: no MAVLink messages in it (not a telemetry log?)")
-    partial.replace(out)
+        raise TlogError(f"{tlog}: no MAVLink messages in it (not a telemetry log?)" if seen == 0 else
+                        f"{tlog}: no vehicle telemetry in it ({seen} MAVLink messages, none with the vehicle's clock)")
+    try:
+        partial.replace(out)
+    except OSError:
+        partial.unlink(missing_ok=True)
+        raise
     return {"command": "convert", "tlog": str(tlog), "mcap": str(out), "messages": seen, "bad_data": bad,
             "channels": counts}

@@ -80,6 +80,8 @@ class McapWriter:
 
     def __init__(self, path: str | Path, meta: dict | None = None):
         self.path = Path(path)
+        if self.path.is_dir():
+            raise OSError(f"{self.path}: is a folder")
         self.meta = dict(meta or {})
         self._partial = self.path.with_name(self.path.name + ".part")
         self._context = foxglove.Context()
@@ -148,6 +150,12 @@ class McapWriter:
         if prev is not None and seq > prev + 1:
             self.lost[name] = self.lost.get(name, 0) + seq - prev - 1
         self._seq[name] = seq
+
+    def discard(self) -> None:
+        """Close the file and remove it (nothing was recorded worth keeping: the recording could not start)."""
+        with self._lock:
+            self._writer.close()
+            self._partial.unlink(missing_ok=True)
 
     def close(self) -> dict:
         """Write the metadata, close the file and give it its final name; returns the metadata."""

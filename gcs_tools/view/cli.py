@@ -24,7 +24,7 @@ from pathlib import Path
 import rerun as rr
 import rerun_cli
 
-from gcs_tools import processes, telemetry
+from gcs_tools import conventions, processes, telemetry
 from gcs_tools.view import blueprint, mission, scene, series
 from gcs_tools.view.columns import Columns
 
@@ -157,7 +157,7 @@ def _stalls(feeds: list[Feed], stale_s: float, silent: set[int], started: float,
             feed.series._text(feed.last_sim, "telemetry resumed", "INFO")
 
 
-def run(args, say=lambda text: print(f"rov-gcs view: {text}", file=sys.stderr, flush=True)) -> dict:
+def run(args, say=lambda text: conventions.note(f"rov-gcs view: {text}")) -> dict:
     """Serve until SIGINT/SIGTERM or --duration; returns what was shown (frames and losses per vehicle)."""
     sysids = list(dict.fromkeys(args.view_sysids))
     if any(not 1 <= s <= 255 for s in sysids):
