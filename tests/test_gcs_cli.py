@@ -148,6 +148,8 @@ def test_flight_arm_mode_depth_goto_mission_helix_disarm(gcs, tmp_path):
     # Separate rov-gcs runs leave gaps without a heartbeat: 60 s of vehicle time is 6 s of wall time.
     gcs.ok("param", "set", "FS_GCS_TIMEOUT", "60")
     assert gcs.ok("arm")["result"] == "ACCEPTED"
+    code, _, err = gcs.run("depth", "2")              # MANUAL takes no depth target: said so, with the way out
+    assert code == 1 and "the vehicle is in MANUAL" in err and "rov-gcs mode ALT_HOLD first" in err, err
     assert gcs.ok("mode", "GUIDED")["mode"] == "GUIDED"
     status = gcs.ok("status")
     assert status["armed"] is True and status["mode"] == "GUIDED"

@@ -29,3 +29,15 @@ def test_alt_hold_depth_target_over_mavlink():
             with rv.lock:
                 assert rv.vehicle.mode == "ALT_HOLD"
                 assert abs(rv.vehicle.truth.eta[2] - 3.5) < 0.15
+
+
+def test_a_depth_alone_outside_alt_hold_is_refused_naming_the_mode():
+    with running_vehicle(speedup=20.0, eta=[0, 0, 2.0, 0, 0, 0]) as rv:
+        with gcs(f"udpout:127.0.0.1:{rv.port()}") as conn:
+            hello(conn)
+            conn.mav.set_position_target_global_int_send(0, conn.target_system, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                         ONLY_Z, 0, 0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            said = wait_for(conn, "STATUSTEXT", lambda m: "position target refused" in m.text, timeout=10)
+            assert said is not None and said.text == "position target refused: depth needs ALT_HOLD", said
+            with rv.lock:
+                assert rv.vehicle.mode == "MANUAL"

@@ -82,6 +82,8 @@ def _apply_target(ap, mask: int, position, velocity, yaw: float, yaw_rate: float
                                       yaw_rate=rate_target)
     if use_vel:
         return ap.set_guided_velocity(velocity, yaw=yaw_target, yaw_rate=rate_target)
+    if not mask & Z_IGNORE:             # a depth alone, outside ALT_HOLD: say which mode takes it (the whole
+        return Refused("depth needs ALT_HOLD")      # STATUSTEXT is 50 characters: "position target refused: ...")
     return Refused("position target ignores both position and velocity")
 
 

@@ -70,6 +70,9 @@ class Targets:
         depth = float(depth)
         if not math.isfinite(depth):
             raise BadInput(f"depth must be a finite number, got {depth!r}")
+        if self.vehicle.mode not in ("GUIDED", "ALT_HOLD"):
+            raise Refused(f"depth {depth:g} m refused: the vehicle is in {self.vehicle.mode}; a depth target is taken "
+                          "in ALT_HOLD or GUIDED (rov-gcs mode ALT_HOLD first)")
         if self.vehicle.mode == "GUIDED":
             t = self.vehicle.latest.get("POSITION_TARGET_LOCAL_NED")
             north, east = (t.x, t.y) if t is not None and not t.type_mask & 0b11 else self.vehicle.position()[:2]
