@@ -100,3 +100,23 @@ def test_alt_hold_takes_a_depth_target():
     v.run(20.0)
     assert abs(v.truth.eta[2] - 4.0) < 0.1
     assert v.mode == "ALT_HOLD"
+
+
+def test_a_timed_out_attitude_target_keeps_its_heading():
+    """SET_ATTITUDE_TARGET sent once: after ATTITUDE_TIMEOUT_S ArduSub levels roll and pitch and stops the climb but
+    keeps the commanded yaw (mode_guided.cpp, guided_angle_control_run), so a 120 deg turn, longer than the timeout,
+    is finished, not stopped where it had got to at 1 s."""
+    v = aligned_vehicle(depth=5.0)
+    arm_in(v, "GUIDED")
+    v.run(3.0)
+    yaw0 = float(v.estimate.euler[2])
+    target = yaw0 + math.radians(120.0)
+    assert v.set_target(attitude=[math.radians(5.0), 0.0, target], thrust=0.5).ok
+    v.run(1.0)
+    assert abs(math.degrees(wrap(v.truth.eta[5] - target))) > 10.0      # still turning when the target times out
+    z = v.truth.eta[2]
+    v.run(14.0)
+    roll, pitch, yaw = v.truth.eta[3:6]
+    assert abs(math.degrees(wrap(yaw - target))) < 3.0
+    assert abs(math.degrees(roll)) < 2.0 and abs(math.degrees(pitch)) < 2.0
+    assert abs(v.truth.eta[2] - z) < 0.2

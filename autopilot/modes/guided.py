@@ -1,7 +1,9 @@
 """GUIDED (ArduSub 4): follow the ground station's position, velocity or attitude targets.
 
 Timeouts as ArduSub (ArduSub/mode_guided.cpp): a velocity-only target stops (holds where it is) after
-3 s without a new one; an attitude target reverts to level with the depth held after 1 s. Without any
+3 s without a new one; an attitude target reverts to level after 1 s, keeping its heading, with the depth held
+and no horizontal position hold (guided_angle_control_run zeroes roll, pitch and the climb rate, not the yaw, and
+runs only the vertical position controller). Without any
 target the vehicle holds the position and heading it had when GUIDED started. A descent at a velocity (or an
 attitude target's thrust) stops at the depth limit (depth_limits.py), as ALT_HOLD's stick does.
 """
@@ -44,13 +46,13 @@ class Guided(Mode):
             hold[2], v[2] = stop_descent(ctx, self.hold[2], hold[2], v[2])
             self.hold = hold
             return self._position(ctx, self.hold, v, g.yaw, g.yaw_rate)
-        if g.kind == "attitude" and age <= ATTITUDE_TIMEOUT_S:
-            return self._attitude(ctx)
-        if g.kind in ("velocity", "attitude"):
-            # Timed out: stop where we are and keep the last heading (ArduSub's behaviour).
+        if g.kind == "attitude":
+            return self._attitude(ctx, timed_out=age > ATTITUDE_TIMEOUT_S)
+        if g.kind == "velocity":
+            # Timed out: stop where we are and keep the heading asked for last (ArduSub zeroes the velocity, its
+            # yaw target stays)
             g.kind = "hold"
             self.hold = ctx.estimate.position_ned.copy()
-            self.heading.reset(ctx.estimate.euler[2])
         return self._position(ctx, self.hold, np.zeros(3), math.nan, math.nan)
 
     def _position(self, ctx, position, velocity, yaw, yaw_rate) -> Setpoint:
@@ -67,17 +69,20 @@ class Guided(Mode):
         return Setpoint(position_ned=np.asarray(position, float).copy(), velocity_ned=np.array(v),
                         attitude=np.array([0.0, 0.0, psi]), rates=np.array([0.0, 0.0, r]))
 
-    def _attitude(self, ctx) -> Setpoint:
+    def _attitude(self, ctx, timed_out: bool) -> Setpoint:
+        """The attitude target; timed out: level at its heading, its climb stopped (ArduSub/mode_guided.cpp)."""
         g = ctx.guided
         # thrust 0.5 holds depth; above climbs, below descends, at up to PILOT_SPEED_UP/DN (ArduSub convention).
-        climb = (g.thrust - 0.5) * 2.0
+        climb = 0.0 if timed_out else (g.thrust - 0.5) * 2.0
         speed = ctx.params["PILOT_SPEED_UP"] if climb > 0 else pilot_speed_dn(ctx.params)
         w = -climb * speed / 100.0
         surface_z = -ctx.params["SURFACE_DEPTH"] / 100.0
         self.hold[2], w = stop_descent(ctx, self.hold[2], max(surface_z, self.hold[2] + w * ctx.dt), w)
         self.hold[:2] = ctx.estimate.position_ned[:2]
         self.heading.reset(g.attitude[2])
-        rates = np.nan_to_num(g.body_rates)
+        if timed_out:
+            attitude, rates = np.array([0.0, 0.0, g.attitude[2]]), np.zeros(3)
+        else:
+            attitude, rates = g.attitude.copy(), np.nan_to_num(g.body_rates)
         return Setpoint(position_ned=np.array([np.nan, np.nan, self.hold[2]]),
-                        velocity_ned=np.array([np.nan, np.nan, w]),
-                        attitude=g.attitude.copy(), rates=rates)
+                        velocity_ned=np.array([np.nan, np.nan, w]), attitude=attitude, rates=rates)
