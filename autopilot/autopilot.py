@@ -202,8 +202,11 @@ class Autopilot:
     def _apply(self, actions: list[Action], ctx: ModeContext) -> None:
         for action in actions:
             if action.kind == "mode":
+                # said whether or not the mode changes: a failsafe that finds the vehicle in its mode already still
+                # fired, and the pilot must hear it (ArduSub warns "heartbeat lost" whatever the action). (The ones
+                # sent every tick, depth and position, come only from a mode that is not theirs.)
+                self.event(action.text, severity=action.severity, kind="failsafe")
                 if self.mode.name != action.mode:
-                    self.event(action.text, severity=action.severity, kind="failsafe")
                     reason = self._modes[mode_class(action.mode).number].entry_check(ctx)
                     if reason and self.armed:
                         # ArduSub's failsafes disarm when their mode cannot be entered (failsafe_gcs_check).

@@ -31,6 +31,18 @@ def test_gcs_loss(enable, expect_mode, expect_armed):
     assert not v.autopilot.failsafes.active["gcs"]
 
 
+def test_a_gcs_failsafe_in_its_own_mode_is_still_said():
+    """FS_GCS_ENABLE 3 (ALT_HOLD) while in ALT_HOLD: nothing changes, but the loss is reported, as ArduSub does."""
+    v = aligned_vehicle(param_values={"FS_GCS_ENABLE": 3, "FS_GCS_TIMEOUT": 2.0})
+    arm_in(v, "ALT_HOLD")
+    v.gcs_heartbeat()
+    v.run(1.0)
+    texts(v)
+    v.run(2.0)
+    assert v.autopilot.failsafes.active["gcs"] and v.mode == "ALT_HOLD" and v.armed
+    assert any("GCS Failsafe" in t for t in texts(v))
+
+
 def test_gcs_failsafe_needs_a_gcs_first():
     v = aligned_vehicle(param_values={"FS_GCS_ENABLE": 2, "FS_GCS_TIMEOUT": 1.0})
     arm_in(v, "STABILIZE")
