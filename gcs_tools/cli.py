@@ -426,11 +426,15 @@ def _plot(args) -> dict:
             print(f"vehicle {result['sysid']}: {', '.join(result['files'])}")
             if result.get("tracking"):
                 _print_tracking(result["tracking"])
+        if result.get("no_tracking"):
+            conventions.note(f"rov-gcs plot: no tracking figures: {result['no_tracking']}")
         return result
     result = plot.plot_all(record.load(args.recording), args.out, progress=not args.no_progress,
                            all_modes=args.all_modes)
-    if not args.json:
-        t = result["tracking"]
+    t = result["tracking"]
+    if t is None:
+        conventions.note(f"rov-gcs plot: no tracking figures: {result['no_tracking']}")
+    elif not args.json:
         _print_tracking(t)
         if t["timeline"]:
             print("timeline: " + "; ".join(f"{m['t']:.1f} s {m['text']}" for m in t["timeline"]))

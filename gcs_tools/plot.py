@@ -292,29 +292,41 @@ def fig_thrusters(rec: Recording, marks: list[dict] = ()) -> Figure:
 
 def plot_all(rec: Recording, out_dir: str | Path, progress: bool = True, dpi: int = 100,
              all_modes: bool = False) -> dict:
-    """Write the four PNGs and tracking.json into out_dir; returns {'files': [...], 'tracking': {...}}."""
+    """Write the four PNGs and tracking.json into out_dir; returns {'files': [...], 'tracking': {...}}.
+
+    A recording without position set-points (no loop ran: a dive in MANUAL) still gets the attitude and thrusters
+    figures; 'tracking' is then None and 'no_tracking' says why."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     # tqdm on stderr: rate and ETA; disable=None keeps it quiet when stderr is not a terminal (pipes, CI logs).
     with tqdm(total=6, desc="plotting", unit="step", disable=None if progress else True) as bar:
-        track = tracking(rec, all_modes)
-        merit = figures_of_merit(track)
         marks = timeline(rec)
-        merit["timeline"] = [dict(m, t=round(m["t"], 3)) for m in marks]
+        try:
+            track = tracking(rec, all_modes)
+            merit, why = figures_of_merit(track), None
+        except (ValueError, KeyError) as e:        # (KeyError: no control topic recorded at all)
+            track, merit, why = None, None, str(e).strip("'\"")
+        else:
+            merit["timeline"] = [dict(m, t=round(m["t"], 3)) for m in marks]
         bar.set_postfix_str("tracking")
         bar.update()
         files = []
-        for name, make in (("trajectory", lambda: fig_trajectory(track)),
-                           ("errors", lambda: fig_errors(track, marks)),
-                           ("attitude", lambda: fig_attitude(rec, marks, _segment_span(track))),
+        tracked = () if track is None else (("trajectory", lambda: fig_trajectory(track)),
+                                             ("errors", lambda: fig_errors(track, marks)))
+        for name, make in (*tracked,
+                           ("attitude", lambda: fig_attitude(rec, marks, None if track is None else _segment_span(track))),
                            ("thrusters", lambda: fig_thrusters(rec, marks))):
             path = out / f"{name}.png"
             make().savefig(path, dpi=dpi)
             files.append(str(path))
             bar.set_postfix_str(name)
             bar.update()
-        (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
-        files.append(str(out / "tracking.json"))
+        if merit is not None:
+            (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
+            files.append(str(out / "tracking.json"))
         bar.set_postfix_str("tracking.json")
         bar.update()
-    return {"files": files, "tracking": merit}
+    result = {"files": files, "tracking": merit}
+    if why is not None:
+        result["no_tracking"] = why
+    return result

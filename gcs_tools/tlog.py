@@ -190,9 +190,12 @@ def plot_all(path: str | Path, out_dir: str | Path, sysid: int | None = None, dp
         make(log).savefig(out / f"{name}.png", dpi=dpi)
         files.append(str(out / f"{name}.png"))
     result = {"files": files, "sysid": log["sysid"], "events": len(log["events"])}
-    if len(log["target"]):
+    try:
         merit = figures_of_merit(tracking(log, all_modes))
-        (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
-        files.append(str(out / "tracking.json"))
-        result["tracking"] = merit
+    except TlogError as e:               # no set-points to track (a dive in MANUAL): the figures above stand
+        result["tracking"], result["no_tracking"] = None, str(e)
+        return result
+    (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
+    files.append(str(out / "tracking.json"))
+    result["tracking"] = merit
     return result

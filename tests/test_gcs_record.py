@@ -185,3 +185,11 @@ def test_a_reboot_and_a_stopped_vehicle_in_one_recording(tmp_path):
         attitude = [m.log_time for _, ch, m in make_reader(fh).iter_messages(log_time_order=False)
                     if ch.topic == "/mavlink/1/ATTITUDE"]
     assert np.all(np.diff(attitude) >= 0) and attitude[-1] / 1e9 > meta["reboots"][0]["at_s"] + 5.0
+    # disarmed in MANUAL throughout: no set-points to track, and the figures that need none still come
+    folder = tmp_path / "plots"
+    p = subprocess.run([ROV_GCS, "--json", "plot", str(out), "--out", str(folder), "--no-progress"],
+                       capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0, p.stderr
+    assert {f.name for f in folder.iterdir()} == {"attitude.png", "thrusters.png"}
+    assert "no tracking figures" in json.loads(p.stderr.strip().splitlines()[-1])["note"]
+    assert json.loads(p.stdout)["tracking"] is None
