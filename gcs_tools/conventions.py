@@ -6,8 +6,8 @@
 - under --json every error is one JSON object on stderr, {"error": text, "exit_code": n}, usage errors too, and
   every note (a line for people: what a recorder does, which vehicle answered) one {"note": text}, so that each
   line of stderr parses;
-- `--version` (also after a subcommand), and `--print-completion bash|zsh` (shtab: the script is generated from the parser, so it
-  cannot fall behind it);
+- `--version` (also after a subcommand), and `--print-completion bash|zsh` (shtab: the script is generated from
+  the parser, so it cannot fall behind it);
 - every option's default is in its help line (DefaultsHelp), unless the help says it already;
 - a quantity that must be positive or finite is checked by the parser (`positive`, `finite`), so a bad value
   is refused before anything runs, in argparse's one line and exit 2.
