@@ -412,9 +412,11 @@ def _record(args) -> dict:
 
 
 def _print_tracking(t: dict) -> None:
-    """One line of tracking figures, the same for a recording and a tlog."""
+    """One line of tracking figures, and one of the timeline, the same for a recording and a tlog."""
     print(f"tracking ({t['source']}; segment: {t['segment']}; {t['samples']} samples): error {t['error_sign']}, "
           f"RMS x {t['rms_x_m']:.3f} m, y {t['rms_y_m']:.3f} m, z {t['rms_z_m']:.3f} m, 3-D {t['rms_3d_m']:.3f} m")
+    if t["timeline"]:
+        print("timeline: " + "; ".join(f"{m['t']:.1f} s {m['text']}" for m in t["timeline"]))
 
 
 def _plot(args) -> dict:
@@ -436,8 +438,6 @@ def _plot(args) -> dict:
         conventions.note(f"rov-gcs plot: no tracking figures: {result['no_tracking']}")
     elif not args.json:
         _print_tracking(t)
-        if t["timeline"]:
-            print("timeline: " + "; ".join(f"{m['t']:.1f} s {m['text']}" for m in t["timeline"]))
     return result
 
 

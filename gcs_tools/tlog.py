@@ -35,7 +35,7 @@ class TlogError(ValueError):
 def read(path: str | Path, sysid: int | None = None) -> dict[str, np.ndarray]:
     """The vehicle's telemetry of a tlog as arrays: 'attitude' (n, 4: t, roll, pitch, yaw), 'position'
     (n, 4: t, x, y, z), 'target' (n, 4: t, x, y, z), 'mode' (n, 3: t, custom_mode, armed), 'events'
-    [(t, text)], 'sysid'. sysid: the vehicle's (None: the first autopilot heard)."""
+    [(t, text, severity)], 'sysid'. sysid: the vehicle's (None: the first autopilot heard)."""
     path = Path(path)
     if not path.is_file():
         raise TlogError(f"{path}: cannot read: no such file")
@@ -44,7 +44,7 @@ def read(path: str | Path, sysid: int | None = None) -> dict[str, np.ndarray]:
     except Exception as e:          # pymavlink raises many kinds for an unreadable file
         raise TlogError(f"{path}: not a readable tlog: {e}") from None
     rows: dict[str, list] = {"attitude": [], "position": [], "target": [], "mode": []}
-    events: list[tuple[float, str]] = []
+    events: list[tuple[float, str, int]] = []
     last_t = math.nan
     try:
         while (msg := log.recv_match(type=["HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED",
@@ -67,7 +67,7 @@ def read(path: str | Path, sysid: int | None = None) -> dict[str, np.ndarray]:
             elif kind == "HEARTBEAT" and math.isfinite(t):
                 rows["mode"].append((t, msg.custom_mode, 1.0 if msg.base_mode & ARMED_FLAG else 0.0))
             elif kind == "STATUSTEXT" and math.isfinite(t):
-                events.append((t, msg.text))
+                events.append((t, msg.text, int(msg.severity)))
     finally:
         log.close()
     if sysid is None or not rows["attitude"]:
@@ -76,6 +76,23 @@ def read(path: str | Path, sysid: int | None = None) -> dict[str, np.ndarray]:
     out["events"] = events
     out["sysid"] = sysid
     return out
+
+
+def timeline(log: dict) -> list[dict]:
+    """What happened when, as plot.timeline gives it for a recording: [{'t' [s], 'kind' ('mode', 'arm', 'disarm',
+    'event'), 'text'}], every mode change, arming and disarming the HEARTBEATs show, and every STATUSTEXT of severity
+    warning or worse, in time order."""
+    marks, m = [], log["mode"]
+    for i in range(1, len(m)):
+        if m[i, 1] != m[i - 1, 1]:
+            marks.append({"t": float(m[i, 0]), "kind": "mode", "text": mode_name(m[i, 1])})
+        if m[i, 2] != m[i - 1, 2]:
+            armed = m[i, 2] > 0.5
+            marks.append({"t": float(m[i, 0]), "kind": "arm" if armed else "disarm",
+                          "text": "armed" if armed else "disarmed"})
+    marks += [{"t": float(t), "kind": "event", "text": text} for t, text, severity in log["events"]
+              if severity <= mavutil.mavlink.MAV_SEVERITY_WARNING]
+    return sorted(marks, key=lambda mark: mark["t"])
 
 
 def tracking(log: dict, all_modes: bool = False) -> dict:
@@ -195,6 +212,7 @@ def plot_all(path: str | Path, out_dir: str | Path, sysid: int | None = None, dp
     except TlogError as e:               # no set-points to track (a dive in MANUAL): the figures above stand
         result["tracking"], result["no_tracking"] = None, str(e)
         return result
+    merit["timeline"] = [dict(mark, t=round(mark["t"], 3)) for mark in timeline(log)]
     (out / "tracking.json").write_text(json.dumps(merit, indent=2) + "\n")
     files.append(str(out / "tracking.json"))
     result["tracking"] = merit

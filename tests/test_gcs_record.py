@@ -150,6 +150,11 @@ def test_plot_reads_the_tlog(flight):
     assert result["tracking"]["modes"] == "auto" and result["tracking"]["samples"] > 10
     # The helix as the tlog saw it: set-points on the circle, the estimate within a few cm of them.
     assert result["tracking"]["rms_3d_m"] < 0.2
+    # the timeline, as a recording's tracking.json has it: GUIDED, armed, AUTO (the helix), disarmed, in that order
+    marks = [(m["kind"], m["text"]) for m in result["tracking"]["timeline"] if m["kind"] != "event"]
+    assert [m for m in marks if m in {("mode", "GUIDED"), ("arm", "armed"), ("mode", "AUTO"), ("disarm", "disarmed")}
+            ] == [("mode", "GUIDED"), ("arm", "armed"), ("mode", "AUTO"), ("disarm", "disarmed")], marks
+    assert json.loads((out / "tracking.json").read_text())["timeline"] == result["tracking"]["timeline"]
     for name in ("attitude", "position", "track"):
         assert imread(out / f"{name}.png").shape[0] > 100
 
