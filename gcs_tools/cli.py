@@ -426,18 +426,13 @@ def _plot(args) -> dict:
         result = tlog.plot_all(args.recording, args.out, sysid=args.sysid, all_modes=args.all_modes)
         if not args.json:
             print(f"vehicle {result['sysid']}: {', '.join(result['files'])}")
-            if result.get("tracking"):
-                _print_tracking(result["tracking"])
-        if result.get("no_tracking"):
-            conventions.note(f"rov-gcs plot: no tracking figures: {result['no_tracking']}")
-        return result
-    result = plot.plot_all(record.load(args.recording), args.out, progress=not args.no_progress,
-                           all_modes=args.all_modes)
-    t = result["tracking"]
-    if t is None:
+    else:
+        result = plot.plot_all(record.load(args.recording), args.out, progress=not args.no_progress,
+                               all_modes=args.all_modes)
+    if result.get("no_tracking"):
         conventions.note(f"rov-gcs plot: no tracking figures: {result['no_tracking']}")
     elif not args.json:
-        _print_tracking(t)
+        _print_tracking(result["tracking"])
     return result
 
 

@@ -66,6 +66,19 @@ def mode_name(number) -> str:
     return MODE_NAMES.get(int(number), f"mode {int(number)}")
 
 
+def mode_marks(t: np.ndarray, mode: np.ndarray, armed: np.ndarray) -> list[dict]:
+    """The marks of a status series in time order (t [s], mode numbers, armed flags): each mode change, arming and
+    disarming, as timeline() gives them."""
+    marks = []
+    for i in range(1, len(t)):
+        if mode[i] != mode[i - 1]:
+            marks.append({"t": float(t[i]), "kind": "mode", "text": mode_name(mode[i])})
+        if armed[i] != armed[i - 1]:
+            marks.append({"t": float(t[i]), "kind": "arm" if armed[i] else "disarm",
+                          "text": "armed" if armed[i] else "disarmed"})
+    return marks
+
+
 def timeline(rec: Recording) -> list[dict]:
     """What happened when, from the status and events topics, in time order: [{'t' [s], 'kind' ('mode',
     'arm', 'disarm', 'failsafe', 'event'), 'text'}]: every mode change, arming, disarming, failsafe bit that
@@ -76,12 +89,8 @@ def timeline(rec: Recording) -> list[dict]:
         order = np.argsort(st["t"], kind="stable")
         t, mode, armed = st["t"][order], st["mode"][order].astype(int), st["armed"][order] > 0.5
         fs = st["failsafe"][order].astype(int) if "failsafe" in st else np.zeros(len(t), int)
+        marks += mode_marks(t, mode, armed)
         for i in range(1, len(t)):
-            if mode[i] != mode[i - 1]:
-                marks.append({"t": float(t[i]), "kind": "mode", "text": mode_name(mode[i])})
-            if armed[i] != armed[i - 1]:
-                marks.append({"t": float(t[i]), "kind": "arm" if armed[i] else "disarm",
-                              "text": "armed" if armed[i] else "disarmed"})
             for bit, name in enumerate(FAILSAFE_BITS):
                 if fs[i] >> bit & 1 and not fs[i - 1] >> bit & 1:
                     marks.append({"t": float(t[i]), "kind": "failsafe", "text": f"failsafe: {name}"})

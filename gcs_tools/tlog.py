@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 
 from gcs_tools.angles import unwrap
 from gcs_tools.lab.metrics import ERROR_SIGN, tracking_error
-from gcs_tools.plot import mode_name, segment
+from gcs_tools.plot import WARNING, mode_marks, mode_name, segment
 
 os.environ.setdefault("MAVLINK20", "1")      # before pymavlink loads its dialect (as gcs_tools.client)
 from pymavlink import mavutil  # noqa: E402
@@ -82,16 +82,9 @@ def timeline(log: dict) -> list[dict]:
     """What happened when, as plot.timeline gives it for a recording: [{'t' [s], 'kind' ('mode', 'arm', 'disarm',
     'event'), 'text'}], every mode change, arming and disarming the HEARTBEATs show, and every STATUSTEXT of severity
     warning or worse, in time order."""
-    marks, m = [], log["mode"]
-    for i in range(1, len(m)):
-        if m[i, 1] != m[i - 1, 1]:
-            marks.append({"t": float(m[i, 0]), "kind": "mode", "text": mode_name(m[i, 1])})
-        if m[i, 2] != m[i - 1, 2]:
-            armed = m[i, 2] > 0.5
-            marks.append({"t": float(m[i, 0]), "kind": "arm" if armed else "disarm",
-                          "text": "armed" if armed else "disarmed"})
-    marks += [{"t": float(t), "kind": "event", "text": text} for t, text, severity in log["events"]
-              if severity <= mavutil.mavlink.MAV_SEVERITY_WARNING]
+    m = log["mode"]
+    marks = mode_marks(m[:, 0], m[:, 1].astype(int), m[:, 2] > 0.5)
+    marks += [{"t": float(t), "kind": "event", "text": text} for t, text, severity in log["events"] if severity <= WARNING]
     return sorted(marks, key=lambda mark: mark["t"])
 
 
